@@ -1,0 +1,31 @@
+# SeaScope: the two commands a user needs.
+#   make run   — create .venv, install SeaScope, start `seascope serve` (API :8000, dashboard :8080)
+#   make test  — install the test extras into .venv and run the test suite
+PY ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: run test install clean sample-media
+
+$(BIN)/python:
+	$(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+
+$(STAMP): $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install -q -e ".[dev]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/seascope serve
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+sample-media: $(STAMP)
+	$(BIN)/seascope sample-media
+
+clean:
+	rm -rf $(VENV) seascope-data test-artifacts

@@ -1,0 +1,9 @@
+"""Collects the routers (one per resource)."""
+
+from fastapi import APIRouter
+
+from app.api.routes import health, infer, jobs, media, metrics, models
+
+api_router = APIRouter()
+for r in (health.router, models.router, infer.router, media.router, jobs.router, metrics.router):
+    api_router.include_router(r)

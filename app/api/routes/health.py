@@ -1,0 +1,32 @@
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+from sqlalchemy import text
+
+from app import __version__
+from app.api.deps import ServicesDep
+from app.api.problems import problem
+
+router = APIRouter(prefix="/v1", tags=["health"])
+
+
+@router.get("/health", summary="Liveness: the process answers")
+def health() -> dict:
+    return {"status": "ok", "version": __version__}
+
+
+@router.get("/ready", summary="Readiness: database, models and dashboard are usable")
+def ready(svc: ServicesDep, request: Request):
+    checks: dict[str, str] = {}
+    try:
+        with svc.db.engine.connect() as conn:
+            conn.execute(text("SELECT 1"))
+        checks["database"] = "ok"
+    except Exception as exc:  # noqa: BLE001
+        checks["database"] = f"error: {exc}"
+    checks["models"] = f"{len(svc.registry.ids())} registered"
+    dash = getattr(request.app.state, "dashboard", None)
+    checks["dashboard"] = f"http://{svc.settings.host}:{dash.port}" if dash else "disabled"
+    if not checks["database"].startswith("ok"):
+        return problem(503, "not ready", checks=checks)
+    return {"status": "ready", "checks": checks}

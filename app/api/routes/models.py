@@ -1,0 +1,36 @@
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from app.api.deps import ServicesDep
+from app.api.schemas import PipelinePublic
+
+router = APIRouter(prefix="/v1", tags=["models"])
+
+
+def _card(svc, card) -> dict:
+    d = card.model_dump(mode="json")
+    d["loaded"] = svc.registry.is_loaded(card.id)
+    return d
+
+
+@router.get("/models", summary="Cards of every registered model (learned and classical)")
+def list_models(svc: ServicesDep, task: str | None = None) -> list[dict]:
+    return [_card(svc, c) for c in svc.registry.cards(task)]
+
+
+@router.get("/models/{model_id}", summary="One model card")
+def get_model(model_id: str, svc: ServicesDep) -> dict:
+    return _card(svc, svc.registry.card(model_id))
+
+
+@router.get("/pipelines", summary="Named pipelines (every model id is also a one-stage pipeline)")
+def list_pipelines(svc: ServicesDep) -> list[PipelinePublic]:
+    return [PipelinePublic(id=p.id, name=p.name, description=p.description,
+                           stages=[s.model_dump() for s in p.stages]) for p in svc.pipelines.specs()]
+
+
+@router.get("/pipelines/{pipeline_id}", summary="One pipeline (or a model as a one-stage pipeline)")
+def get_pipeline(pipeline_id: str, svc: ServicesDep) -> PipelinePublic:
+    p = svc.pipelines.spec(pipeline_id)
+    return PipelinePublic(id=p.id, name=p.name, description=p.description, stages=[s.model_dump() for s in p.stages])

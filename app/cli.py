@@ -1,0 +1,231 @@
+"""`seascope` command line (typer). Thin: the same services as REST."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any, Optional
+
+import typer
+
+from app import __version__
+
+cli = typer.Typer(name="seascope", help="SeaScope — underwater vision workstation (after Islam, 2021).",
+                  no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
+eval_cli = typer.Typer(help="Metrics over folders (table + JSON).", no_args_is_help=True)
+cli.add_typer(eval_cli, name="eval")
+
+IMAGE_EXT = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
+
+
+def fail(message: str, code: int = 2) -> None:
+    typer.secho(f"error: {message}", err=True, fg="red")
+    raise typer.Exit(code)
+
+
+def parse_kv(pairs: list[str], raw_json: str | None) -> dict[str, Any]:
+    params: dict[str, Any] = {}
+    if raw_json:
+        try:
+            params.update(json.loads(raw_json))
+        except json.JSONDecodeError as exc:
+            fail(f"--params is not JSON: {exc}")
+    for p in pairs:
+        if "=" not in p:
+            fail(f"--param expects key=value, got {p!r}")
+        k, v = p.split("=", 1)
+        try:
+            params[k] = json.loads(v)
+        except json.JSONDecodeError:
+            params[k] = v
+    return params
+
+
+def _registry():
+    from app.core.config import get_settings
+    from app.inference.registry import Registry
+
+    s = get_settings()
+    return Registry(s.intra_op_threads, s.user_models_dir)
+
+
+@cli.command()
+def version() -> None:
+    """Print the SeaScope version."""
+    typer.echo(__version__)
+
+
+@cli.command()
+def serve(
+    host: str = typer.Option(None, help="bind address (default 127.0.0.1)"),
+    api_port: int = typer.Option(None, help="FastAPI port (default 8000)"),
+    ui_port: int = typer.Option(None, help="viser dashboard port (default 8080)"),
+    data_dir: Path = typer.Option(None, help="uploads, results and the SQLite database"),
+    no_dashboard: bool = typer.Option(False, "--no-dashboard", help="REST API only"),
+) -> None:
+    """Start the REST API (OpenAPI at /docs) and the viser dashboard in one process."""
+    import logging
+
+    import uvicorn
+
+    from app.core.config import Settings
+    from app.main import create_app
+
+    overrides = {k: v for k, v in {"host": host, "api_port": api_port, "ui_port": ui_port,
+                                   "data_dir": data_dir}.items() if v is not None}
+    if no_dashboard:
+        overrides["dashboard"] = False
+    settings = Settings(**overrides)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    typer.echo(f"SeaScope {__version__}: API http://{settings.host}:{settings.api_port}/docs · "
+               f"dashboard http://{settings.host}:{settings.ui_port} · data {settings.data_dir.resolve()}")
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.api_port, log_level="info")
+
+
+@cli.command()
+def models(json_out: bool = typer.Option(False, "--json", help="print the cards as a JSON list"),
+           task: Optional[str] = typer.Option(None, help="only models of this task")) -> None:
+    """List registered models (learned and classical) with their cards."""
+    cards = _registry().cards(task)
+    if json_out:
+        typer.echo(json.dumps([c.model_dump(mode="json") for c in cards], indent=2))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table("id", "task", "kind", "version", "outputs", "licence", title="SeaScope models")
+    for c in cards:
+        t.add_row(c.id, c.task, c.kind, c.version, ", ".join(o.name for o in c.outputs), c.license)
+    Console().print(t)
+
+
+RUN_HELP = """Run a model or pipeline on an image, a folder/zip of images or a video.
+
+Outputs: for an image `IMG.jpg`, each image-like output is written as `OUT_DIR/IMG.<output>.png`
+and the other outputs (scores, boxes, timings) as `OUT_DIR/IMG.json`. For a video `CLIP.mp4`,
+each image-like output becomes `OUT_DIR/CLIP.<output>.mp4` and `OUT_DIR/CLIP.json` is the index:
+one entry per frame with its index, timestamp, non-image outputs and timings (`--frames` also
+writes `OUT_DIR/CLIP/<frame index>/<output>.png`).
+"""
+
+
+@cli.command(help=RUN_HELP)
+def run(
+    model: str = typer.Argument(..., help="model or pipeline id (see `seascope models`)"),
+    input: Path = typer.Argument(..., help="image, folder or zip of images, or video"),
+    out_dir: Path = typer.Argument(..., help="output folder (created)"),
+    param: list[str] = typer.Option([], "--param", "-p", help="model parameter key=value (repeatable)"),
+    params: Optional[str] = typer.Option(None, help="parameters as a JSON object"),
+    frames: bool = typer.Option(False, "--frames", help="videos: also write per-frame PNG folders"),
+    step: int = typer.Option(1, min=1, help="videos: process every n-th frame"),
+    max_frames: Optional[int] = typer.Option(None, min=1, help="videos: stop after this many frames"),
+) -> None:
+    from app.inference.base import ParamError
+    from app.media import MediaError
+    from app.pipeline.registry import Pipelines, UnknownPipeline
+    from app.workflows.run import run_on_path
+
+    if not input.exists():
+        fail(f"input {input} does not exist")
+    try:
+        pipelines = Pipelines(_registry())
+        pipelines.build(model, parse_kv(param, params))
+        summary = run_on_path(pipelines, model, input, out_dir, parse_kv(param, params), frames=frames,
+                              step=step, max_frames=max_frames)
+    except (UnknownPipeline, ParamError) as exc:
+        fail(str(exc))
+    except MediaError as exc:
+        fail(str(exc), code=3)
+    typer.echo(json.dumps(summary, indent=2))
+
+
+@cli.command("sample-media")
+def sample_media(out: Path = typer.Option(Path("sample_media"), help="output folder"),
+                 seconds: float = typer.Option(12.0, min=1.0), seed: int = typer.Option(0)) -> None:
+    """Generate the project's own ROV-like sample footage (deterministic for a seed)."""
+    from synth.sample_clip import render_sample_clip, render_sample_images
+
+    out.mkdir(parents=True, exist_ok=True)
+    clip = render_sample_clip(out / "rov_sample.mp4", seconds=seconds, seed=seed)
+    render_sample_images(out / "stills", seed=seed)
+    typer.echo(f"wrote {clip} and {out / 'stills'}")
+
+
+def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table("metric", "mean ± std", title=title)
+    for r in rows:
+        t.add_row(*r)
+    Console(stderr=True).print(t)
+
+
+@eval_cli.command("enhance")
+def eval_enhance(
+    ref: Path = typer.Option(..., help="folder of reference (ground-truth) images"),
+    pred: Optional[Path] = typer.Option(None, help="folder of enhanced images (paired by file stem)"),
+    model: Optional[str] = typer.Option(None, help="run this enhancement model on --input first"),
+    input: Optional[Path] = typer.Option(None, help="folder of raw images for --model"),
+    size: int = typer.Option(256, help="resize both to size×size first (the authors' protocol); 0 = no"),
+    json_path: Optional[Path] = typer.Option(None, "--json", help="also write the full result here"),
+) -> None:
+    """PSNR / SSIM / UIQM (mean ± std) of enhanced images against references."""
+    import tempfile
+
+    from app.metrics.folders import evaluate_enhancement
+
+    if (pred is None) == (model is None):
+        fail("give either --pred DIR or --model ID with --input DIR")
+    tmp = None
+    if model is not None:
+        if input is None or not input.is_dir():
+            fail("--model needs --input DIR (a folder of raw images)")
+        from app.pipeline.registry import Pipelines
+        from app.workflows.run import run_on_path
+
+        tmp = tempfile.TemporaryDirectory(prefix="seascope-eval-")
+        pipelines = Pipelines(_registry())
+        run_on_path(pipelines, model, input, Path(tmp.name), {}, only_outputs={"enhanced"})
+        pred = Path(tmp.name)
+    try:
+        res = evaluate_enhancement(pred, ref, size=(size, size) if size else None)
+    except (FileNotFoundError, ValueError) as exc:
+        fail(str(exc))
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    res["model"] = model
+    _print_table(f"{model or pred} vs {ref} (n={res['n']})",
+                 [(k, f"{res[k]['mean']:.4f} ± {res[k]['std']:.4f}") for k in ("psnr", "ssim", "uiqm")])
+    if json_path:
+        json_path.write_text(json.dumps(res, indent=2, default=float))
+    typer.echo(json.dumps({k: res[k] for k in ("model", "n", "psnr", "ssim", "uiqm", "missing")}, default=float))
+
+
+@eval_cli.command("saliency")
+def eval_saliency(
+    pred: Path = typer.Option(..., help="folder of predicted saliency maps"),
+    gt: Path = typer.Option(..., help="folder of ground-truth masks"),
+) -> None:
+    """Fβ^max (β²=0.3), S-measure (α=0.5) and MAE of saliency maps against masks."""
+    from app.metrics.folders import evaluate_saliency
+    from app.pipeline.outputs import jsonable
+
+    try:
+        res = evaluate_saliency(pred, gt)
+    except (FileNotFoundError, ValueError) as exc:
+        fail(str(exc))
+    typer.echo(json.dumps({k: v for k, v in jsonable(res).items() if k not in ("precision", "recall")}, indent=2))
+
+
+def main() -> None:
+    try:
+        cli()
+    except KeyboardInterrupt:  # pragma: no cover
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

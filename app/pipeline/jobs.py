@@ -1,0 +1,239 @@
+"""Processing an uploaded video (or image) as a persisted job with per-frame partial results.
+
+States: queued → running → done | failed | cancelled. Per-frame non-image results go to the
+`job_results` table as soon as a frame is processed (readable while the job runs); image outputs
+go to `jobs/<id>/frames/<index>/<output>.png` (atomic), and when the job ends one MP4 per image
+output is assembled. After a restart, queued jobs run and interrupted ones resume after their last
+stored frame (stateless pipelines) or from the start (stateful ones); a job interrupted
+`MAX_ATTEMPTS` times is marked failed with the reason — never silently lost.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import threading
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from sqlalchemy import delete, func, select
+
+from app.media import MediaError, VideoWriter, open_media, write_image
+from app.pipeline.executor import Executor, LocalExecutor
+from app.pipeline.outputs import split_outputs, to_uint8
+from app.pipeline.registry import Pipelines
+from app.store.db import Database, JobRow, MediaRow, ResultRow, utcnow
+from app.store.files import new_id
+
+log = logging.getLogger(__name__)
+
+ACTIVE = ("queued", "running")
+TERMINAL = ("done", "failed", "cancelled")
+MAX_ATTEMPTS = 3
+
+
+class JobError(ValueError):
+    def __init__(self, message: str, status: int = 422) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+class JobService:
+    def __init__(self, db: Database, pipelines: Pipelines, data_dir: Path, workers: int = 1,
+                 executor: Executor | None = None) -> None:
+        self.db = db
+        self.pipelines = pipelines
+        self.root = Path(data_dir) / "jobs"
+        self.root.mkdir(parents=True, exist_ok=True)
+        self._user_cancel: set[str] = set()
+        self._lock = threading.Lock()
+        self.executor = executor or LocalExecutor(self._run, workers)
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def recover(self) -> list[str]:
+        """Re-queue what a previous process left queued or running; returns the ids submitted."""
+        ids: list[str] = []
+        with self.db.session() as s:
+            rows = list(s.scalars(select(JobRow).where(JobRow.status.in_(ACTIVE)).order_by(JobRow.created_at)))
+            for row in rows:
+                if row.status == "running" and row.attempts >= MAX_ATTEMPTS:
+                    row.status = "failed"
+                    row.error = f"interrupted {row.attempts} times (server stopped while running); giving up"
+                    row.finished_at = utcnow()
+                    continue
+                row.status = "queued"
+                ids.append(row.id)
+        for jid in ids:
+            self.executor.submit(jid)
+        return ids
+
+    def shutdown(self) -> None:
+        self.executor.shutdown(wait=True)
+
+    # -- API ---------------------------------------------------------------------------------
+    def create(self, media_id: str, pipeline: str, params: dict[str, Any] | None = None,
+               start: int = 0, stop: int | None = None, step: int = 1) -> JobRow:
+        params = params or {}
+        with self.db.session() as s:
+            media = s.get(MediaRow, media_id)
+            if media is None:
+                raise JobError(f"media {media_id!r} not found", 404)
+            total = media.frame_count
+        self.pipelines.build(pipeline, params)  # validates pipeline id and params now (422), not later
+        if step < 1:
+            raise JobError("step must be >= 1")
+        if start < 0 or start >= total:
+            raise JobError(f"start must be in [0, {total - 1}]")
+        stop = total if stop is None else min(stop, total)
+        if stop <= start:
+            raise JobError("stop must be greater than start")
+        n = len(range(start, stop, step))
+        row = JobRow(id=new_id(), media_id=media_id, pipeline=pipeline, params=params, status="queued",
+                     frames_total=n, frames_done=0, start_frame=start, stop_frame=stop, step=step)
+        with self.db.session() as s:
+            s.add(row)
+        self.executor.submit(row.id)
+        return row
+
+    def get(self, job_id: str) -> JobRow | None:
+        with self.db.session() as s:
+            return s.get(JobRow, job_id)
+
+    def list(self, limit: int = 100) -> list[JobRow]:
+        with self.db.session() as s:
+            return list(s.scalars(select(JobRow).order_by(JobRow.created_at.desc()).limit(limit)))
+
+    def cancel(self, job_id: str) -> JobRow:
+        with self.db.session() as s:
+            row = s.get(JobRow, job_id)
+            if row is None:
+                raise JobError(f"job {job_id!r} not found", 404)
+            if row.status in TERMINAL:
+                raise JobError(f"job {job_id!r} already {row.status}", 409)
+            with self._lock:
+                self._user_cancel.add(job_id)
+            if row.status == "queued":
+                row.status = "cancelled"
+                row.finished_at = utcnow()
+        self.executor.cancel(job_id)
+        return self.get(job_id)  # type: ignore[return-value]
+
+    def delete(self, job_id: str) -> None:
+        with self.db.session() as s:
+            row = s.get(JobRow, job_id)
+            if row is None:
+                raise JobError(f"job {job_id!r} not found", 404)
+            if row.status in ACTIVE:
+                raise JobError(f"job {job_id!r} is {row.status}; cancel it first", 409)
+            s.execute(delete(ResultRow).where(ResultRow.job_id == job_id))
+            s.delete(row)
+        shutil.rmtree(self.root / job_id, ignore_errors=True)
+
+    def results(self, job_id: str, start: int | None = None, stop: int | None = None, limit: int = 1000) -> list[ResultRow]:
+        with self.db.session() as s:
+            q = select(ResultRow).where(ResultRow.job_id == job_id)
+            if start is not None:
+                q = q.where(ResultRow.frame_index >= start)
+            if stop is not None:
+                q = q.where(ResultRow.frame_index < stop)
+            return list(s.scalars(q.order_by(ResultRow.frame_index).limit(limit)))
+
+    def frame_image(self, job_id: str, index: int, output: str) -> Path | None:
+        p = self.root / job_id / "frames" / f"{index:06d}" / f"{output}.png"
+        return p if p.is_file() else None
+
+    def video(self, job_id: str, output: str) -> Path | None:
+        p = self.root / job_id / f"{output}.mp4"
+        return p if p.is_file() else None
+
+    @staticmethod
+    def eta_s(row: JobRow) -> float | None:
+        if row.status != "running" or not row.started_at or row.frames_done <= 0:
+            return None
+        elapsed = (utcnow() - row.started_at).total_seconds()
+        return elapsed / row.frames_done * max(0, row.frames_total - row.frames_done)
+
+    # -- worker ------------------------------------------------------------------------------
+    def _set(self, job_id: str, **fields: Any) -> None:
+        with self.db.session() as s:
+            row = s.get(JobRow, job_id)
+            if row is not None:
+                for k, v in fields.items():
+                    setattr(row, k, v)
+
+    def _run(self, job_id: str, cancel: threading.Event) -> None:
+        with self.db.session() as s:
+            row = s.get(JobRow, job_id)
+            if row is None or row.status != "queued":
+                return
+            media = s.get(MediaRow, row.media_id)
+            row.status = "running"
+            row.attempts += 1
+            row.started_at = row.started_at or utcnow()
+            pipeline, params = row.pipeline, dict(row.params or {})
+            start, stop, step = row.start_frame, row.stop_frame, row.step
+        try:
+            self._process(job_id, media, pipeline, params, start, stop, step, cancel)
+        except Exception as exc:  # noqa: BLE001 - every failure is recorded on the job
+            log.exception("job %s failed", job_id)
+            msg = str(exc) if isinstance(exc, (MediaError, ValueError, KeyError)) else f"{type(exc).__name__}: {exc}"
+            self._set(job_id, status="failed", error=msg, finished_at=utcnow())
+
+    def _process(self, job_id: str, media: MediaRow | None, pipeline: str, params: dict, start: int,
+                 stop: int | None, step: int, cancel: threading.Event) -> None:
+        if media is None or not Path(media.path).exists():
+            raise JobError("the job's media no longer exists")
+        run = self.pipelines.build(pipeline, params)
+        with self.db.session() as s:
+            last = s.scalar(select(func.max(ResultRow.frame_index)).where(ResultRow.job_id == job_id))
+            if last is not None and run.spec.stateful:
+                s.execute(delete(ResultRow).where(ResultRow.job_id == job_id))
+                last = None
+            done = s.scalar(select(func.count()).select_from(ResultRow).where(ResultRow.job_id == job_id)) or 0
+        resume = start if last is None else last + step
+        frames_dir = self.root / job_id / "frames"
+        image_outputs: set[str] = set()
+        with open_media(Path(media.path)) as src:
+            stop = len(src) if stop is None else min(stop, len(src))
+            for frame in src.frames(resume, stop, step):
+                if cancel.is_set():
+                    return self._stop(job_id, done)
+                res = run.process(frame)
+                images, data = split_outputs(res.outputs, res.specs)
+                for name, img in images.items():
+                    write_image(frames_dir / f"{frame.index:06d}" / f"{name}.png", to_uint8(img, res.specs[name].kind))
+                image_outputs |= set(images)
+                done += 1
+                with self.db.session() as s:
+                    s.merge(ResultRow(job_id=job_id, frame_index=frame.index, timestamp=frame.timestamp,
+                                      data={"outputs": data, "images": sorted(images),
+                                            "timings_ms": {k: round(v, 3) for k, v in res.timings_ms.items()}}))
+                    s.get(JobRow, job_id).frames_done = done  # same transaction as the result row
+            fps = src.info.fps or 15.0
+        if cancel.is_set():
+            return self._stop(job_id, done)
+        self._set(job_id, frames_done=done)
+        for name in sorted(image_outputs):
+            self._assemble_video(job_id, name, fps / step)
+        self._set(job_id, status="done", frames_done=done, finished_at=utcnow())
+
+    def _stop(self, job_id: str, done: int) -> None:
+        with self._lock:
+            user = job_id in self._user_cancel
+            self._user_cancel.discard(job_id)
+        if user:
+            self._set(job_id, status="cancelled", frames_done=done, finished_at=utcnow())
+        else:  # server shutting down: stay resumable
+            self._set(job_id, status="queued", frames_done=done)
+
+    def _assemble_video(self, job_id: str, output: str, fps: float) -> None:
+        import cv2
+
+        frames = sorted((self.root / job_id / "frames").glob(f"*/{output}.png"))
+        if len(frames) < 2:
+            return
+        with VideoWriter(self.root / job_id / f"{output}.mp4", fps=fps) as vw:
+            for p in frames:
+                img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+                vw.write(np.ascontiguousarray(img[..., ::-1]))

@@ -1,0 +1,59 @@
+"""The services one process shares between REST, the dashboard and the CLI."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+from app.core.config import Settings
+from app.inference.registry import Registry
+from app.pipeline.jobs import JobService
+from app.pipeline.registry import Pipelines
+from app.store.db import Database
+from app.store.media import MediaStore
+
+log = logging.getLogger(__name__)
+
+SAMPLE_CLIP = Path(__file__).resolve().parents[1] / "sample_media" / "rov_sample.mp4"
+
+
+@dataclass
+class Services:
+    settings: Settings
+    db: Database
+    registry: Registry
+    pipelines: Pipelines
+    media: MediaStore
+    jobs: JobService
+
+    @classmethod
+    def create(cls, settings: Settings, start_jobs: bool = True) -> Services:
+        settings.ensure_dirs()
+        db = Database(settings.db_url)
+        registry = Registry(settings.intra_op_threads, settings.user_models_dir)
+        pipelines = Pipelines(registry)
+        media = MediaStore(db, settings.data_dir, settings.max_upload_bytes)
+        jobs = JobService(db, pipelines, settings.data_dir, workers=settings.job_workers)
+        svc = cls(settings, db, registry, pipelines, media, jobs)
+        if start_jobs:
+            jobs.recover()
+        return svc
+
+    def ensure_sample_media(self) -> str | None:
+        """Register the project's sample clip once so a first start has footage; returns its media id."""
+        path = self.settings.sample_media or SAMPLE_CLIP
+        if not Path(path).is_file():
+            log.warning("sample footage %s not found (run `seascope sample-media`)", path)
+            return None
+        from app.store.files import sha256_file
+
+        digest = sha256_file(Path(path))
+        row = self.media.find_by_sha(digest)
+        if row is None:
+            row = self.media.ingest_file(Path(path))
+        return row.id
+
+    def close(self) -> None:
+        self.jobs.shutdown()
+        self.db.dispose()

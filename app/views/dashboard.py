@@ -1,0 +1,69 @@
+"""The viser dashboard: one server in the FastAPI process, per-client views (a reload is a new
+client, so every client builds its own panel and player on connect)."""
+
+from __future__ import annotations
+
+import logging
+import threading
+
+import viser
+
+from app.views.jobs_panel import JobsPanel
+from app.views.media_browser import MediaBrowser
+from app.views.player import Player
+
+log = logging.getLogger(__name__)
+
+
+class Dashboard:
+    def __init__(self, server: viser.ViserServer, services, default_media: str | None) -> None:
+        self.server = server
+        self.svc = services
+        self.default_media = default_media
+        self.port = server.get_port()
+        self.players: dict[int, Player] = {}
+        self.panels: dict[int, JobsPanel] = {}
+        self._stop = threading.Event()
+        api = f"http://{services.settings.host}:{services.settings.api_port}"
+
+        @server.on_client_connect
+        def _(client: viser.ClientHandle) -> None:
+            client.gui.configure_theme(control_width="large", dark_mode=True)
+            tabs = client.gui.add_tab_group()
+            with tabs.add_tab("Player", icon="player-play"):
+                player = Player(client, self.svc, self.default_media)
+            with tabs.add_tab("Media", icon="movie"):
+                MediaBrowser(client, self.svc, api, on_change=player.refresh_media)
+            with tabs.add_tab("Jobs", icon="list-check"):
+                self.panels[client.client_id] = JobsPanel(client, self.svc, player)
+            self.players[client.client_id] = player
+
+        @server.on_client_disconnect
+        def _(client: viser.ClientHandle) -> None:
+            p = self.players.pop(client.client_id, None)
+            self.panels.pop(client.client_id, None)
+            if p is not None:
+                p.close()
+
+        self._ticker = threading.Thread(target=self._tick, name="dashboard-jobs", daemon=True)
+        self._ticker.start()
+
+    def _tick(self) -> None:
+        while not self._stop.wait(1.0):
+            for panel in list(self.panels.values()):
+                try:
+                    panel.refresh()
+                except Exception:  # a closing client
+                    log.debug("job panel refresh failed", exc_info=True)
+
+    @classmethod
+    def start(cls, services, host: str, port: int) -> Dashboard:
+        default = services.ensure_sample_media()
+        server = viser.ViserServer(host=host, port=port, label="SeaScope", verbose=False)
+        return cls(server, services, default)
+
+    def stop(self) -> None:
+        self._stop.set()
+        for p in list(self.players.values()):
+            p.close()
+        self.server.stop()

@@ -1,0 +1,104 @@
+"""As a user: start `seascope serve`, open the dashboard in headless Chromium, see a frame.
+
+The screenshot is saved to `test-artifacts/dashboard.png` (look at it)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+ARTIFACTS = ROOT / "test-artifacts"
+
+pytestmark = pytest.mark.browser
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    if not os.path.exists(CHROMIUM):
+        pytest.skip("Debian chromium not installed")
+    pytest.importorskip("playwright")
+    data = tmp_path_factory.mktemp("serve-data")
+    api, ui = free_port(), free_port()
+    exe = Path(sys.executable).with_name("seascope")
+    cmd = [str(exe) if exe.exists() else sys.executable, *([] if exe.exists() else ["-m", "app.cli"]),
+           "serve", "--api-port", str(api), "--ui-port", str(ui), "--data-dir", str(data)]
+    log = open(data / "serve.log", "w")
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{api}"
+    try:
+        for _ in range(300):
+            try:
+                r = httpx.get(f"{base}/v1/ready", timeout=1)
+                if r.status_code == 200 and r.json()["checks"]["dashboard"] != "disabled":
+                    break
+            except httpx.HTTPError:
+                pass
+            if proc.poll() is not None:
+                raise RuntimeError((data / "serve.log").read_text())
+            time.sleep(0.1)
+        else:
+            raise RuntimeError("server did not become ready: " + (data / "serve.log").read_text())
+        dash = r.json()["checks"]["dashboard"]
+        yield {"api": base, "ui": dash, "proc": proc}
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        log.close()
+
+
+def test_serve_first_start_has_sample_footage(server):
+    media = httpx.get(f"{server['api']}/v1/media").json()
+    assert media["count"] >= 1 and media["data"][0]["kind"] == "video"
+    assert media["data"][0]["width"] == 640 and media["data"][0]["height"] == 480
+
+
+def test_dashboard_player_shows_a_frame(server, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    with sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=CHROMIUM,
+            args=["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+                  "--disable-sync", "--no-first-run", "--disable-quic"],
+        )
+        page = browser.new_page(viewport={"width": 1400, "height": 800})
+        page.goto(server["ui"], wait_until="domcontentloaded")
+        page.get_by_text("Frame 1/", exact=False).first.wait_for(timeout=60_000)
+        page.get_by_text("UIQM original", exact=False).first.wait_for(timeout=60_000)
+        time.sleep(2.0)  # let the background image texture arrive and render
+        shot = ARTIFACTS / "dashboard.png"
+        page.screenshot(path=str(shot))
+        # step one frame forward through the GUI and see the readout follow
+        page.get_by_role("button", name="Next").click()
+        page.get_by_text("Frame 2/", exact=False).first.wait_for(timeout=30_000)
+        browser.close()
+    import cv2
+
+    img = cv2.imread(str(shot))[..., ::-1]
+    assert img is not None
+    # the viewport (left of the control panel) shows the underwater frame: many distinct colours,
+    # and blue/green dominate red as in the sample footage
+    view = img[100:700, 50:800].reshape(-1, 3).astype(int)
+    assert len(np.unique(view // 8, axis=0)) > 200
+    assert (view[:, 1] + view[:, 2]).mean() > 2 * view[:, 0].mean()
