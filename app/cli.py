@@ -16,6 +16,27 @@ cli = typer.Typer(name="seascope", help="SeaScope — underwater vision workstat
 eval_cli = typer.Typer(help="Metrics over folders (table + JSON).", no_args_is_help=True)
 cli.add_typer(eval_cli, name="eval")
 
+#: Sub-command groups other systems contribute: (module, attribute, name). Missing modules are skipped.
+PLUGINS = (
+    ("app.bench", "load", "bench"),
+    ("synth.cli", "synth_cli", "synth"),
+    ("app.inference.tune", "tune_cli", "tune"),
+)
+
+
+def _mount_plugins() -> None:
+    import importlib
+
+    for mod, attr, name in PLUGINS:
+        try:
+            obj = getattr(importlib.import_module(mod), attr)
+        except ModuleNotFoundError as exc:
+            if exc.name and mod.startswith(exc.name):
+                continue
+            raise
+        group = obj() if callable(obj) and not isinstance(obj, typer.Typer) else obj
+        cli.add_typer(group, name=name)
+
 IMAGE_EXT = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
 
 
@@ -221,6 +242,7 @@ def eval_saliency(
 
 
 def main() -> None:
+    _mount_plugins()
     try:
         cli()
     except KeyboardInterrupt:  # pragma: no cover

@@ -175,8 +175,9 @@ class MediaSource:
         n = len(self)
         if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or step < 1:
             raise MediaError(f"step must be an int >= 1, got {step!r}", BAD_PARAMETER)
-        if start < 0 or start > n:
-            raise MediaError(f"start {start} out of range [0, {n}]", BAD_PARAMETER)
+        if isinstance(start, bool) or not isinstance(start, (int, np.integer)) or start < 0:
+            raise MediaError(f"start must be an int >= 0, got {start!r}", BAD_PARAMETER)
+        # start at/after the end (e.g. resuming a finished job) simply yields nothing
         stop = n if stop is None else min(int(stop), n)
         return range(int(start), max(int(start), stop), int(step))
 
@@ -584,10 +585,13 @@ class VideoSource(MediaSource):
         self._cache: tuple[int, np.ndarray] | None = None
         try:
             info, first = self._probe(container_name)
-        except MediaError:
+        except BaseException as exc:
+            self._reset_cursor()
+            if isinstance(exc, MediaError):
+                raise
+            if isinstance(exc, (av.FFmpegError, OSError, ValueError, IndexError, KeyError)):
+                raise _av_error(path, exc) from exc
             raise
-        except (av.FFmpegError, OSError, ValueError, IndexError, KeyError, StopIteration) as exc:
-            raise _av_error(path, exc) from exc
         super().__init__(info, source_id)
         self._cache = (0, first)
 

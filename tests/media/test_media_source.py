@@ -114,6 +114,9 @@ def test_frames_iterator(clips):
         sub = list(src.frames(start=10, stop=70, step=7))
         assert [f.index for f in sub] == list(range(10, 70, 7))
         assert [decode_index(f.image) for f in sub] == list(range(10, 70, 7))
+        assert list(src.frames(start=N + 5)) == [] and list(src.frames(40, 40)) == []
+        with pytest.raises(MediaError):
+            list(src.frames(start=-1))
         # iterating does not disturb random access and vice versa
         it = src.frames(5)
         first = next(it)

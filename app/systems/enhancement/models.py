@@ -2,12 +2,27 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 from app.inference.card import ModelCard, OutputSpec
 from app.inference.classical import FunctionModel, image_function
 
 
+MEASURED = Path(__file__).with_name("measured.json")
+
+
+def _measured() -> dict:
+    try:
+        return json.loads(MEASURED.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
 def models():
     from app.systems.enhancement.classical import CLASSICAL
+
+    measured = _measured()
 
     for spec in CLASSICAL.values():
         card = ModelCard(
@@ -30,7 +45,7 @@ def models():
             ],
             params=dict(spec.params),
             training={"data": "none (non-learned algorithm)", "recipe": "none"},
-            metrics={},
+            metrics={**measured.get(spec.id, {}), "protocol": measured.get("_about", "")} if spec.id in measured else {},
             license="MIT (SeaScope implementation)",
             references=list(spec.references),
             dissertation="Ch. 5 'Experimental Validation' — classical baselines of the FUnIE-GAN comparison",
