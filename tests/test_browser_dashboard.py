@@ -89,9 +89,15 @@ def test_dashboard_player_shows_a_frame(server, tmp_path):
         time.sleep(2.0)  # let the background image texture arrive and render
         shot = ARTIFACTS / "dashboard.png"
         page.screenshot(path=str(shot))
-        # step one frame forward through the GUI and see the readout follow
+        # a second client gets its own player; stepping one does not move the other
+        other = browser.new_page(viewport={"width": 1000, "height": 700})
+        other.goto(server["ui"], wait_until="domcontentloaded")
+        other.get_by_text("Frame 1/", exact=False).first.wait_for(timeout=60_000)
         page.get_by_role("button", name="Next").click()
         page.get_by_text("Frame 2/", exact=False).first.wait_for(timeout=30_000)
+        time.sleep(1.0)
+        assert other.get_by_text("Frame 1/", exact=False).count() >= 1
+        assert other.get_by_text("Frame 2/", exact=False).count() == 0
         browser.close()
     import cv2
 

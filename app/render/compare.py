@@ -54,3 +54,23 @@ def label(img: np.ndarray, text: str, org: tuple[int, int] = (8, 22), scale: flo
     cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
     cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
     return out
+
+
+def fit_to_aspect(img: np.ndarray, aspect: float, fill: int = 12) -> tuple[np.ndarray, tuple[int, int]]:
+    """Pad `img` to width/height = `aspect` (centred, dark fill) so a viewport that stretches its
+    background keeps the picture undistorted. Returns the padded image and the (x, y) offset of the
+    original inside it (to map viewport clicks back to image pixels)."""
+    h, w = img.shape[:2]
+    if not np.isfinite(aspect) or aspect <= 0:
+        return img, (0, 0)
+    if w / h < aspect:  # viewport wider: pad left/right
+        W = int(round(h * aspect))
+        x0 = (W - w) // 2
+        out = np.full((h, W, 3), fill, np.uint8)
+        out[:, x0 : x0 + w] = img
+        return out, (x0, 0)
+    H = int(round(w / aspect))
+    y0 = (H - h) // 2
+    out = np.full((H, w, 3), fill, np.uint8)
+    out[y0 : y0 + h] = img
+    return out, (0, y0)

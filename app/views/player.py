@@ -18,7 +18,7 @@ import numpy as np
 from app.frames import Frame
 from app.media import open_media
 from app.pipeline.outputs import IMAGE_KINDS
-from app.render.compare import as_rgb, label, side_by_side, split_view
+from app.render.compare import as_rgb, fit_to_aspect, label, side_by_side, split_view
 
 VIEWS = ("split", "side-by-side", "processed", "original")
 SPEEDS = ("0.25", "0.5", "1", "2", "4")
@@ -43,18 +43,20 @@ class PlayerState:
 
 def compose(original: np.ndarray, processed: np.ndarray | None, view: str, split: float,
             names: tuple[str, str] = ("original", "processed")) -> np.ndarray:
-    """What the viewport shows for a view mode (pure; tested)."""
+    """What the viewport shows for a view mode (pure; tested). Labels sit in the bottom corners,
+    clear of the control panel and notifications."""
+    h = original.shape[0]
+    bottom = h - 10
     if processed is None or view == "original":
-        return label(original, names[0])
+        return label(original, names[0], org=(8, bottom))
     if view == "processed":
-        return label(as_rgb(processed), names[1])
+        p = as_rgb(processed)
+        return label(p, names[1], org=(8, p.shape[0] - 10))
     if view == "side-by-side":
-        sbs = side_by_side(original, processed)
-        sbs = label(sbs, names[0])
-        return label(sbs, names[1], org=(original.shape[1] + 12, 22))
-    out = split_view(original, processed, split)
-    out = label(out, names[0])
-    return label(out, names[1], org=(max(8, out.shape[1] - 10 * len(names[1]) - 20), 22))
+        sbs = label(side_by_side(original, processed), names[0], org=(8, bottom))
+        return label(sbs, names[1], org=(original.shape[1] + 12, bottom))
+    out = label(split_view(original, processed, split), names[0], org=(8, bottom))
+    return label(out, names[1], org=(max(8, out.shape[1] - 11 * len(names[1]) - 8), bottom))
 
 
 class Player:
@@ -221,7 +223,12 @@ class Player:
             if processed is not None and processed.ndim == 3:
                 uiqm["processed"] = q.predict(as_rgb(processed))["uiqm"]
         shown = compose(image, processed, st.view, st.split, ("original", pname or "processed"))
-        self.client.scene.set_background_image(shown, format="jpeg", jpeg_quality=85)
+        try:
+            aspect = float(self.client.camera.aspect)
+        except Exception:  # camera state not received yet
+            aspect = shown.shape[1] / shown.shape[0]
+        framed, self.offset = fit_to_aspect(shown, aspect)
+        self.client.scene.set_background_image(framed, format="jpeg", jpeg_quality=85)
         self.last_shown = {"index": idx, "image": shown, "timings": timings, "uiqm": uiqm, "decode_ms": decode_ms}
         self._hud(idx, len(src), src, timings, uiqm, decode_ms, scalars)
         return self.last_shown
