@@ -16,26 +16,36 @@ cli = typer.Typer(name="seascope", help="SeaScope — underwater vision workstat
 eval_cli = typer.Typer(help="Metrics over folders (table + JSON).", no_args_is_help=True)
 cli.add_typer(eval_cli, name="eval")
 
-#: Sub-command groups other systems contribute: (module, attribute, name). Missing modules are skipped.
+#: Commands other systems contribute: (module, attribute, name, kind). kind "group" = a typer.Typer
+#: mounted as a sub-command group, "loader" = a function returning one, "command" = a function
+#: registered as a single command. Modules that are not present are skipped.
 PLUGINS = (
-    ("app.bench", "load", "bench"),
-    ("synth.cli", "synth_cli", "synth"),
-    ("app.inference.tune", "tune_cli", "tune"),
+    ("app.bench", "load", "bench", "loader"),
+    ("synth.cli", "synth_cli", "synth", "group"),
+    ("app.inference.tune", "tune_cli", "tune", "group"),
+    ("app.importers.cli", "import_weights", "import-weights", "command"),
+    ("training.cli", "train", "train", "command"),
 )
 
 
 def _mount_plugins() -> None:
     import importlib
 
-    for mod, attr, name in PLUGINS:
+    if getattr(cli, "_plugins_mounted", False):
+        return
+    for mod, attr, name, kind in PLUGINS:
         try:
             obj = getattr(importlib.import_module(mod), attr)
         except ModuleNotFoundError as exc:
             if exc.name and mod.startswith(exc.name):
                 continue
             raise
-        group = obj() if callable(obj) and not isinstance(obj, typer.Typer) else obj
-        cli.add_typer(group, name=name)
+        if kind == "command":
+            cli.command(name=name)(obj)
+        else:
+            cli.add_typer(obj() if kind == "loader" else obj, name=name)
+    cli._plugins_mounted = True
+
 
 IMAGE_EXT = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
 
