@@ -151,6 +151,7 @@ def run(
     frames: bool = typer.Option(False, "--frames", help="videos: also write per-frame PNG folders"),
     step: int = typer.Option(1, min=1, help="videos: process every n-th frame"),
     max_frames: Optional[int] = typer.Option(None, min=1, help="videos: stop after this many frames"),
+    overlay: bool = typer.Option(False, "--overlay", help="videos: burn frame/time/scores/boxes into the MP4s"),
 ) -> None:
     from app.inference.base import ParamError
     from app.media import MediaError
@@ -163,7 +164,7 @@ def run(
         pipelines = Pipelines(_registry())
         pipelines.build(model, parse_kv(param, params))
         summary = run_on_path(pipelines, model, input, out_dir, parse_kv(param, params), frames=frames,
-                              step=step, max_frames=max_frames)
+                              step=step, max_frames=max_frames, overlay=overlay)
     except (UnknownPipeline, ParamError) as exc:
         fail(str(exc))
     except MediaError as exc:

@@ -122,3 +122,17 @@ def test_eval_classical_model_on_real_euvp():
     assert r.exit_code == 0, r.output
     res = json.loads(r.output.strip().splitlines()[-1])
     assert res["n"] == 11 and 10 < res["psnr"]["mean"] < 40 and 0 < res["ssim"]["mean"] <= 1
+
+
+def test_run_video_with_overlay_burns_hud(tmp_path):
+    clip = index_clip(tmp_path / "clip.mp4", n=4, size=(160, 96))
+    from app.media import open_media
+
+    assert invoke("run", "enhance-uiqm", clip, tmp_path / "plain").exit_code == 0
+    r = invoke("run", "enhance-uiqm", clip, tmp_path / "hud", "--overlay")
+    assert r.exit_code == 0, r.output
+    with open_media(tmp_path / "plain" / "clip.enhanced.mp4") as a, open_media(tmp_path / "hud" / "clip.enhanced.mp4") as b:
+        fa, fb = a.read(1).astype(int), b.read(1).astype(int)
+    top = abs(fa[:60, :100] - fb[:60, :100]).mean()
+    bottom = abs(fa[-20:, -40:] - fb[-20:, -40:]).mean()
+    assert top > 5 * (bottom + 0.5)  # text burned in the top-left corner only

@@ -40,6 +40,7 @@ class JobCreate(BaseModel):
     start: int = Field(default=0, ge=0, description="first frame index")
     stop: int | None = Field(default=None, ge=1, description="stop before this frame index")
     step: int = Field(default=1, ge=1, description="process every n-th frame")
+    overlay: bool = Field(default=False, description="burn frame/time/scores/boxes into the result videos")
 
 
 class JobPublic(BaseModel):

@@ -73,7 +73,7 @@ class JobService:
 
     # -- API ---------------------------------------------------------------------------------
     def create(self, media_id: str, pipeline: str, params: dict[str, Any] | None = None,
-               start: int = 0, stop: int | None = None, step: int = 1) -> JobRow:
+               start: int = 0, stop: int | None = None, step: int = 1, overlay: bool = False) -> JobRow:
         params = params or {}
         with self.db.session() as s:
             media = s.get(MediaRow, media_id)
@@ -90,7 +90,8 @@ class JobService:
             raise JobError("stop must be greater than start")
         n = len(range(start, stop, step))
         row = JobRow(id=new_id(), media_id=media_id, pipeline=pipeline, params=params, status="queued",
-                     frames_total=n, frames_done=0, start_frame=start, stop_frame=stop, step=step)
+                     frames_total=n, frames_done=0, start_frame=start, stop_frame=stop, step=step,
+                     options={"overlay": bool(overlay)})
         with self.db.session() as s:
             s.add(row)
         self.executor.submit(row.id)
@@ -214,8 +215,9 @@ class JobService:
         if cancel.is_set():
             return self._stop(job_id, done)
         self._set(job_id, frames_done=done)
+        overlay = bool((self.get(job_id).options or {}).get("overlay"))
         for name in sorted(image_outputs):
-            self._assemble_video(job_id, name, fps / step)
+            self._assemble_video(job_id, name, fps / step, overlay)
         self._set(job_id, status="done", frames_done=done, finished_at=utcnow())
 
     def _stop(self, job_id: str, done: int) -> None:
@@ -227,13 +229,20 @@ class JobService:
         else:  # server shutting down: stay resumable
             self._set(job_id, status="queued", frames_done=done)
 
-    def _assemble_video(self, job_id: str, output: str, fps: float) -> None:
+    def _assemble_video(self, job_id: str, output: str, fps: float, overlay: bool = False) -> None:
+        """One H.264 MP4 per image output, from the stored frames (overlays burned in on request)."""
         import cv2
+
+        from app.render.overlay import burn
 
         frames = sorted((self.root / job_id / "frames").glob(f"*/{output}.png"))
         if len(frames) < 2:
             return
+        rows = {r.frame_index: r for r in self.results(job_id, limit=10**9)} if overlay else {}
         with VideoWriter(self.root / job_id / f"{output}.mp4", fps=fps) as vw:
             for p in frames:
-                img = cv2.imread(str(p), cv2.IMREAD_COLOR)
-                vw.write(np.ascontiguousarray(img[..., ::-1]))
+                img = np.ascontiguousarray(cv2.imread(str(p), cv2.IMREAD_COLOR)[..., ::-1])
+                r = rows.get(int(p.parent.name))
+                if r is not None:
+                    img = burn(img, r.frame_index, r.timestamp, r.data.get("outputs", {}), r.data.get("timings_ms", {}))
+                vw.write(img)

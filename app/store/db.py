@@ -45,6 +45,7 @@ class JobRow(Base):
     media_id: Mapped[str] = mapped_column(String(32), ForeignKey("media.id"), index=True)
     pipeline: Mapped[str] = mapped_column(String(128))
     params: Mapped[dict] = mapped_column(JSON, default=dict)
+    options: Mapped[dict] = mapped_column(JSON, default=dict)
     status: Mapped[str] = mapped_column(String(16), index=True, default="queued")
     frames_total: Mapped[int] = mapped_column(Integer, default=0)
     frames_done: Mapped[int] = mapped_column(Integer, default=0)

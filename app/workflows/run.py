@@ -11,6 +11,7 @@ from app.media import VideoWriter, open_media, read_image, write_image
 from app.pipeline.outputs import split_outputs, to_uint8
 from app.pipeline.registry import Pipelines
 from app.render.compare import as_rgb
+from app.render.overlay import burn
 from app.store.files import atomic_write_json
 
 IMAGE_EXT = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
@@ -38,7 +39,9 @@ def _write_image_result(res, stem: str, out_dir: Path, only: set[str] | None) ->
 
 def run_on_path(pipelines: Pipelines, pid: str, src: Path, out_dir: Path, params: dict[str, Any], *,
                 frames: bool = False, step: int = 1, max_frames: int | None = None,
-                only_outputs: set[str] | None = None) -> dict[str, Any]:
+                only_outputs: set[str] | None = None, overlay: bool = False) -> dict[str, Any]:
+    """Run pipeline `pid` over `src`; `overlay` burns a HUD (frame, time, scores, latency) and any
+    boxes into the written videos."""
     out_dir.mkdir(parents=True, exist_ok=True)
     src = Path(src)
     if src.is_dir():
@@ -77,6 +80,8 @@ def run_on_path(pipelines: Pipelines, pid: str, src: Path, out_dir: Path, params
                         if only_outputs is not None and name not in only_outputs:
                             continue
                         img8 = as_rgb(to_uint8(img, res.specs[name].kind))
+                        if overlay:
+                            img8 = burn(img8, frame.index, frame.timestamp, data, res.timings_ms)
                         if name not in writers:
                             writers[name] = VideoWriter(out_dir / f"{src.stem}.{name}.mp4", fps=fps).__enter__()
                         writers[name].write(img8)

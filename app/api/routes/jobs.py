@@ -32,7 +32,7 @@ def _get(svc, job_id: str):
 @router.post("", status_code=202, response_model=JobPublic, dependencies=[WriteGuard],
              summary="Process a media item with a model or pipeline in the background")
 def create_job(body: JobCreate, svc: ServicesDep, response: Response):
-    row = svc.jobs.create(body.media_id, body.pipeline, body.params, body.start, body.stop, body.step)
+    row = svc.jobs.create(body.media_id, body.pipeline, body.params, body.start, body.stop, body.step, body.overlay)
     response.headers["Location"] = f"/v1/jobs/{row.id}"
     return public(svc, row)
 

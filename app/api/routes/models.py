@@ -11,6 +11,10 @@ router = APIRouter(prefix="/v1", tags=["models"])
 def _card(svc, card) -> dict:
     d = card.model_dump(mode="json")
     d["loaded"] = svc.registry.is_loaded(card.id)
+    d["runtime"] = None
+    if d["loaded"] and card.kind == "onnx":
+        runtime = getattr(svc.registry.get(card.id), "runtime", None)
+        d["runtime"] = runtime() if callable(runtime) else None
     return d
 
 
