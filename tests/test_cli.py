@@ -125,7 +125,7 @@ def test_eval_classical_model_on_real_euvp():
 
 
 def test_run_video_with_overlay_burns_hud(tmp_path):
-    clip = index_clip(tmp_path / "clip.mp4", n=4, size=(160, 96))
+    clip = index_clip(tmp_path / "clip.mp4", n=4, size=(320, 256))
     from app.media import open_media
 
     assert invoke("run", "enhance-uiqm", clip, tmp_path / "plain").exit_code == 0
@@ -133,6 +133,6 @@ def test_run_video_with_overlay_burns_hud(tmp_path):
     assert r.exit_code == 0, r.output
     with open_media(tmp_path / "plain" / "clip.enhanced.mp4") as a, open_media(tmp_path / "hud" / "clip.enhanced.mp4") as b:
         fa, fb = a.read(1).astype(int), b.read(1).astype(int)
-    top = abs(fa[:60, :100] - fb[:60, :100]).mean()
-    bottom = abs(fa[-20:, -40:] - fb[-20:, -40:]).mean()
-    assert top > 5 * (bottom + 0.5)  # text burned in the top-left corner only
+    left = abs(fa[:, :120] - fb[:, :120]).mean()
+    right = abs(fa[:, -60:] - fb[:, -60:]).mean()
+    assert left > 5 * (right + 0.5)  # HUD text burned along the left edge only
