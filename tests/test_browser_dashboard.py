@@ -98,7 +98,18 @@ def test_dashboard_player_shows_a_frame(server, tmp_path):
         time.sleep(1.0)
         assert other.get_by_text("Frame 1/", exact=False).count() >= 1
         assert other.get_by_text("Frame 2/", exact=False).count() == 0
+        # drag a box on the frame → the super-resolved RoI is pinned in the panel
+        page.mouse.move(300, 300)
+        page.mouse.down()
+        page.mouse.move(380, 360, steps=8)
+        page.mouse.move(420, 380, steps=8)
+        page.mouse.up()
+        page.get_by_text("RoI x=", exact=False).first.wait_for(timeout=30_000)
+        info = page.get_by_text("RoI x=", exact=False).first.inner_text()
+        time.sleep(1.0)
+        page.screenshot(path=str(ARTIFACTS / "dashboard-zoom.png"))
         browser.close()
+    assert "bicubic" in info or "srdrm" in info or "deep-sesr" in info
     import cv2
 
     img = cv2.imread(str(shot))[..., ::-1]

@@ -54,7 +54,8 @@ def test_every_model_runs_on_an_image(tmp_path, image_file):
         for o in card["outputs"]:
             if o["kind"] in ("image", "mask", "score_map"):
                 img = cv2.imread(str(out / f"scene.{o['name']}.png"))
-                assert img is not None and img.shape[:2] == (60, 80), (card["id"], o["name"])
+                k = card.get("scale", 1) if o["kind"] == "image" and card["task"] in ("superres", "sesr") and o["name"] != "enhanced_lr" else 1
+                assert img is not None and img.shape[:2] == (60 * k, 80 * k), (card["id"], o["name"])
             else:
                 assert o["name"] in record["outputs"], (card["id"], o["name"])
 
@@ -72,8 +73,9 @@ def test_every_model_runs_on_a_video(tmp_path):
         assert [e["frame_index"] for e in index["results"]] == list(range(6))
         for o in card["outputs"]:
             if o["kind"] == "image":
+                k = card.get("scale", 1) if card["task"] in ("superres", "sesr") and o["name"] != "enhanced_lr" else 1
                 with open_media(out / f"clip.{o['name']}.mp4") as src:
-                    assert len(src) == 6 and (src.info.width, src.info.height) == (96, 64)
+                    assert len(src) == 6 and (src.info.width, src.info.height) == (96 * k, 64 * k)
                 assert (out / "clip" / "000005" / f"{o['name']}.png").exists()
 
 

@@ -34,3 +34,24 @@ def test_compose_modes():
     assert compose(a, None, "split", 0.5).shape == (30, 40, 3)
     assert compose(a, b, "processed", 0.5)[28, 38].tolist() == [255, 255, 255]
     assert compose(a, b, "original", 0.5)[28, 38].tolist() == [0, 0, 0]
+
+
+def test_view_geometry_maps_viewport_to_frame_pixels():
+    from app.views.player import ViewGeometry
+
+    # 640×480 frame letterboxed into a 2:1 viewport → framed 960×480 with x0 = 160
+    g = ViewGeometry(960, 480, 160, 0, "split", 640, 480)
+    assert g.to_frame(0.5, 0.5) == (320.0, 240.0)
+    assert g.to_frame(0.0, 0.0) == (0.0, 0.0)  # in the padding: clipped to the frame
+    assert g.box((160 / 960, 0.25), (480 / 960, 0.75)) == (0, 120, 320, 240)
+    sbs = ViewGeometry(1284, 480, 0, 0, "side-by-side", 640, 480)
+    x, y = sbs.to_frame((644 + 100) / 1284, 0.5)
+    assert abs(x - 100.0) < 1e-6 and y == 240.0  # right half = same pixels
+
+
+def test_draw_roi_outlines_both_halves_side_by_side():
+    from app.views.player import draw_roi
+
+    shown = np.zeros((50, 2 * 60 + 4, 3), np.uint8)
+    out = draw_roi(shown, (10, 10, 20, 20), "side-by-side", 60)
+    assert out[10, 20].any() and out[10, 20 + 64].any() and not out[20, 20].any()

@@ -32,6 +32,7 @@ Loader = Callable[[], Predictor]
 BUILTIN_PROVIDERS = (
     "app.systems.enhancement.models:models",
     "app.systems.quality.models:models",
+    "app.systems.superres.bicubic:models",
 )
 SHIPPED_MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 

@@ -11,6 +11,7 @@ import viser
 from app.views.jobs_panel import JobsPanel
 from app.views.media_browser import MediaBrowser
 from app.views.player import Player
+from app.views.zoom import RoiZoom
 
 log = logging.getLogger(__name__)
 
@@ -23,6 +24,7 @@ class Dashboard:
         self.port = server.get_port()
         self.players: dict[int, Player] = {}
         self.panels: dict[int, JobsPanel] = {}
+        self.zooms: dict[int, RoiZoom] = {}
         self._stop = threading.Event()
         api = f"http://{services.settings.host}:{services.settings.api_port}"
 
@@ -32,6 +34,7 @@ class Dashboard:
             tabs = client.gui.add_tab_group()
             with tabs.add_tab("Player", icon="player-play"):
                 player = Player(client, self.svc, self.default_media)
+                self.zooms[client.client_id] = RoiZoom(client, self.svc, player)
             with tabs.add_tab("Media", icon="movie"):
                 MediaBrowser(client, self.svc, api, on_change=player.refresh_media)
             with tabs.add_tab("Jobs", icon="list-check"):
@@ -42,6 +45,7 @@ class Dashboard:
         def _(client: viser.ClientHandle) -> None:
             p = self.players.pop(client.client_id, None)
             self.panels.pop(client.client_id, None)
+            self.zooms.pop(client.client_id, None)
             if p is not None:
                 p.close()
 

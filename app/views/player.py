@@ -59,6 +59,47 @@ def compose(original: np.ndarray, processed: np.ndarray | None, view: str, split
     return label(out, names[1], org=(max(8, out.shape[1] - 11 * len(names[1]) - 8), bottom))
 
 
+def draw_roi(shown: np.ndarray, box: tuple[int, int, int, int], view: str, frame_w: int, gap: int = 4) -> np.ndarray:
+    """Outline the zoomed RoI (frame pixels) on the shown image; both halves in side-by-side."""
+    import cv2
+
+    out = shown.copy()
+    x, y, w, h = box
+    offsets = [0, frame_w + gap] if view == "side-by-side" else [0]
+    for dx in offsets:
+        cv2.rectangle(out, (x + dx, y), (x + dx + w, y + h), (255, 220, 0), 2)
+    return out
+
+
+@dataclass(frozen=True)
+class ViewGeometry:
+    """How the shown frame maps onto the viewport (for pointer → frame-pixel mapping)."""
+
+    framed_w: int
+    framed_h: int
+    x0: int
+    y0: int
+    view: str
+    frame_w: int
+    frame_h: int
+    gap: int = 4
+
+    def to_frame(self, u: float, v: float) -> tuple[float, float]:
+        """Viewport position (0..1, OpenCV convention) → frame pixel (x, y), clipped to the frame."""
+        x = u * self.framed_w - self.x0
+        y = v * self.framed_h - self.y0
+        if self.view == "side-by-side" and x >= self.frame_w + self.gap:
+            x -= self.frame_w + self.gap  # the right half shows the same pixels, processed
+        return float(np.clip(x, 0, self.frame_w)), float(np.clip(y, 0, self.frame_h))
+
+    def box(self, a: tuple[float, float], b: tuple[float, float]) -> tuple[int, int, int, int]:
+        """Viewport rectangle corners → `(x, y, w, h)` in frame pixels."""
+        (x0, y0), (x1, y1) = self.to_frame(*a), self.to_frame(*b)
+        xa, xb = sorted((x0, x1))
+        ya, yb = sorted((y0, y1))
+        return int(round(xa)), int(round(ya)), max(1, int(round(xb - xa))), max(1, int(round(yb - ya)))
+
+
 class Player:
     def __init__(self, client, services, default_media: str | None) -> None:
         self.client = client
@@ -69,6 +110,9 @@ class Player:
         self._run = None
         self._run_key: tuple | None = None
         self.last_shown: dict[str, Any] = {}
+        self.geometry: ViewGeometry | None = None
+        self.roi_box: tuple[int, int, int, int] | None = None
+        self.current: tuple[int, np.ndarray] | None = None
         self.build()
         self._thread = threading.Thread(target=self._loop, name=f"player-{client.client_id}", daemon=True)
         self._thread.start()
@@ -223,11 +267,16 @@ class Player:
             if processed is not None and processed.ndim == 3:
                 uiqm["processed"] = q.predict(as_rgb(processed))["uiqm"]
         shown = compose(image, processed, st.view, st.split, ("original", pname or "processed"))
+        if self.roi_box is not None:
+            shown = draw_roi(shown, self.roi_box, st.view, image.shape[1])
         try:
             aspect = float(self.client.camera.aspect)
         except Exception:  # camera state not received yet
             aspect = shown.shape[1] / shown.shape[0]
         framed, self.offset = fit_to_aspect(shown, aspect)
+        self.geometry = ViewGeometry(framed.shape[1], framed.shape[0], self.offset[0], self.offset[1],
+                                     st.view, image.shape[1], image.shape[0])
+        self.current = (idx, image)
         self.client.scene.set_background_image(framed, format="jpeg", jpeg_quality=85)
         self.last_shown = {"index": idx, "image": shown, "timings": timings, "uiqm": uiqm, "decode_ms": decode_ms}
         self._hud(idx, len(src), src, timings, uiqm, decode_ms, scalars)

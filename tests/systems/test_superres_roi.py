@@ -1,0 +1,28 @@
+import numpy as np
+import pytest
+
+from app.inference.registry import Registry
+from app.systems.superres.roi import choose_scale, pick_zoom_model, zoom_models
+
+
+def test_choose_scale_smallest_reaching_target():
+    assert choose_scale(200, 100, [2, 4, 8], target=256) == 2
+    assert choose_scale(100, 60, [2, 4, 8], target=256) == 4
+    assert choose_scale(20, 10, [2, 4, 8], target=256) == 8  # never enough: the largest
+    assert choose_scale(300, 300, [2, 4], target=256) == 2
+    with pytest.raises(ValueError):
+        choose_scale(10, 10, [])
+
+
+def test_learned_models_preferred_over_bicubic():
+    ids = ["bicubic-2x", "bicubic-4x", "bicubic-8x", "srdrm-4x", "deep-sesr-2x"]
+    assert zoom_models(ids) == {2: "deep-sesr-2x", 4: "srdrm-4x", 8: "bicubic-8x"}
+    assert pick_zoom_model(ids, 100, 50) == ("srdrm-4x", 4)
+
+
+def test_bicubic_models_exact_scale():
+    reg = Registry()
+    img = np.random.default_rng(0).integers(0, 255, (13, 17, 3)).astype(np.uint8)
+    for s in (2, 3, 4, 8):
+        out = reg.get(f"bicubic-{s}x").predict(img)["sr"]
+        assert out.shape == (13 * s, 17 * s, 3)
