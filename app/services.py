@@ -10,6 +10,7 @@ from app.core.config import Settings
 from app.inference.registry import Registry
 from app.pipeline.jobs import JobService
 from app.pipeline.registry import Pipelines
+from app.pipeline.streams import StreamManager
 from app.store.db import Database
 from app.store.media import MediaStore
 
@@ -26,6 +27,8 @@ class Services:
     pipelines: Pipelines
     media: MediaStore
     jobs: JobService
+    streams: StreamManager
+    recorders: dict
 
     @classmethod
     def create(cls, settings: Settings, start_jobs: bool = True) -> Services:
@@ -35,9 +38,11 @@ class Services:
         pipelines = Pipelines(registry)
         media = MediaStore(db, settings.data_dir, settings.max_upload_bytes)
         jobs = JobService(db, pipelines, settings.data_dir, workers=settings.job_workers)
-        svc = cls(settings, db, registry, pipelines, media, jobs)
+        streams = StreamManager(db, pipelines, stall_s=settings.stream_stall_s)
+        svc = cls(settings, db, registry, pipelines, media, jobs, streams, {})
         if start_jobs:
             jobs.recover()
+            streams.restore()
         return svc
 
     def ensure_sample_media(self) -> str | None:
@@ -54,6 +59,25 @@ class Services:
             row = self.media.ingest_file(Path(path))
         return row.id
 
+    def start_recording(self, stream_id: str, overlay: bool = True):
+        from app.pipeline.recording import Recorder
+
+        st = self.streams.get(stream_id)
+        if st is None:
+            return None
+        if stream_id in self.recorders:
+            return self.recorders[stream_id]
+        rec = Recorder(st, self.settings.data_dir / "recordings", self.db, overlay=overlay)
+        self.recorders[stream_id] = rec
+        return rec
+
+    def stop_recording(self, stream_id: str) -> dict | None:
+        rec = self.recorders.pop(stream_id, None)
+        return None if rec is None else rec.stop(self.media)
+
     def close(self) -> None:
+        for sid in list(self.recorders):
+            self.stop_recording(sid)
+        self.streams.shutdown()
         self.jobs.shutdown()
         self.db.dispose()

@@ -45,8 +45,13 @@ class Settings(BaseSettings):
     cors_origins: list[str] = Field(default_factory=list)
     models_dir: Path | None = Field(default=None, description="user models folder (ONNX + card.json)")
     intra_op_threads: int = Field(default_factory=physical_cores, ge=1)
+    backend: str = Field(default="auto", description="inference backend: auto | onnxruntime | openvino "
+                         "(optionally ':fp32' / ':bf16' / ':int8'); auto = fastest meeting the card's fidelity floor")
+    backend_pins: dict[str, str] = Field(default_factory=dict, description="per model id → backend, e.g. "
+                                         '{"funie-gan": "openvino:bf16"} (env: SEASCOPE_BACKEND_PINS as JSON)')
     job_workers: int = Field(default=1, ge=1, le=16)
     dashboard: bool = True
+    stream_stall_s: float = Field(default=2.0, gt=0, description="a live stream silent this long reconnects")
     sample_media: Path | None = Field(default=None, description="footage the dashboard opens on")
 
     @field_validator("api_token")

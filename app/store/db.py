@@ -71,6 +71,36 @@ class ResultRow(Base):
     data: Mapped[dict] = mapped_column(JSON)
 
 
+class StreamRow(Base):
+    """A live stream definition; active ones restart with the server."""
+
+    __tablename__ = "streams"
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    url: Mapped[str] = mapped_column(String(2048))
+    pipeline: Mapped[str] = mapped_column(String(128))
+    params: Mapped[dict] = mapped_column(JSON, default=dict)
+    active: Mapped[bool] = mapped_column(default=True)
+    created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=utcnow)
+    stopped_at: Mapped[dt.datetime | None] = mapped_column(DateTime, nullable=True)
+
+
+class RecordingRow(Base):
+    """A recording of a stream: the MP4 (registered as media) + its per-frame sidecar."""
+
+    __tablename__ = "recordings"
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    stream_id: Mapped[str] = mapped_column(String(32), index=True)
+    media_id: Mapped[str | None] = mapped_column(String(32), ForeignKey("media.id"), nullable=True, index=True)
+    folder: Mapped[str] = mapped_column(String(1024))
+    status: Mapped[str] = mapped_column(String(16), default="recording")
+    frames: Mapped[int] = mapped_column(Integer, default=0)
+    fps: Mapped[float] = mapped_column(Float, default=15.0)
+    created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=utcnow)
+    finished_at: Mapped[dt.datetime | None] = mapped_column(DateTime, nullable=True)
+
+
 def make_engine(url: str) -> Engine:
     kwargs: dict = {}
     if url.startswith("sqlite"):

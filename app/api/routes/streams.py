@@ -1,0 +1,169 @@
+"""Live streams: create/list/inspect/delete, MJPEG re-publish, snapshot, recording."""
+
+from __future__ import annotations
+
+import asyncio
+from typing import Any
+
+from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi.responses import FileResponse, StreamingResponse
+from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy import select
+
+from app.api.deps import ServicesDep, WriteGuard
+from app.media import encode_jpeg
+from app.render.compare import as_rgb
+from app.render.overlay import burn
+from app.store.db import RecordingRow
+
+router = APIRouter(prefix="/v1", tags=["streams"])
+BOUNDARY = "seascopeframe"
+
+
+class StreamCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    url: str = Field(description="rtsp://…, udp://@:5600, rtp://…, http(s)://… (MJPEG), /dev/video0 or a file path")
+    pipeline: str = Field(description="model or pipeline id applied to every processed frame")
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
+def _get(svc, sid: str):
+    st = svc.streams.get(sid)
+    if st is None:
+        raise HTTPException(404, f"stream {sid!r} not found")
+    return st
+
+
+@router.post("/streams", status_code=201, dependencies=[WriteGuard], summary="Start ingesting and processing a live stream")
+def create_stream(body: StreamCreate, svc: ServicesDep, response: Response) -> dict:
+    st = svc.streams.create(body.url, body.pipeline, body.params)
+    response.headers["Location"] = f"/v1/streams/{st.id}"
+    return st.status()
+
+
+@router.get("/streams", summary="Running streams")
+def list_streams(svc: ServicesDep) -> dict:
+    data = [s.status() for s in svc.streams.list()]
+    return {"data": data, "count": len(data)}
+
+
+@router.get("/streams/{sid}", summary="State, fps, latency percentiles (capture → processed), per-stage timings")
+def get_stream(sid: str, svc: ServicesDep) -> dict:
+    st = _get(svc, sid)
+    out = st.status()
+    rec = svc.recorders.get(sid)
+    out["recording"] = None if rec is None else {"id": rec.id, "frames": len(rec.entries)}
+    return out
+
+
+@router.delete("/streams/{sid}", status_code=204, dependencies=[WriteGuard], summary="Stop a stream")
+def delete_stream(sid: str, svc: ServicesDep):
+    _get(svc, sid)
+    svc.stop_recording(sid)
+    svc.streams.delete(sid)
+    return Response(status_code=204)
+
+
+def _frame_jpeg(p, overlay: bool, raw: bool) -> bytes:
+    img = as_rgb(p.raw if raw or p.display is None else p.display)
+    if overlay:
+        img = burn(img, p.seq, p.result.timestamp, {**p.data, "latency_ms": p.latency_ms}, p.result.timings_ms)
+    return encode_jpeg(img, 80)
+
+
+@router.get("/streams/{sid}/snapshot.jpg", summary="The newest processed frame as JPEG",
+            responses={200: {"content": {"image/jpeg": {}}}})
+def snapshot(sid: str, svc: ServicesDep, overlay: bool = False, raw: bool = False):
+    st = _get(svc, sid)
+    p = st.latest or st.wait_newer(0, timeout=3.0)
+    if p is None:
+        raise HTTPException(409, f"stream {sid!r} has no processed frame yet (state {st.state})")
+    return Response(_frame_jpeg(p, overlay, raw), media_type="image/jpeg", headers={"X-Seq": str(p.seq)})
+
+
+@router.get("/streams/{sid}/mjpeg", summary="Processed output re-published as MJPEG (multipart/x-mixed-replace)",
+            responses={200: {"content": {f"multipart/x-mixed-replace; boundary={BOUNDARY}": {}}}})
+async def mjpeg(sid: str, svc: ServicesDep, overlay: bool = True, raw: bool = False,
+                max_frames: int | None = Query(None, ge=1, description="end after this many frames (tests)")):
+    st = _get(svc, sid)
+
+    async def gen():
+        seq, n = 0, 0
+        loop = asyncio.get_running_loop()
+        while st.state != "stopped":
+            p = await loop.run_in_executor(None, st.wait_newer, seq, 1.0)
+            if p is None:
+                continue
+            seq = p.seq
+            body = _frame_jpeg(p, overlay, raw)
+            yield (f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(body)}\r\n"
+                   f"X-Seq: {p.seq}\r\n\r\n").encode() + body + b"\r\n"
+            n += 1
+            if max_frames is not None and n >= max_frames:
+                return
+
+    return StreamingResponse(gen(), media_type=f"multipart/x-mixed-replace; boundary={BOUNDARY}")
+
+
+class RecordingCreate(BaseModel):
+    overlay: bool = True
+
+
+@router.post("/streams/{sid}/recording", status_code=201, dependencies=[WriteGuard],
+             summary="Start recording (MP4 with overlays + per-frame sidecar)")
+def start_recording(sid: str, svc: ServicesDep, body: RecordingCreate | None = None) -> dict:
+    _get(svc, sid)
+    if sid in svc.recorders:
+        raise HTTPException(409, f"stream {sid!r} is already recording ({svc.recorders[sid].id})")
+    rec = svc.start_recording(sid, overlay=(body or RecordingCreate()).overlay)
+    return {"id": rec.id, "stream_id": sid, "status": "recording"}
+
+
+@router.delete("/streams/{sid}/recording", dependencies=[WriteGuard], summary="Stop recording; the MP4 becomes media")
+def stop_recording(sid: str, svc: ServicesDep) -> dict:
+    _get(svc, sid)
+    out = svc.stop_recording(sid)
+    if out is None:
+        raise HTTPException(409, f"stream {sid!r} is not recording")
+    return out
+
+
+def _rec_public(r: RecordingRow) -> dict:
+    base = f"/v1/recordings/{r.id}"
+    return {"id": r.id, "stream_id": r.stream_id, "media_id": r.media_id, "status": r.status, "frames": r.frames,
+            "fps": r.fps, "created_at": r.created_at, "finished_at": r.finished_at,
+            "links": {"video": f"{base}/recording.mp4", "sidecar": f"{base}/sidecar.json", "csv": f"{base}/results.csv"}}
+
+
+@router.get("/recordings", summary="Recordings, newest first")
+def list_recordings(svc: ServicesDep) -> dict:
+    with svc.db.session() as s:
+        rows = list(s.scalars(select(RecordingRow).order_by(RecordingRow.created_at.desc())))
+    return {"data": [_rec_public(r) for r in rows], "count": len(rows)}
+
+
+@router.get("/recordings/{rid}", summary="One recording")
+def get_recording(rid: str, svc: ServicesDep) -> dict:
+    with svc.db.session() as s:
+        r = s.get(RecordingRow, rid)
+    if r is None:
+        raise HTTPException(404, f"recording {rid!r} not found")
+    return _rec_public(r)
+
+
+@router.get("/recordings/{rid}/{name}", summary="recording.mp4, sidecar.json or results.csv")
+def get_recording_file(rid: str, name: str, svc: ServicesDep):
+    if name not in ("recording.mp4", "sidecar.json", "results.csv"):
+        raise HTTPException(404, f"no file {name!r}")
+    with svc.db.session() as s:
+        r = s.get(RecordingRow, rid)
+    if r is None:
+        raise HTTPException(404, f"recording {rid!r} not found")
+    from pathlib import Path
+
+    p = Path(r.folder) / name
+    if not p.is_file():
+        raise HTTPException(409, f"{name} is not written yet (status {r.status})")
+    media = {"recording.mp4": "video/mp4", "sidecar.json": "application/json", "results.csv": "text/csv"}[name]
+    return FileResponse(p, media_type=media)
