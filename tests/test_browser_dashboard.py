@@ -119,3 +119,49 @@ def test_dashboard_player_shows_a_frame(server, tmp_path):
     view = img[100:700, 50:800].reshape(-1, 3).astype(int)
     assert len(np.unique(view // 8, axis=0)) > 200
     assert (view[:, 1] + view[:, 2]).mean() > 2 * view[:, 0].mean()
+
+
+def test_pilot_view_live_stream_updates_and_zooms(server):
+    """Connect to the dashboard while a live MJPEG stream runs: frames update, a drag zooms."""
+    from playwright.sync_api import sync_playwright
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from live_fixtures import MjpegServer
+
+    src = MjpegServer(fps=15).start()
+    try:
+        r = httpx.post(f"{server['api']}/v1/streams", json={"url": src.url, "pipeline": "gw-clahe"}, timeout=10)
+        assert r.status_code == 201, r.text
+        sid = r.json()["id"]
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu",
+                                        "--disable-background-networking", "--disable-component-update",
+                                        "--disable-sync", "--no-first-run", "--disable-quic"])
+            page = browser.new_page(viewport={"width": 1400, "height": 800})
+            page.goto(server["ui"], wait_until="domcontentloaded")
+            page.get_by_text("Frame 1/", exact=False).first.wait_for(timeout=60_000)
+            # open the Source dropdown and pick the live stream
+            page.get_by_role("combobox", name="Source").click()
+            page.get_by_role("option", name=f"● live · {sid}", exact=False).first.click()
+            page.get_by_text("capture→processed", exact=False).first.wait_for(timeout=30_000)
+            time.sleep(1.0)
+            a = page.screenshot(path=str(ARTIFACTS / "pilot-live-1.png"))
+            time.sleep(1.5)
+            b = page.screenshot(path=str(ARTIFACTS / "pilot-live-2.png"))
+            page.mouse.move(300, 300)
+            page.mouse.down()
+            page.mouse.move(400, 380, steps=10)
+            page.mouse.up()
+            page.get_by_text("RoI x=", exact=False).first.wait_for(timeout=30_000)
+            page.screenshot(path=str(ARTIFACTS / "pilot-live-zoom.png"))
+            browser.close()
+        import cv2
+
+        ia = cv2.imdecode(np.frombuffer(a, np.uint8), 1)[50:750, 170:1000].astype(int)
+        ib = cv2.imdecode(np.frombuffer(b, np.uint8), 1)[50:750, 170:1000].astype(int)
+        assert abs(ia - ib).mean() > 1.0  # the live frame changed between the two screenshots
+        st = httpx.get(f"{server['api']}/v1/streams/{sid}").json()
+        assert st["state"] == "running" and st["frames_processed"] > 10
+    finally:
+        httpx.delete(f"{server['api']}/v1/streams/{sid}")
+        src.stop()

@@ -54,6 +54,12 @@ class Dashboard:
 
     def _tick(self) -> None:
         while not self._stop.wait(1.0):
+            for player in list(self.players.values()):
+                try:
+                    if player.gui_media.options != tuple(player._source_options()):
+                        player.refresh_media()  # new uploads, recordings and streams appear by themselves
+                except Exception:
+                    log.debug("source refresh failed", exc_info=True)
             for panel in list(self.panels.values()):
                 try:
                     panel.refresh()

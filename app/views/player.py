@@ -19,8 +19,10 @@ from app.frames import Frame
 from app.media import open_media
 from app.pipeline.outputs import IMAGE_KINDS
 from app.render.compare import as_rgb, fit_to_aspect, label, side_by_side, split_view
+from app.views.timeline import Timeline
 
 VIEWS = ("split", "side-by-side", "processed", "original")
+LIVE = "● live"
 SPEEDS = ("0.25", "0.5", "1", "2", "4")
 NONE = "(none)"
 
@@ -28,6 +30,7 @@ NONE = "(none)"
 @dataclass
 class PlayerState:
     media_id: str | None = None
+    live_id: str | None = None
     pipeline: str = NONE
     output: str | None = None
     view: str = "split"
@@ -114,6 +117,7 @@ class Player:
         self.roi_box: tuple[int, int, int, int] | None = None
         self.current: tuple[int, np.ndarray] | None = None
         self.build()
+        self.load_timeline()
         self._thread = threading.Thread(target=self._loop, name=f"player-{client.client_id}", daemon=True)
         self._thread.start()
 
@@ -121,15 +125,15 @@ class Player:
     def build(self) -> None:
         gui = self.client.gui
         st = self.state
-        media = self.svc.media.list()
-        media_opts = [f"{m.id} · {m.filename}" for m in media] or [NONE]
+        media_opts = self._source_options()
         initial = next((o for o in media_opts if o.startswith(str(st.media_id))), media_opts[0])
-        st.media_id = initial.split(" · ")[0] if initial != NONE else None
+        self._select(initial)
         pipelines = [NONE] + [p for p in self.svc.pipelines.ids()]
         st.pipeline = "gw-clahe" if "gw-clahe" in pipelines else NONE
 
         with gui.add_folder("Player"):
-            self.gui_media = gui.add_dropdown("Media", media_opts, initial_value=initial)
+            self.gui_media = gui.add_dropdown("Source", media_opts, initial_value=initial,
+                                              hint="recorded media, or a live stream (● live)")
             self.gui_pipeline = gui.add_dropdown("Pipeline", pipelines, initial_value=st.pipeline,
                                                  hint="model or pipeline applied to each frame")
             self.gui_output = gui.add_dropdown("Output", ["(auto)"], initial_value="(auto)")
@@ -144,13 +148,62 @@ class Player:
             self.gui_status = gui.add_markdown("…")
             self.gui_timings = gui.add_markdown("")
 
+        with gui.add_folder("Live", expand_by_default=False):
+            self.gui_url = gui.add_text("Stream URL", "", hint="rtsp://…, udp://@:5600, http://…/mjpeg, /dev/video0")
+            self.gui_add = gui.add_button("Add stream (uses the selected pipeline)", icon="plus")
+            with gui.add_folder("Capture", expand_by_default=True):
+                self.gui_snapshot = gui.add_button("Snapshot", icon="camera")
+                self.gui_record = gui.add_button("Record", icon="player-record", color="red")
+            self.gui_live = gui.add_markdown("_Select a ● live source to see its state and latency._")
+        self.timeline = Timeline(gui, self.seek)
+
         @self.gui_media.on_update
         def _(_e) -> None:
-            with st.lock:
-                st.media_id = None if self.gui_media.value == NONE else self.gui_media.value.split(" · ")[0]
-                st.index, st.dirty = 0, True
+            self._select(self.gui_media.value)
             self.gui_frame.max = max(1, self._frame_count() - 1)
             self.gui_frame.value = 0
+            for h in (self.gui_frame, self.gui_play, self.gui_steps, self.gui_speed):
+                h.visible = st.live_id is None  # a live source has no seekable timeline
+            self.load_timeline()
+
+        @self.gui_add.on_click
+        def _(_e) -> None:
+            url = self.gui_url.value.strip()
+            try:
+                if st.pipeline == NONE:
+                    raise ValueError("choose a pipeline first")
+                stream = self.svc.streams.create(url, st.pipeline, {})
+            except (ValueError, KeyError) as exc:
+                self.gui_live.content = f"⚠️ {exc}"
+                return
+            self.refresh_media()
+            self.gui_media.value = next(o for o in self.gui_media.options if stream.id in o)
+
+        @self.gui_snapshot.on_click
+        def _(event) -> None:
+            shown = self.last_shown.get("image")
+            if shown is None:
+                return
+            from app.media import encode_png
+
+            name = f"seascope-{self.last_shown.get('index', 0):06d}.png"
+            event.client.send_file_download(name, encode_png(shown))
+
+        @self.gui_record.on_click
+        def _(_e) -> None:
+            sid = st.live_id
+            if sid is None:
+                self.gui_live.content = "⚠️ recording needs a ● live source"
+                return
+            if sid in self.svc.recorders:
+                out = self.svc.stop_recording(sid)
+                self.gui_record.label = "Record"
+                self.gui_live.content = f"Saved recording `{out['id']}` ({out['frames']} frames) as media `{out['media_id']}`."
+                self.refresh_media()
+            else:
+                rec = self.svc.start_recording(sid)
+                self.gui_record.label = f"Stop recording {rec.id}"
+
 
         @self.gui_pipeline.on_update
         def _(_e) -> None:
@@ -208,15 +261,44 @@ class Player:
             with st.lock:
                 st.uiqm, st.dirty = bool(self.gui_uiqm.value), True
 
+    def _source_options(self) -> list[str]:
+        live = [f"{LIVE} · {s.id} · {s.url[-40:]}" for s in self.svc.streams.list()]
+        media = [f"{m.id} · {m.filename}" for m in self.svc.media.list()]
+        return live + media or [NONE]
+
+    def _select(self, option: str) -> None:
+        st = self.state
+        with st.lock:
+            if option.startswith(LIVE):
+                st.live_id, st.media_id = option.split(" · ")[1], None
+            else:
+                st.live_id, st.media_id = None, (None if option == NONE else option.split(" · ")[0])
+            st.index, st.dirty = 0, True
+
     def refresh_media(self) -> None:
-        opts = [f"{m.id} · {m.filename}" for m in self.svc.media.list()] or [NONE]
+        opts = self._source_options()
         self.gui_media.options = opts
         if self.gui_media.value not in opts:
             self.gui_media.value = opts[0]
 
+    def seek(self, index: int) -> None:
+        with self.state.lock:
+            self.state.playing = False
+            self.state.index, self.state.dirty = int(index), True
+        self.gui_frame.value = int(index)
+
+    def load_timeline(self) -> None:
+        """Per-frame results for the current media: its recording sidecar, else its latest finished job."""
+        mid = self.state.media_id
+        records, source = results_for_media(self.svc, mid) if mid else ([], "")
+        ev = self.timeline.set_records(records, self._frame_count(), source)
+        self.gui_frame.marks = tuple((f, t.split(": ", 1)[-1][:10]) for t, f in ev[:12]) or None
+
     # -- work --------------------------------------------------------------------------------
     def _source(self):
         mid = self.state.media_id
+        if mid is None and self.state.live_id is not None:
+            return None
         if mid != self._src_id:
             if self._src is not None:
                 self._src.close()
@@ -266,6 +348,15 @@ class Player:
             uiqm["original"] = q.predict(image)["uiqm"]
             if processed is not None and processed.ndim == 3:
                 uiqm["processed"] = q.predict(as_rgb(processed))["uiqm"]
+        shown = self._show(idx, image, processed, pname)
+        self.last_shown = {"index": idx, "image": shown, "timings": timings, "uiqm": uiqm, "decode_ms": decode_ms}
+        self._hud(idx, len(src), src, timings, uiqm, decode_ms, scalars)
+        self.timeline.set_playhead(idx)
+        return self.last_shown
+
+    def _show(self, idx: int, image: np.ndarray, processed: np.ndarray | None, pname: str | None) -> np.ndarray:
+        """Compose, outline the zoomed RoI, letterbox to the viewport and send; remember the geometry."""
+        st = self.state
         shown = compose(image, processed, st.view, st.split, ("original", pname or "processed"))
         if self.roi_box is not None:
             shown = draw_roi(shown, self.roi_box, st.view, image.shape[1])
@@ -273,14 +364,32 @@ class Player:
             aspect = float(self.client.camera.aspect)
         except Exception:  # camera state not received yet
             aspect = shown.shape[1] / shown.shape[0]
-        framed, self.offset = fit_to_aspect(shown, aspect)
-        self.geometry = ViewGeometry(framed.shape[1], framed.shape[0], self.offset[0], self.offset[1],
+        framed, offset = fit_to_aspect(shown, aspect)
+        self.geometry = ViewGeometry(framed.shape[1], framed.shape[0], offset[0], offset[1],
                                      st.view, image.shape[1], image.shape[0])
         self.current = (idx, image)
         self.client.scene.set_background_image(framed, format="jpeg", jpeg_quality=85)
-        self.last_shown = {"index": idx, "image": shown, "timings": timings, "uiqm": uiqm, "decode_ms": decode_ms}
-        self._hud(idx, len(src), src, timings, uiqm, decode_ms, scalars)
-        return self.last_shown
+        return shown
+
+    def render_live(self, p, stream) -> None:
+        """Show the newest processed frame of a live stream with its latency HUD."""
+        raw = p.raw
+        if stream.state != "running":  # say so on the last good frame instead of a black screen
+            raw = label(raw, f"{stream.state.upper()}...", org=(8, 28), scale=0.9)
+        shown = self._show(p.seq, raw, p.display, p.display_name)
+        self.last_shown = {"index": p.seq, "image": shown, "timings": p.result.timings_ms}
+        s = stream.status()
+        lat = s["latency_ms"]
+        rec = self.svc.recorders.get(stream.id)
+        self.gui_status.content = (f"**{s['state']}** · {s['kind']} · in {s['fps_in']:.1f} fps · processed "
+                                   f"**{s['fps']:.1f} fps** · dropped {s['frames_dropped']}"
+                                   + (f" · ⏺ recording {len(rec.entries)} frames" if rec else ""))
+        rows = [f"| capture→processed p50/p95/p99 | {lat['p50']} / {lat['p95']} / {lat['p99']} ms |"]
+        rows += [f"| {k} | {v:.1f} ms |" for k, v in p.result.timings_ms.items()]
+        rows += [f"| {k} | {v:.4g} |" for k, v in p.data.items() if isinstance(v, (int, float)) and not isinstance(v, bool)]
+        self.gui_timings.content = "| stage | value |\n|---|---|\n" + "\n".join(rows)
+        self.gui_live.content = f"`{s['url']}` · reconnects {s['reconnects']}" + (
+            f" · last error: {s['last_error']}" if s["last_error"] else "")
 
     def _hud(self, idx: int, n: int, src, timings: dict, uiqm: dict, decode_ms: float, scalars: dict) -> None:
         info = src.info
@@ -301,8 +410,24 @@ class Player:
         st = self.state
         last_tick = time.perf_counter()
         shown_times: list[float] = []
+        live_seq = 0
         while not st.stop:
             try:
+                if st.live_id is not None:
+                    stream = self.svc.streams.get(st.live_id)
+                    if stream is None:
+                        self.gui_status.content = "⚠️ stream stopped"
+                        time.sleep(0.5)
+                        continue
+                    p = stream.wait_newer(live_seq, timeout=0.5)
+                    if p is not None:
+                        live_seq = p.seq
+                        self.render_live(p, stream)
+                    elif stream.latest is not None and stream.state != "running":
+                        self.render_live(stream.latest, stream)
+                        time.sleep(0.5)
+                    continue
+                live_seq = 0
                 if st.playing:
                     src = self._source()
                     if src is not None:
@@ -335,3 +460,27 @@ class Player:
         self.state.stop = True
         if self._src is not None:
             self._src.close()
+
+
+def results_for_media(svc, media_id: str) -> tuple[list[dict[str, Any]], str]:
+    """Per-frame records for a media item: a recording's sidecar, else its latest finished job."""
+    import json
+    from pathlib import Path
+
+    from sqlalchemy import select
+
+    from app.store.db import JobRow, RecordingRow
+
+    with svc.db.session() as s:
+        rec = s.scalars(select(RecordingRow).where(RecordingRow.media_id == media_id)
+                        .order_by(RecordingRow.created_at.desc())).first()
+        job = s.scalars(select(JobRow).where(JobRow.media_id == media_id, JobRow.status == "done")
+                        .order_by(JobRow.finished_at.desc())).first()
+    if rec is not None and (Path(rec.folder) / "sidecar.json").is_file():
+        data = json.loads((Path(rec.folder) / "sidecar.json").read_text())
+        return data.get("results", []), f"recording `{rec.id}` ({data.get('pipeline')})"
+    if job is not None:
+        rows = svc.jobs.results(job.id, limit=100000)
+        return ([{"frame_index": r.frame_index, "timestamp": r.timestamp, "outputs": r.data.get("outputs", {})}
+                 for r in rows], f"job `{job.id}` ({job.pipeline})")
+    return [], ""
