@@ -25,6 +25,7 @@ PLUGINS = (
     ("app.inference.tune", "tune_cli", "tune", "group"),
     ("app.importers.cli", "import_weights", "import-weights", "command"),
     ("training.cli", "train", "train", "command"),
+    ("app.systems.gestures.cli", "gestures_cli", "gestures", "group"),
 )
 
 
@@ -174,14 +175,19 @@ def run(
 
 @cli.command("sample-media")
 def sample_media(out: Path = typer.Option(Path("sample_media"), help="output folder"),
-                 seconds: float = typer.Option(12.0, min=1.0), seed: int = typer.Option(0)) -> None:
-    """Generate the project's own ROV-like sample footage (deterministic for a seed)."""
+                 seconds: float = typer.Option(12.0, min=1.0), seed: int = typer.Option(0),
+                 quick: bool = typer.Option(False, "--quick", help="only the procedural clip and stills")) -> None:
+    """Generate the project's own sample footage (deterministic for a seed): the quick procedural
+    ROV clip + stills, and the data engine's physics-based reef dive, stereo clip and multi-view set."""
     from synth.sample_clip import render_sample_clip, render_sample_images
+    from synth.sample_media import render_sample_media
 
     out.mkdir(parents=True, exist_ok=True)
     clip = render_sample_clip(out / "rov_sample.mp4", seconds=seconds, seed=seed)
     render_sample_images(out / "stills", seed=seed)
-    typer.echo(f"wrote {clip} and {out / 'stills'}")
+    if not quick:
+        render_sample_media(out, seed=seed)
+    typer.echo(f"wrote {clip}, {out / 'stills'}" + ("" if quick else ", reef_dive.mp4, stereo/, multiview/"))
 
 
 def _print_table(title: str, rows: list[tuple[str, str]]) -> None:

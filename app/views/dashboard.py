@@ -39,6 +39,13 @@ class Dashboard:
                 MediaBrowser(client, self.svc, api, on_change=player.refresh_media)
             with tabs.add_tab("Jobs", icon="list-check"):
                 self.panels[client.client_id] = JobsPanel(client, self.svc, player)
+            with tabs.add_tab("Synthetic", icon="cube"):
+                try:
+                    from app.views import synthetic
+
+                    synthetic.build(client, client.gui)
+                except ImportError as exc:  # the data engine's extras (embreex) are not installed
+                    client.gui.add_markdown(f"Synthetic preview unavailable: {exc}")
             self.players[client.client_id] = player
 
         @server.on_client_disconnect

@@ -1,0 +1,2 @@
+"""Procedural scene content: meshes (``mesh``), static objects (``objects``), divers (``diver``)
+and whole worlds (``world``)."""
