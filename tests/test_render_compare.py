@@ -55,3 +55,34 @@ def test_draw_roi_outlines_both_halves_side_by_side():
     shown = np.zeros((50, 2 * 60 + 4, 3), np.uint8)
     out = draw_roi(shown, (10, 10, 20, 20), "side-by-side", 60)
     assert out[10, 20].any() and out[10, 20 + 64].any() and not out[20, 20].any()
+
+
+def test_timeline_lanes_from_records():
+    from app.views.timeline import build_lanes, events, render_lanes, runs
+
+    assert [(s.start, s.end, s.label) for s in runs([(0, "a"), (1, "a"), (2, None), (3, "b"), (5, "b")])] == [
+        (0, 1, "a"), (3, 3, "b"), (5, 5, "b")]
+    records = [{"frame_index": i, "timestamp": i / 10, "outputs": {"uiqm": float(i), "state": "A" if i < 5 else "B"}}
+               for i in range(10)]
+    lanes = build_lanes(records)
+    assert {ln.name for ln in lanes} == {"uiqm", "state"}
+    assert [(t.split(": ")[-1], f) for t, f in events(lanes)] == [("A", 0), ("B", 5)]
+    img = render_lanes(lanes, 10, playhead=5, width=400)
+    assert img.shape[1] == 400 and img.shape[0] == 2 * 22 + 14
+    assert (img[:, :, 0] == 255).any()  # playhead drawn in red
+
+
+def test_gesture_lanes_become_timeline_events():
+    from app.views.timeline import build_lanes, events
+
+    recs = []
+    for i in range(12):
+        tok = "ok" if i < 6 else "3"
+        ins = {"text": "MENU 3", "start_frame": 0, "end_frame": 11, "mode": "MENU", "actions": []} if i == 11 else None
+        recs.append({"frame_index": i, "timestamp": i / 15, "outputs": {
+            "tokens": {"left": {"token": tok, "confidence": 0.9}, "right": {"token": tok, "confidence": 0.9}},
+            "fsm_state": {"state": "MENU" if i > 5 else "IDLE"}, "instruction": ins}})
+    lanes = {ln.name: ln for ln in build_lanes(recs)}
+    assert [s.label for s in lanes["left hand"].segments] == ["ok", "3"]
+    assert lanes["instructions"].is_events and lanes["instructions"].segments[0].label == "MENU 3"
+    assert events(list(lanes.values())) == [("    0 · instructions: MENU 3", 0)]

@@ -21,6 +21,12 @@ BUILTIN_PIPELINES: list[PipelineSpec] = [
         ],
     ),
 ]
+try:  # the gesture system's pipelines (its stage module registers the `gesture-fsm` stage type)
+    from app.systems.gestures.pipelines import PIPELINES as _GESTURE_PIPELINES
+
+    BUILTIN_PIPELINES.extend(_GESTURE_PIPELINES)
+except ImportError:  # pragma: no cover
+    pass
 
 
 class UnknownPipeline(KeyError):

@@ -35,6 +35,11 @@ class Dashboard:
             with tabs.add_tab("Player", icon="player-play"):
                 player = Player(client, self.svc, self.default_media)
                 self.zooms[client.client_id] = RoiZoom(client, self.svc, player)
+                with client.gui.add_folder("Robot (gesture commands)", expand_by_default=False):
+                    from app.views import robot_panel
+
+                    panel = robot_panel.build(client, self.svc, player)
+                    player.on_result.append(panel.update)
             with tabs.add_tab("Media", icon="movie"):
                 MediaBrowser(client, self.svc, api, on_change=player.refresh_media)
             with tabs.add_tab("Jobs", icon="list-check"):

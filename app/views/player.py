@@ -116,6 +116,7 @@ class Player:
         self.geometry: ViewGeometry | None = None
         self.roi_box: tuple[int, int, int, int] | None = None
         self.current: tuple[int, np.ndarray] | None = None
+        self.on_result: list = []  # callbacks(outputs) for panels that follow per-frame results
         self.build()
         self.load_timeline()
         self._thread = threading.Thread(target=self._loop, name=f"player-{client.client_id}", daemon=True)
@@ -343,6 +344,7 @@ class Player:
             processed = images.get(pname) if pname else None
             scalars = {k: float(v) for k, v in res.outputs.items()
                        if isinstance(v, (int, float)) and not isinstance(v, bool)}
+            self._notify(res.outputs)
         if st.uiqm:
             q = self.svc.registry.get("uiqm")
             uiqm["original"] = q.predict(image)["uiqm"]
@@ -371,8 +373,16 @@ class Player:
         self.client.scene.set_background_image(framed, format="jpeg", jpeg_quality=85)
         return shown
 
+    def _notify(self, outputs: dict) -> None:
+        for fn in list(self.on_result):
+            try:
+                fn(outputs)
+            except Exception:  # a panel must not stop the player
+                pass
+
     def render_live(self, p, stream) -> None:
         """Show the newest processed frame of a live stream with its latency HUD."""
+        self._notify(p.result.outputs)
         raw = p.raw
         if stream.state != "running":  # say so on the last good frame instead of a black screen
             raw = label(raw, f"{stream.state.upper()}...", org=(8, 28), scale=0.9)

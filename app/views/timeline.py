@@ -74,8 +74,23 @@ def scalar_lanes(records: Sequence[dict[str, Any]]) -> list[Lane]:
     return lanes
 
 
+def gesture_lanes(records: Sequence[dict[str, Any]]) -> list[Lane]:
+    """RoboChatGest lanes: left/right hand tokens, FSM state, decoded instructions as events."""
+    if not any("fsm_state" in r.get("outputs", {}) or "tokens" in r.get("outputs", {}) for r in records):
+        return []
+    from app.systems.gestures.timeline import timeline_lanes
+
+    lanes = timeline_lanes(list(records))
+
+    def segs(items):
+        return [Segment(int(d["start"]), int(d["end"]), str(d["label"])) for d in items if d.get("label")]
+
+    return [Lane("left hand", segs(lanes["left"])), Lane("right hand", segs(lanes["right"])),
+            Lane("FSM", segs(lanes["fsm"])), Lane("instructions", segs(lanes["instructions"]), is_events=True)]
+
+
 #: Builders that turn per-frame records into lanes; systems append theirs.
-LANE_BUILDERS: list[LaneBuilder] = [scalar_lanes]
+LANE_BUILDERS: list[LaneBuilder] = [scalar_lanes, gesture_lanes]
 
 
 def build_lanes(records: Sequence[dict[str, Any]], builders: Sequence[LaneBuilder] | None = None) -> list[Lane]:
