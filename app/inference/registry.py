@@ -33,6 +33,7 @@ BUILTIN_PROVIDERS = (
     "app.systems.enhancement.models:models",
     "app.systems.quality.models:models",
     "app.systems.superres.bicubic:models",
+    "app.systems.saliency.spectral_residual:models",
     "app.systems.gestures.models:models",
 )
 SHIPPED_MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
