@@ -21,6 +21,10 @@ BUILTIN_PIPELINES: list[PipelineSpec] = [
         ],
     ),
 ]
+from app.systems.saliency.guided import PIPELINES as _GUIDED_PIPELINES  # noqa: E402 (registers stage types)
+
+BUILTIN_PIPELINES.extend(_GUIDED_PIPELINES)
+
 try:  # the gesture system's pipelines (its stage module registers the `gesture-fsm` stage type)
     from app.systems.gestures.pipelines import PIPELINES as _GESTURE_PIPELINES
 

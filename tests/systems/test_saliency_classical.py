@@ -27,3 +27,26 @@ def test_rois_find_two_blobs_largest_first():
         assert (x, y) == (10, 10) and (w, h) == (40, 30)
         assert boxes[1][0] == 150
     assert meanshift_rois(np.zeros((50, 50), np.float32)) == []
+
+
+def test_guided_pipelines_run_and_report():
+    from app.frames import Frame
+    from app.inference.registry import Registry
+    from app.pipeline.registry import Pipelines
+
+    pipes = Pipelines(Registry())
+    img = _scene()
+    res = pipes.build("roi-enhance").process(Frame(img))
+    out = res.outputs
+    assert out["enhanced"].shape == img.shape and 0 < out["enhanced_share"] < 1
+    x, y, w, h = out["rois"][0]["box"]
+    assert x <= 100 and y <= 40 and x + w >= 130 and y + h >= 70  # the RoI covers the object
+    res = pipes.build("roi-sesr").process(Frame(img))
+    bx = res.outputs["roi"]["box"]
+    assert res.outputs["sesr"].shape[0] == bx[3] * res.outputs["roi"]["scale"]
+    run = pipes.build("on-demand-enhance", {"on-demand-enhance": {"uiqm_low": 100.0, "uiqm_high": 200.0}})
+    r1 = run.process(Frame(img))
+    assert r1.outputs["enhancing"] == 1 and not np.array_equal(r1.outputs["enhanced"], img)
+    run = pipes.build("on-demand-enhance", {"on-demand-enhance": {"uiqm_low": -100.0, "uiqm_high": -50.0}})
+    r2 = run.process(Frame(img))
+    assert r2.outputs["enhancing"] == 0 and np.array_equal(r2.outputs["enhanced"], img)
