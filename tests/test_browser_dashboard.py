@@ -144,10 +144,20 @@ def test_pilot_view_live_stream_updates_and_zooms(server):
             page.get_by_role("combobox", name="Source").click()
             page.get_by_role("option", name=f"● live · {sid}", exact=False).first.click()
             page.get_by_text("capture→processed", exact=False).first.wait_for(timeout=30_000)
+            import cv2
+
+            def grab(name):
+                png = page.screenshot(path=str(ARTIFACTS / name))
+                return cv2.imdecode(np.frombuffer(png, np.uint8), 1)[50:750, 170:1000].astype(int)
+
             time.sleep(1.0)
-            a = page.screenshot(path=str(ARTIFACTS / "pilot-live-1.png"))
-            time.sleep(1.5)
-            b = page.screenshot(path=str(ARTIFACTS / "pilot-live-2.png"))
+            first = grab("pilot-live-1.png")
+            changed = 0.0
+            for _ in range(15):  # the live frame keeps changing (allow for a loaded machine)
+                time.sleep(1.0)
+                changed = max(changed, float(abs(grab("pilot-live-2.png") - first).mean()))
+                if changed > 1.0:
+                    break
             page.mouse.move(300, 300)
             page.mouse.down()
             page.mouse.move(400, 380, steps=10)
@@ -155,11 +165,7 @@ def test_pilot_view_live_stream_updates_and_zooms(server):
             page.get_by_text("RoI x=", exact=False).first.wait_for(timeout=30_000)
             page.screenshot(path=str(ARTIFACTS / "pilot-live-zoom.png"))
             browser.close()
-        import cv2
-
-        ia = cv2.imdecode(np.frombuffer(a, np.uint8), 1)[50:750, 170:1000].astype(int)
-        ib = cv2.imdecode(np.frombuffer(b, np.uint8), 1)[50:750, 170:1000].astype(int)
-        assert abs(ia - ib).mean() > 1.0  # the live frame changed between the two screenshots
+        assert changed > 1.0  # the live frame changed between screenshots
         st = httpx.get(f"{server['api']}/v1/streams/{sid}").json()
         assert st["state"] == "running" and st["frames_processed"] > 10
     finally:

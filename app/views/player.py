@@ -117,6 +117,7 @@ class Player:
         self.roi_box: tuple[int, int, int, int] | None = None
         self.current: tuple[int, np.ndarray] | None = None
         self.on_result: list = []  # callbacks(outputs) for panels that follow per-frame results
+        self.max_display_fps = 10.0
         self.build()
         self.load_timeline()
         self._thread = threading.Thread(target=self._loop, name=f"player-{client.client_id}", daemon=True)
@@ -155,6 +156,8 @@ class Player:
             with gui.add_folder("Capture", expand_by_default=True):
                 self.gui_snapshot = gui.add_button("Snapshot", icon="camera")
                 self.gui_record = gui.add_button("Record", icon="player-record", color="red")
+            self.gui_fps_cap = gui.add_slider("Display fps cap", 2, 30, 1, 10,
+                                              hint="frames sent to this browser per second (processing is not affected)")
             self.gui_live = gui.add_markdown("_Select a ● live source to see its state and latency._")
         self.timeline = Timeline(gui, self.seek)
 
@@ -166,6 +169,10 @@ class Player:
             for h in (self.gui_frame, self.gui_play, self.gui_steps, self.gui_speed):
                 h.visible = st.live_id is None  # a live source has no seekable timeline
             self.load_timeline()
+
+        @self.gui_fps_cap.on_update
+        def _(_e) -> None:
+            self.max_display_fps = float(self.gui_fps_cap.value)
 
         @self.gui_add.on_click
         def _(_e) -> None:
@@ -432,7 +439,11 @@ class Player:
                     p = stream.wait_newer(live_seq, timeout=0.5)
                     if p is not None:
                         live_seq = p.seq
+                        t_render = time.perf_counter()
                         self.render_live(p, stream)
+                        # cap the display rate: a browser that receives frames faster than it can decode
+                        # them shows none (each new background image replaces the one being decoded)
+                        time.sleep(max(0.0, 1.0 / self.max_display_fps - (time.perf_counter() - t_render)))
                     elif stream.latest is not None and stream.state != "running":
                         self.render_live(stream.latest, stream)
                         time.sleep(0.5)
