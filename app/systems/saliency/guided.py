@@ -85,6 +85,17 @@ class _Base:
     def _run(self, model_id: str, image: np.ndarray, **params: Any) -> dict[str, Any]:
         return self.registry.get(model_id).predict(image, **params)
 
+    def _saliency_small(self, img: np.ndarray) -> tuple[np.ndarray, float]:
+        """Saliency computed on a copy whose longer side is `saliency_size`; returns (map in [0,1], scale)."""
+        H, W = img.shape[:2]
+        sal_id = _pick(self.registry, self.params["saliency"], SALIENCY_ORDER, "saliency")
+        s = self.params["saliency_size"] / max(H, W)
+        small = cv2.resize(img, (max(8, round(W * s)), max(8, round(H * s))), interpolation=cv2.INTER_AREA)
+        sal = np.asarray(self._run(sal_id, small)["saliency"], np.float32)
+        if sal.max() > 1.0:  # 8-bit maps
+            sal = sal / 255.0
+        return sal, s
+
 
 class RoiEnhance(_Base):
     defaults = {"saliency": "auto", "enhancer": "auto", "max_rois": 3, "threshold": 0.5, "pad": 0.15,
@@ -100,13 +111,8 @@ class RoiEnhance(_Base):
         p = self.params
         img = frame.image
         H, W = img.shape[:2]
-        sal_id = _pick(self.registry, p["saliency"], SALIENCY_ORDER, "saliency")
         enh_id = _pick(self.registry, p["enhancer"], ENHANCER_ORDER, "enhancement")
-        s = p["saliency_size"] / max(H, W)
-        small = cv2.resize(img, (max(8, round(W * s)), max(8, round(H * s))), interpolation=cv2.INTER_AREA)
-        sal_small = np.asarray(self._run(sal_id, small)["saliency"], np.float32)
-        if sal_small.dtype != np.float32 or sal_small.max() > 1.0:
-            sal_small = sal_small / 255.0
+        sal_small, s = self._saliency_small(img)
         sal = cv2.resize(sal_small, (W, H), interpolation=cv2.INTER_LINEAR)
         rois = meanshift_rois(sal_small, thr=p["threshold"], max_rois=p["max_rois"])
         out = gray_world(img).astype(np.float32)
@@ -139,10 +145,7 @@ class RoiSesr(_Base):
         p = self.params
         img = frame.image
         H, W = img.shape[:2]
-        sal_id = _pick(self.registry, p["saliency"], SALIENCY_ORDER, "saliency")
-        s = p["saliency_size"] / max(H, W)
-        small = cv2.resize(img, (max(8, round(W * s)), max(8, round(H * s))), interpolation=cv2.INTER_AREA)
-        sal_small = np.asarray(self._run(sal_id, small)["saliency"], np.float32)
+        sal_small, s = self._saliency_small(img)
         rois = meanshift_rois(sal_small, thr=p["threshold"], max_rois=1)
         box = expand(tuple(int(round(v / s)) for v in rois[0]), p["pad"], W, H) if rois else (0, 0, W, H)
         x, y, w, h = box
