@@ -34,7 +34,10 @@ class Services:
     def create(cls, settings: Settings, start_jobs: bool = True) -> Services:
         settings.ensure_dirs()
         db = Database(settings.db_url)
-        registry = Registry(settings.intra_op_threads, settings.user_models_dir)
+        from app.inference.selection import Selector
+
+        registry = Registry(settings.intra_op_threads, settings.user_models_dir,
+                            selector=Selector.from_settings(settings))
         pipelines = Pipelines(registry)
         media = MediaStore(db, settings.data_dir, settings.max_upload_bytes)
         jobs = JobService(db, pipelines, settings.data_dir, workers=settings.job_workers)

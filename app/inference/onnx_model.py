@@ -1,4 +1,4 @@
-"""ONNX models served by onnxruntime: one lazily created, thread-safe session per model.
+"""ONNX models: one lazily selected and compiled, thread-safe runner per model (see `selection`).
 
 The card drives the I/O: `inputs[0]` gives value range, network size and resize policy
 (`none` = any size, `resize`, `letterbox`, `tile` = overlapping tiles blended with linear
@@ -18,11 +18,8 @@ import numpy as np
 from app.frames import check_rgb
 from app.inference import preprocess as pp
 from app.inference.base import merge_params
+from app.inference.backends.base import BudgetedRunner, MissingBackend  # noqa: F401 - re-exported
 from app.inference.card import ModelCard
-
-
-class MissingBackend(RuntimeError):
-    """The requested runtime is not installed; the message names the extra to install."""
 
 
 def _ort():
@@ -34,36 +31,61 @@ def _ort():
 
 
 class OnnxModel:
-    def __init__(self, card: ModelCard, path: Path, intra_op_threads: int = 1) -> None:
+    """An ONNX model whose runtime (backend × precision) is chosen on first use.
+
+    `selector` defaults to the process-wide one built from the settings (`backend`,
+    `backend_pins`, `data_dir`); every run holds a slot of the shared thread budget.
+    """
+
+    def __init__(self, card: ModelCard, path: Path, intra_op_threads: int = 1, selector=None) -> None:
         self.card = card
         self.path = Path(path)
         self.intra_op_threads = intra_op_threads
-        self._session = None
+        self._selector = selector
+        self._runner: BudgetedRunner | None = None
+        self.selection = None
         self._lock = threading.Lock()
 
-    # -- session ---------------------------------------------------------------------------
+    # -- runtime ---------------------------------------------------------------------------
     @property
     def loaded(self) -> bool:
-        return self._session is not None
+        return self._runner is not None
+
+    @property
+    def backend(self) -> str | None:
+        return self.selection.backend if self.selection else None
+
+    @property
+    def precision(self) -> str | None:
+        return self.selection.precision if self.selection else None
+
+    def runtime(self) -> dict[str, Any] | None:
+        """What `/v1/models` shows: backend, precision, who chose it, speed and fidelity (None = not loaded)."""
+        sel = self.selection
+        if sel is None:
+            return None
+        return {"backend": sel.backend, "precision": sel.precision, "selected_by": sel.selected_by,
+                "ms_per_frame": sel.ms, "fidelity": sel.fidelity, "threads": self.intra_op_threads}
+
+    def runner(self) -> BudgetedRunner:
+        if self._runner is None:
+            with self._lock:
+                if self._runner is None:
+                    from app.inference import selection as sl
+
+                    selector = self._selector or sl.default_selector()
+                    digest = self.card.weights.sha256 if self.card.weights else None
+                    resolved = selector.resolve(self.card, self.path, self.intra_op_threads, sha=digest)
+                    self.selection = resolved.selection
+                    self._runner = BudgetedRunner(resolved.runner)
+        return self._runner
 
     def session(self):
-        if self._session is None:
-            with self._lock:
-                if self._session is None:
-                    ort = _ort()
-                    opts = ort.SessionOptions()
-                    opts.intra_op_num_threads = self.intra_op_threads
-                    opts.inter_op_num_threads = 1
-                    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-                    self._session = ort.InferenceSession(
-                        str(self.path), sess_options=opts, providers=["CPUExecutionProvider"]
-                    )
-        return self._session
+        """The onnxruntime session when the selected backend is onnxruntime (else None)."""
+        return getattr(self.runner().inner, "session", None)
 
     def run_tensor(self, x: np.ndarray) -> list[np.ndarray]:
-        sess = self.session()
-        name = sess.get_inputs()[0].name
-        return sess.run(None, {name: x})
+        return self.runner().run(x)
 
     # -- image API -------------------------------------------------------------------------
     def predict(self, image: np.ndarray, **params: Any) -> dict[str, Any]:

@@ -61,8 +61,12 @@ class Entry:
 
 
 class Registry:
-    def __init__(self, intra_op_threads: int = 1, user_dir: Path | None = None, builtin: bool = True) -> None:
+    def __init__(self, intra_op_threads: int = 1, user_dir: Path | None = None, builtin: bool = True,
+                 selector=None) -> None:
+        """`selector` chooses the backend × precision of ONNX models (`app.inference.selection.Selector`);
+        None = the process-wide one built from the settings."""
         self.intra_op_threads = intra_op_threads
+        self.selector = selector
         self._entries: dict[str, Entry] = {}
         self._loaded: dict[str, Predictor] = {}
         self._lock = threading.Lock()
@@ -138,7 +142,7 @@ class Registry:
                     f"model {card.id!r}: weights {path.name} sha256 {digest[:12]}… does not match the card's "
                     f"{card.weights.sha256[:12]}…"
                 )
-            return OnnxModel(card, path, self.intra_op_threads)
+            return OnnxModel(card, path, self.intra_op_threads, selector=self.selector)
 
         return load
 

@@ -169,6 +169,9 @@ def read_image(path: str | os.PathLike[str]) -> np.ndarray:
 
 
 def _bgr(img: np.ndarray) -> np.ndarray:
+    """RGB → BGR for OpenCV; single-channel `(H, W) uint8` maps (masks, saliency) pass through."""
+    if isinstance(img, np.ndarray) and img.ndim == 2 and img.dtype == np.uint8 and img.size:
+        return np.ascontiguousarray(img)
     check_rgb(img, "image")
     return np.ascontiguousarray(img[:, :, ::-1])
 

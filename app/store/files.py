@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
-import tempfile
 import unicodedata
 import uuid
 from pathlib import Path
 from typing import Any
+
+from app.media.images import atomic_write_bytes  # one implementation: temp file + fsync + os.replace
 
 _SAFE = re.compile(r"[^A-Za-z0-9._-]+")
 
@@ -28,26 +28,6 @@ def safe_filename(name: str | None, default: str = "upload") -> str:
     name = name.replace("\\", "/").split("/")[-1]
     name = _SAFE.sub("_", name).strip("._")
     return name[:200] or default
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> Path:
-    """Write `data` to `path` via a temp file in the same directory + fsync + os.replace."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
 
 
 def atomic_write_json(path: Path, obj: Any) -> Path:

@@ -122,7 +122,10 @@ def test_empty_unknown_and_garbage_rejected(tmp_path):
 
 def test_encode_validates_input(tmp_path):
     with pytest.raises(ValueError):
-        encode_png(np.zeros((4, 4), np.uint8))
+        encode_png(np.zeros((4, 4), np.float32))  # only uint8 RGB or single-channel uint8 maps
+    gray = np.arange(16, dtype=np.uint8).reshape(4, 4) * 16
+    back = cv2.imdecode(np.frombuffer(encode_png(gray), np.uint8), cv2.IMREAD_UNCHANGED)
+    assert back.shape == (4, 4) and (back == gray).all()  # masks/saliency maps stay single-channel
     with pytest.raises(MediaError) as ei:
         encode_jpeg(smooth(), quality=0)
     assert ei.value.status == 422
