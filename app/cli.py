@@ -26,6 +26,7 @@ PLUGINS = (
     ("app.importers.cli", "import_weights", "import-weights", "command"),
     ("training.cli", "train", "train", "command"),
     ("app.systems.gestures.cli", "gestures_cli", "gestures", "group"),
+    ("app.annotation.cli", "datasets_cli", "datasets", "group"),
 )
 
 

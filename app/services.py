@@ -29,6 +29,7 @@ class Services:
     jobs: JobService
     streams: StreamManager
     recorders: dict
+    annotations: object | None = None  #: app.annotation.AnnotationService
 
     @classmethod
     def create(cls, settings: Settings, start_jobs: bool = True) -> Services:
@@ -43,6 +44,9 @@ class Services:
         jobs = JobService(db, pipelines, settings.data_dir, workers=settings.job_workers)
         streams = StreamManager(db, pipelines, stall_s=settings.stream_stall_s)
         svc = cls(settings, db, registry, pipelines, media, jobs, streams, {})
+        from app.annotation.service import AnnotationService
+
+        svc.annotations = AnnotationService(db, settings.data_dir, registry, media)
         if start_jobs:
             jobs.recover()
             streams.restore()

@@ -2,8 +2,8 @@
 
 from fastapi import APIRouter
 
-from app.api.routes import gestures, health, infer, jobs, media, metrics, models, streams
+from app.api.routes import datasets, gestures, health, infer, jobs, media, metrics, models, streams
 
 api_router = APIRouter()
-for r in (health.router, models.router, infer.router, media.router, jobs.router, streams.router, metrics.router, gestures.router):
+for r in (health.router, models.router, infer.router, media.router, jobs.router, streams.router, metrics.router, gestures.router, datasets.router):
     api_router.include_router(r)

@@ -44,6 +44,10 @@ class Dashboard:
                 MediaBrowser(client, self.svc, api, on_change=player.refresh_media)
             with tabs.add_tab("Jobs", icon="list-check"):
                 self.panels[client.client_id] = JobsPanel(client, self.svc, player)
+            with tabs.add_tab("Annotate", icon="brush"):
+                from app.views import annotate_view
+
+                annotate_view.build(client, self.svc, api_base=api)
             with tabs.add_tab("Synthetic", icon="cube"):
                 try:
                     from app.views import synthetic
