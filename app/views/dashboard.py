@@ -25,6 +25,7 @@ class Dashboard:
         self.players: dict[int, Player] = {}
         self.panels: dict[int, JobsPanel] = {}
         self.zooms: dict[int, RoiZoom] = {}
+        self.pose_views: dict[int, object] = {}
         self._stop = threading.Event()
         api = f"http://{services.settings.host}:{services.settings.api_port}"
 
@@ -48,6 +49,10 @@ class Dashboard:
                 from app.views import annotate_view
 
                 annotate_view.build(client, self.svc, api_base=api)
+            with tabs.add_tab("Pose 3D", icon="3d-cube-sphere"):
+                from app.views import pose_view
+
+                self.pose_views[client.client_id] = pose_view.build(client, self.svc)
             with tabs.add_tab("Synthetic", icon="cube"):
                 try:
                     from app.views import synthetic
@@ -62,6 +67,7 @@ class Dashboard:
             p = self.players.pop(client.client_id, None)
             self.panels.pop(client.client_id, None)
             self.zooms.pop(client.client_id, None)
+            self.pose_views.pop(client.client_id, None)
             if p is not None:
                 p.close()
 
