@@ -67,7 +67,10 @@ def run_bench(seconds: float = 8.0, rates: tuple[int, ...] = (15, 30)) -> dict:
             for fps in rates:
                 clip = _clip(fps, seconds + 3, Path(tmp))
                 st = manager.create(str(clip), pid)
-                time.sleep(1.5)  # warm-up: sessions load, caches fill
+                t_w = time.monotonic()  # warm-up: sessions load (and the backend selection runs once)
+                while st.processed < 3 and time.monotonic() - t_w < 300:
+                    time.sleep(0.2)
+                time.sleep(1.0)
                 st._latencies.clear()
                 p0, r0, t0 = st.processed, st.source.frames_received, time.monotonic()
                 time.sleep(seconds)
