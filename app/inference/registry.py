@@ -35,6 +35,7 @@ BUILTIN_PROVIDERS = (
     "app.systems.superres.bicubic:models",
     "app.systems.saliency.spectral_residual:models",
     "app.systems.gestures.models:models",
+    "app.systems.diver_following.models:models",
     "app.systems.relative_pose.models:models",
 )
 SHIPPED_MODELS_DIR = Path(__file__).resolve().parents[1] / "models"

@@ -31,6 +31,12 @@ try:  # the gesture system's pipelines (its stage module registers the `gesture-
     BUILTIN_PIPELINES.extend(_GESTURE_PIPELINES)
 except ImportError:  # pragma: no cover
     pass
+try:  # the diver-following pipelines (mdpm, follow, follow-mdpm; registers their stage types)
+    from app.systems.diver_following.pipelines import PIPELINES as _FOLLOW_PIPELINES
+
+    BUILTIN_PIPELINES.extend(_FOLLOW_PIPELINES)
+except ImportError:  # pragma: no cover
+    pass
 
 
 class UnknownPipeline(KeyError):

@@ -41,6 +41,10 @@ class Dashboard:
 
                     panel = robot_panel.build(client, self.svc, player)
                     player.on_result.append(panel.update)
+                from app.views import follow_view
+
+                fpanel = follow_view.build(client, self.svc, player)
+                player.on_result.append(fpanel.update)
             with tabs.add_tab("Media", icon="movie"):
                 MediaBrowser(client, self.svc, api, on_change=player.refresh_media)
             with tabs.add_tab("Jobs", icon="list-check"):

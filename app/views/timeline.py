@@ -197,3 +197,11 @@ class Timeline:
             return
         self._last_drawn = index
         self.gui_image.image = render_lanes(self.lanes, self.n_frames, index)
+
+
+try:  # diver following: servo state / command / MDPM detection lanes
+    from app.systems.diver_following.timeline import follow_lanes
+
+    LANE_BUILDERS.append(follow_lanes)
+except ImportError:  # pragma: no cover
+    pass

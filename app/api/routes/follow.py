@@ -1,0 +1,234 @@
+"""Diver-following endpoints (`/v1/follow/...`).
+
+- `POST /v1/follow/detect` (multipart `file`): DDD boxes of one image (`mode` single | multi).
+- `POST /v1/follow/command` (JSON): servo command for a box you detected yourself — stateless:
+  send back the `controller` object of the previous reply.
+- `POST /v1/follow/step` (multipart `file` + optional form/query `controller`, `params`): DDD on the
+  image → target → servo command (+ the new `controller` state to send next time).
+- `POST /v1/follow/sessions` → `{"id"}`; `POST /v1/follow/sessions/{id}/step` (multipart `file`,
+  optional `timestamp`): server-side state, so the MDPM tracker (which needs the frame sequence)
+  can run over REST; `DELETE /v1/follow/sessions/{id}`. At most 16 sessions (oldest dropped).
+
+The same pipelines run over videos via the jobs API (`pipeline`: `mdpm`, `follow`, `follow-mdpm`).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+import uuid
+from collections import OrderedDict
+from typing import Any, Literal
+
+from fastapi import APIRouter, HTTPException, Query, Request
+from fastapi.concurrency import run_in_threadpool
+from pydantic import BaseModel, Field
+
+from app.api.deps import ServicesDep, WriteGuard
+from app.api.upload import read_file_field
+from app.inference.base import ParamError
+from app.media import decode_image
+
+router = APIRouter(prefix="/v1/follow", tags=["follow"])
+MAX_SESSIONS = 16
+
+
+class Box(BaseModel):
+    label: str = "diver"
+    score: float = 1.0
+    box: list[float] = Field(min_length=4, max_length=4, description="[x, y, w, h] pixels")
+
+
+class DetectPublic(BaseModel):
+    model: str = "ddd"
+    width: int
+    height: int
+    boxes: list[Box]
+
+
+class CommandRequest(BaseModel):
+    width: int = Field(gt=0)
+    height: int = Field(gt=0)
+    target: Box | None = Field(default=None, description="the detection (null = nothing detected)")
+    timestamp: float | None = Field(default=None, description="frame time (s); dt comes from consecutive calls")
+    controller: dict[str, Any] | None = Field(default=None, description="`controller` of the previous reply")
+    params: dict[str, Any] = Field(default_factory=dict, description="servo params: yaw_kp, pitch_limit, lost_after, …")
+
+
+class CommandPublic(BaseModel):
+    yaw: float
+    pitch: float
+    surge: float
+    state: Literal["idle", "tracking", "uncertain", "lost"]
+    search: str | None
+    error: list[float] | None
+    low_confidence_run: int
+    target: dict[str, Any] | None
+    controller: dict[str, Any]
+    boxes: list[Box] | None = None
+
+
+class SessionCreate(BaseModel):
+    detector: Literal["ddd", "mdpm"] = "mdpm"
+    detect: dict[str, Any] = Field(default_factory=dict, description="follow-detect params (mode, delta, fps, …)")
+    servo: dict[str, Any] = Field(default_factory=dict, description="follow-servo params")
+
+
+class SessionPublic(BaseModel):
+    id: str
+    detector: str
+
+
+def _json(raw: str | None, what: str) -> dict:
+    if not raw:
+        return {}
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError as exc:
+        raise ParamError(f"{what} must be a JSON object: {exc}") from None
+    if not isinstance(value, dict):
+        raise ParamError(f"{what} must be a JSON object")
+    return value
+
+
+def _controller(params: dict[str, Any], state: dict[str, Any] | None):
+    from app.systems.diver_following.servo import ServoConfig, ServoController, load_controller_state
+
+    try:
+        return load_controller_state(ServoController(ServoConfig.from_params(params)), state)
+    except ValueError as exc:
+        raise ParamError(str(exc)) from None
+
+
+def _command(ctrl, target: dict | None, width: int, height: int, ts: float | None) -> dict[str, Any]:
+    from app.systems.diver_following.servo import controller_state
+
+    out = ctrl.step(target, width, height, t=ts)
+    out["controller"] = controller_state(ctrl)
+    return out
+
+
+@router.post("/detect", summary="Diver / robot boxes of one uploaded image (multipart `file`)",
+             response_model=DetectPublic, dependencies=[WriteGuard])
+async def detect(
+    request: Request,
+    svc: ServicesDep,
+    mode: Literal["single", "multi"] = Query("single"),
+    score_threshold: float = Query(0.5, ge=0, le=1),
+) -> DetectPublic:
+    try:
+        model = svc.registry.get("ddd")
+    except RuntimeError as exc:
+        raise HTTPException(503, str(exc)) from None
+    data, _, _ = await read_file_field(request, "file", svc.settings.max_upload_bytes)
+    image = decode_image(data)
+    try:
+        out = await run_in_threadpool(model.predict, image, mode=mode, score_threshold=score_threshold)
+    except RuntimeError as exc:
+        raise HTTPException(503, str(exc)) from None
+    return DetectPublic(width=image.shape[1], height=image.shape[0], boxes=out["boxes"])
+
+
+@router.post("/command", summary="Servo command for a given target box (stateless)", response_model=CommandPublic)
+def command(body: CommandRequest) -> CommandPublic:
+    ctrl = _controller(body.params, body.controller)
+    target = body.target.model_dump() if body.target else None
+    return CommandPublic(**_command(ctrl, target, body.width, body.height, body.timestamp))
+
+
+@router.post("/step", summary="DDD on one image → target → servo command (multipart `file`)",
+             response_model=CommandPublic, dependencies=[WriteGuard])
+async def step(
+    request: Request,
+    svc: ServicesDep,
+    controller: str | None = Query(None, description="JSON `controller` of the previous reply"),
+    params: str | None = Query(None, description="JSON servo params"),
+    timestamp: float | None = Query(None),
+    mode: Literal["single", "multi"] = Query("single"),
+) -> CommandPublic:
+    try:
+        model = svc.registry.get("ddd")
+    except RuntimeError as exc:
+        raise HTTPException(503, str(exc)) from None
+    data, _, fields = await read_file_field(request, "file", svc.settings.max_upload_bytes)
+    controller = controller or fields.get("controller")
+    params = params or fields.get("params")
+    if timestamp is None and fields.get("timestamp"):
+        timestamp = float(fields["timestamp"])
+    image = decode_image(data)
+    ctrl = _controller(_json(params, "params"), _json(controller, "controller") or None)
+    try:
+        boxes = (await run_in_threadpool(model.predict, image, mode=mode))["boxes"]
+    except RuntimeError as exc:
+        raise HTTPException(503, str(exc)) from None
+    from app.systems.diver_following.servo import pick_target
+
+    target = pick_target(boxes, ctrl.cfg.label)
+    out = _command(ctrl, target, image.shape[1], image.shape[0], timestamp)
+    return CommandPublic(**out, boxes=boxes)
+
+
+# -- server-side sessions (MDPM needs the sequence) --------------------------------------------------
+
+_sessions: OrderedDict[str, Any] = OrderedDict()
+_slock = threading.Lock()
+
+
+@router.post("/sessions", summary="Start a following session (server keeps detector + servo state)",
+             response_model=SessionPublic, status_code=201, dependencies=[WriteGuard])
+def create_session(body: SessionCreate, svc: ServicesDep) -> SessionPublic:
+    from app.pipeline.core import PipelineSpec, StageSpec
+
+    spec = PipelineSpec(id="follow-session", name="follow session", stateful=True, stages=[
+        StageSpec(model="follow-detect", name="detect", params={**body.detect, "detector": body.detector}),
+        StageSpec(model="follow-servo", name="servo", params=body.servo)])
+    from app.pipeline.core import PipelineRun
+    from app.systems.diver_following.stage import FollowDetectStage, FollowServoStage
+
+    run = PipelineRun(spec, [FollowDetectStage(spec.stages[0], svc.registry), FollowServoStage(spec.stages[1])])
+    sid = uuid.uuid4().hex[:12]
+    with _slock:
+        _sessions[sid] = {"run": run, "lock": threading.Lock(), "n": 0, "t0": time.monotonic(),
+                          "detector": body.detector}
+        while len(_sessions) > MAX_SESSIONS:
+            _sessions.popitem(last=False)
+    return SessionPublic(id=sid, detector=body.detector)
+
+
+@router.post("/sessions/{sid}/step", summary="Next frame of a session (multipart `file`)", dependencies=[WriteGuard])
+async def session_step(sid: str, request: Request, svc: ServicesDep,
+                       timestamp: float | None = Query(None, description="frame time (s); default = arrival time"),
+                       fps: float | None = Query(None, gt=0, description="footage frame rate")) -> dict[str, Any]:
+    from app.frames import Frame
+    from app.pipeline.outputs import jsonable
+
+    with _slock:
+        sess = _sessions.get(sid)
+        if sess is not None:
+            _sessions.move_to_end(sid)
+    if sess is None:
+        raise HTTPException(404, f"no follow session {sid!r}")
+    data, _, fields = await read_file_field(request, "file", svc.settings.max_upload_bytes)
+    image = decode_image(data)
+    ts = timestamp if timestamp is not None else float(fields.get("timestamp") or (time.monotonic() - sess["t0"]))
+
+    def run():
+        with sess["lock"]:
+            frame = Frame(image, index=sess["n"], timestamp=ts, source_id=sid, fps=float(fps or 0.0))
+            sess["n"] += 1
+            return sess["run"].process(frame)
+
+    try:
+        res = await run_in_threadpool(run)
+    except RuntimeError as exc:
+        raise HTTPException(503, str(exc)) from None
+    return {"frame_index": res.index, "timestamp": res.timestamp, "outputs": jsonable(res.outputs),
+            "timings_ms": {k: round(v, 2) for k, v in res.timings_ms.items()}}
+
+
+@router.delete("/sessions/{sid}", status_code=204, dependencies=[WriteGuard])
+def delete_session(sid: str) -> None:
+    with _slock:
+        if _sessions.pop(sid, None) is None:
+            raise HTTPException(404, f"no follow session {sid!r}")

@@ -1,0 +1,12 @@
+"""Diver following (dissertation Ch. 2): the MDPM tracker, the deep diver detector (DDD) and the
+BBox-reactive visual servo.
+
+- `mdpm.py` — Mixed-Domain Periodic Motion tracker (pure numpy);
+- `ddd.py` — CNN diver/robot detector (ONNX via onnxruntime), multi-object mode, NMS/IoU;
+- `servo.py` — per-axis PID visual servo with confidence / lost-target handling;
+- `stage.py` — pipeline stage types `mdpm`, `follow-detect`, `follow-servo`;
+- `pipelines.py` — pipelines `mdpm`, `follow`, `follow-mdpm`;
+- `models.py` — registry provider (model `ddd`);
+- `bench.py` — `seascope bench follow --json` (synthetic evaluation);
+- `timeline.py` — servo-command timeline lanes.
+"""
