@@ -25,6 +25,7 @@ PLUGINS = (
     ("app.inference.tune", "tune_cli", "tune", "group"),
     ("app.importers.cli", "import_weights", "import-weights", "command"),
     ("training.cli", "train", "train", "command"),
+    ("training.evaluate", "eval_restoration", "eval-restoration", "command"),
     ("app.systems.gestures.cli", "gestures_cli", "gestures", "group"),
     ("app.annotation.cli", "datasets_cli", "datasets", "group"),
 )

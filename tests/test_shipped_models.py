@@ -1,0 +1,40 @@
+"""Every model shipped in app/models/ runs through the registry on an odd-sized image (no torch)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+MODELS = Path(__file__).resolve().parents[1] / "app" / "models"
+CARDS = sorted(MODELS.glob("*/card.json"))
+
+
+def test_shipped_cards_are_well_formed():
+    for p in CARDS:
+        card = json.loads(p.read_text())
+        assert card["id"] == p.parent.name
+        assert card["license"] == "MIT"
+        assert card["weights"]["sha256"] and (p.parent / card["weights"]["file"]).is_file()
+        assert (p.parent / card["weights"]["file"]).stat().st_size <= 31 * 2**20
+
+
+@pytest.mark.parametrize("card_path", CARDS, ids=[p.parent.name for p in CARDS])
+def test_shipped_model_runs_on_odd_size(card_path):
+    from app.inference.registry import Registry
+
+    card = json.loads(card_path.read_text())
+    reg = Registry(intra_op_threads=1)
+    model = reg.get(card["id"])
+    img = np.random.default_rng(0).integers(0, 256, (73, 97, 3), dtype=np.uint8)
+    out = model.predict(img)
+    names = {o["name"] for o in card["outputs"]}
+    assert set(out) == names
+    scale = int(card.get("scale", 1) or 1)
+    expected = {"enhance": {"enhanced": (73, 97, 3)},
+                "superres": {"sr": (73 * scale, 97 * scale, 3)},
+                "sesr": {"enhanced_lr": (73, 97, 3), "sesr": (73 * scale, 97 * scale, 3), "saliency": (73, 97)}}
+    for name, shape in expected[card["task"]].items():
+        assert out[name].shape == shape, name
+    for name in names & {"enhanced", "sr", "sesr", "enhanced_lr"}:
+        assert out[name].dtype == np.uint8
