@@ -14,7 +14,6 @@ The same pipelines run over videos via the jobs API (`pipeline`: `mdpm`, `follow
 
 from __future__ import annotations
 
-import json
 import threading
 import time
 import uuid
@@ -81,15 +80,9 @@ class SessionPublic(BaseModel):
 
 
 def _json(raw: str | None, what: str) -> dict:
-    if not raw:
-        return {}
-    try:
-        value = json.loads(raw)
-    except json.JSONDecodeError as exc:
-        raise ParamError(f"{what} must be a JSON object: {exc}") from None
-    if not isinstance(value, dict):
-        raise ParamError(f"{what} must be a JSON object")
-    return value
+    from app.api.routes.infer import parse_params
+
+    return parse_params(raw, what)
 
 
 def _controller(params: dict[str, Any], state: dict[str, Any] | None):

@@ -6,7 +6,6 @@ The full pipeline (recognize → decode over a video) runs through the jobs API:
 
 from __future__ import annotations
 
-import json
 from typing import Any, Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request
@@ -80,12 +79,6 @@ async def recognize(
 
 
 def _params(raw: str | None) -> dict:
-    if not raw:
-        return {}
-    try:
-        value = json.loads(raw)
-    except json.JSONDecodeError as exc:
-        raise ParamError(f"params must be a JSON object: {exc}") from None
-    if not isinstance(value, dict):
-        raise ParamError("params must be a JSON object")
-    return value
+    from app.api.routes.infer import parse_params
+
+    return parse_params(raw)

@@ -32,15 +32,16 @@ def parse_roi(roi: str | None, width: int, height: int) -> tuple[int, int, int, 
     return x0, y0, x1 - x0, y1 - y0
 
 
-def parse_params(raw: str | None) -> dict:
+def parse_params(raw: str | None, what: str = "params") -> dict:
+    """A JSON object from a query/form string (empty → {}); anything else is a 422 naming `what`."""
     if not raw:
         return {}
     try:
         params = json.loads(raw)
     except json.JSONDecodeError as exc:
-        raise ParamError(f"params must be a JSON object: {exc}") from None
+        raise ParamError(f"{what} must be a JSON object: {exc}") from None
     if not isinstance(params, dict):
-        raise ParamError("params must be a JSON object")
+        raise ParamError(f"{what} must be a JSON object")
     return params
 
 
