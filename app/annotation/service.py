@@ -150,12 +150,15 @@ class AnnotationService:
         with self.db.session() as s:
             return list(s.scalars(select(AnnDatasetRow).order_by(AnnDatasetRow.created_at)))
 
-    def dataset(self, dataset_id: str) -> AnnDatasetRow:
+    def _get(self, table, key: str, what: str):
         with self.db.session() as s:
-            row = s.get(AnnDatasetRow, dataset_id)
+            row = s.get(table, key)
         if row is None:
-            raise NotFound(f"dataset {dataset_id} not found")
+            raise NotFound(f"{what} {key} not found")
         return row
+
+    def dataset(self, dataset_id: str) -> AnnDatasetRow:
+        return self._get(AnnDatasetRow, dataset_id, "dataset")
 
     def delete_dataset(self, dataset_id: str) -> None:
         self.dataset(dataset_id)
@@ -223,11 +226,7 @@ class AnnotationService:
             return list(s.scalars(q.order_by(AnnItemRow.seq)))
 
     def item(self, item_id: str) -> AnnItemRow:
-        with self.db.session() as s:
-            row = s.get(AnnItemRow, item_id)
-        if row is None:
-            raise NotFound(f"item {item_id} not found")
-        return row
+        return self._get(AnnItemRow, item_id, "item")
 
     def neighbour(self, item_id: str, step: int = 1) -> AnnItemRow | None:
         it = self.item(item_id)
