@@ -25,6 +25,9 @@ PLUGINS = (
     ("app.inference.tune", "tune_cli", "tune", "group"),
     ("app.importers.cli", "import_weights", "import-weights", "command"),
     ("training.cli", "train", "train", "command"),
+    ("training.svam_train", "train_saliency", "train-saliency", "command"),
+    ("training.suim_train", "train_suim", "train-suim", "command"),
+    ("training.elight_train", "train_elight", "train-elight", "command"),
     ("training.evaluate", "eval_restoration", "eval-restoration", "command"),
     ("app.systems.gestures.cli", "gestures_cli", "gestures", "group"),
     ("app.annotation.cli", "datasets_cli", "datasets", "group"),
@@ -246,18 +249,112 @@ def eval_enhance(
 
 @eval_cli.command("saliency")
 def eval_saliency(
-    pred: Path = typer.Option(..., help="folder of predicted saliency maps"),
-    gt: Path = typer.Option(..., help="folder of ground-truth masks"),
+    pred: Optional[Path] = typer.Option(None, help="folder of predicted saliency maps (with --gt)"),
+    gt: Optional[Path] = typer.Option(None, help="folder of ground-truth masks (default with --model: "
+                                                 "real-dev ufo120/mask)"),
+    model: list[str] = typer.Option([], "--model", help="run this registered model's `saliency` output on --images "
+                                                        "(repeatable; `default` = svam-net, svam-net-light, "
+                                                        "spectral-residual, deep-sesr-2x)"),
+    images: Optional[Path] = typer.Option(None, help="folder of images for --model (default: real-dev ufo120/lrd)"),
+    threshold: int = typer.Option(128, help="--model: masks are binarised at >= threshold"),
+    json_path: Optional[Path] = typer.Option(None, "--json", help="--model: write the full report (PR curves) here"),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="--model: PR curves of all models in one PNG"),
 ) -> None:
-    """Fβ^max (β²=0.3), S-measure (α=0.5) and MAE of saliency maps against masks."""
-    from app.metrics.folders import evaluate_saliency
+    """Fβ^max (β²=0.3), S-measure (α=0.5) and MAE of saliency maps (--pred) or of models (--model) against masks."""
     from app.pipeline.outputs import jsonable
+
+    if model:
+        from app.metrics.saliency_eval import DEFAULT_MODELS, default_real_dev, evaluate_models, report_plot
+
+        model = [m for name in model for m in (DEFAULT_MODELS if name == "default" else (name,))]
+
+        images = images or default_real_dev() / "ufo120" / "lrd"
+        gt = gt or default_real_dev() / "ufo120" / "mask"
+        try:
+            rep = evaluate_models(_registry(), list(model), images, gt, threshold)
+        except (FileNotFoundError, ValueError) as exc:
+            fail(str(exc))
+        rows = [(m.model, m.status, m.fbeta_max, m.s_measure, m.mae) for m in rep.models]
+        for name, status, f, s, e in rows:
+            typer.echo(f"{name:22s} " + (f"Fβmax {f:.4f}  S-measure {s:.4f}  MAE {e:.4f}" if status == "ok" else status),
+                       err=True)
+        if json_path:
+            json_path.write_text(rep.model_dump_json(indent=2))
+        if plot:
+            report_plot(rep, plot)
+        typer.echo(json.dumps({"n": len(rep.names), "models": [m.model_dump(exclude={"precision", "recall"})
+                                                               for m in rep.models]}, indent=2))
+        return
+    if pred is None or gt is None:
+        fail("give --pred DIR --gt DIR, or --model ID [--images DIR --gt DIR]")
+    from app.metrics.folders import evaluate_saliency
 
     try:
         res = evaluate_saliency(pred, gt)
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
     typer.echo(json.dumps({k: v for k, v in jsonable(res).items() if k not in ("precision", "recall")}, indent=2))
+
+
+@eval_cli.command("suim")
+def eval_suim(
+    model: list[str] = typer.Option([], "--model", help="segmentation model id (repeatable; default: suim-net-rsb "
+                                                        "and suim-net-vgg)"),
+    classes: int = typer.Option(8, help="5 (the dissertation's HD/WR/RO/RI/FV configuration) or 8"),
+    images: Optional[Path] = typer.Option(None, help="folder of images (default: real-dev suim/images)"),
+    masks: Optional[Path] = typer.Option(None, help="folder of SUIM RGB masks, paired by stem (default: real-dev "
+                                                    "suim/masks)"),
+    json_path: Optional[Path] = typer.Option(None, "--json", help="also write the full result here"),
+) -> None:
+    """Per-class F score and IoU, mean F and mIoU of SUIM segmentation models (table + JSON)."""
+    from app.metrics.suim_eval import default_real_dev, evaluate_models, format_table
+
+    if classes not in (5, 8):
+        fail("--classes must be 5 or 8")
+    images = images or default_real_dev() / "suim" / "images"
+    masks = masks or default_real_dev() / "suim" / "masks"
+    reg = _registry()
+    ids = list(model) or [m for m in ("suim-net-rsb", "suim-net-vgg") if m in reg]
+    if not ids:
+        fail("no SUIM model registered")
+    try:
+        res = evaluate_models(reg, ids, images, masks, classes)
+    except (FileNotFoundError, ValueError, KeyError) as exc:
+        fail(str(exc))
+    typer.echo(format_table(res), err=True)
+    payload = [r.model_dump() for r in res]
+    if json_path:
+        json_path.write_text(json.dumps(payload, indent=2))
+    typer.echo(json.dumps(payload))
+
+
+@eval_cli.command("quality")
+def eval_quality(
+    distorted: Optional[Path] = typer.Option(None, help="folder of distorted images, label 0 (default: real-dev "
+                                                        "euvp/distorted)"),
+    good: Optional[Path] = typer.Option(None, help="folder of good-quality images, label 1 (default: real-dev "
+                                                   "euvp/reference)"),
+    model: str = typer.Option("e-light", help="learned quality model scored next to UIQM and UICM"),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of the score distributions side by side"),
+    json_path: Optional[Path] = typer.Option(None, "--json", help="also write the full result here"),
+) -> None:
+    """AUC and Youden-J threshold of E-Light, UIQM and UICM for distorted vs good images."""
+    from app.metrics.quality_eval import default_dirs, default_scorers, distribution_plot, evaluate_scorers
+
+    d0, g0 = default_dirs()
+    try:
+        rep = evaluate_scorers(default_scorers(_registry(), model), distorted or d0, good or g0)
+    except (FileNotFoundError, ValueError) as exc:
+        fail(str(exc))
+    for r in rep.scores:
+        typer.echo(f"{r.name:10s} " + (f"AUC {r.auc:.3f}  threshold {r.threshold:.4f}  J {r.youden_j:.3f}"
+                                       if r.status == "ok" else r.status), err=True)
+    if plot:
+        distribution_plot(rep, plot)
+    if json_path:
+        json_path.write_text(rep.model_dump_json(indent=2))
+    typer.echo(json.dumps({"n_distorted": rep.n_distorted, "n_good": rep.n_good,
+                           "scores": [r.model_dump(exclude={"distorted", "good"}) for r in rep.scores]}))
 
 
 def main() -> None:

@@ -40,7 +40,10 @@ def server(tmp_path_factory):
     cmd = [str(exe) if exe.exists() else sys.executable, *([] if exe.exists() else ["-m", "app.cli"]),
            "serve", "--api-port", str(api), "--ui-port", str(ui), "--data-dir", str(data)]
     log = open(data / "serve.log", "w")
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    # pin the reference backend: these tests are about the UI, and the first use of each learned model
+    # would otherwise spend tens of seconds measuring backends (`seascope tune` does that ahead of time)
+    env = {**os.environ, "SEASCOPE_BACKEND": "onnxruntime:fp32"}
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env=env)
     base = f"http://127.0.0.1:{api}"
     try:
         for _ in range(300):

@@ -33,8 +33,12 @@ def test_shipped_model_runs_on_odd_size(card_path):
     scale = int(card.get("scale", 1) or 1)
     expected = {"enhance": {"enhanced": (73, 97, 3)},
                 "superres": {"sr": (73 * scale, 97 * scale, 3)},
-                "sesr": {"enhanced_lr": (73, 97, 3), "sesr": (73 * scale, 97 * scale, 3), "saliency": (73, 97)}}
+                "sesr": {"enhanced_lr": (73, 97, 3), "sesr": (73 * scale, 97 * scale, 3), "saliency": (73, 97)},
+                "saliency": {"saliency": (73, 97)},
+                "quality": {}}
+    if card["task"] == "quality":
+        assert 0.0 <= float(out["quality"]) <= 1.0
     for name, shape in expected[card["task"]].items():
         assert out[name].shape == shape, name
-    for name in names & {"enhanced", "sr", "sesr", "enhanced_lr"}:
+    for name in names & {"enhanced", "sr", "sesr", "enhanced_lr"} | ({"saliency"} if card["task"] == "saliency" else set()):
         assert out[name].dtype == np.uint8

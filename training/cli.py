@@ -114,6 +114,10 @@ def train(
     adv_weight: float = typer.Option(-1.0, help="adversarial weight for GAN models (-1 = default)"),
     ckpt_every: int = typer.Option(200, help="checkpoint every N steps"),
     threads: int = typer.Option(2, help="torch intra-op threads"),
+    content_weight: float = typer.Option(-1.0, help="SRDRM: weight of the content term (VGG-19 when --vgg-weights, else the "
+                                                    "(1-SSIM) + Sobel substitute); -1 = 0.1 for SRDRM-GAN, 0 for SRDRM"),
+    residual: bool = typer.Option(False, help="global-skip variant: FUnIE-GAN output = input + correction, SRDRM "
+                                               "output = bicubic + detail; the net starts as that identity/bicubic"),
     interp_init: bool = typer.Option(True, help="SRDRM: start from bilinear interpolation (see models.srdrm.interpolation_init)"),
     max_minutes: float = typer.Option(0.0, help="wall-clock budget: stop (checkpointed) after this many minutes; "
                                                  "the LR schedule then follows elapsed time (0 = no limit)"),
@@ -142,12 +146,14 @@ def train(
     ckpt_path = out / "ckpt.pt"
     _seed_all(seed)
 
-    net = build(model, width)
+    net = build(model, width, residual)
     from .models.common import init_normal
 
     if fam in ("funie", "funie-up"):
         init_normal(net)
-    if fam == "srdrm" and interp_init:
+    if residual and hasattr(net, "zero_output") and init is None:
+        net.zero_output()  # start exactly at the skip path (identity / bicubic)
+    if fam == "srdrm" and interp_init and not residual:
         from .models.srdrm import freeze_interpolation_path, interpolation_init
 
         if init is None:
@@ -164,7 +170,7 @@ def train(
 
         disc = SrdrmDiscriminator(width=0.5, sigmoid=False)
     if init is not None:
-        sd = torch.load(init, map_location="cpu")
+        sd = torch.load(init, map_location="cpu", weights_only=False)  # our own ckpt.pt files hold configs too
         sd = sd.get("model", sd)
         own = net.state_dict()
         ok = {k: v for k, v in sd.items() if k in own and own[k].shape == v.shape}
@@ -189,7 +195,7 @@ def train(
            "content": "vgg19" if vgg_weights else "substitute: (1-SSIM) + Sobel-gradient L1",
            "scale": sp.scale, "torch": torch.__version__, "threads": threads,
            "init": str(init) if init else None,
-           "interp_init": bool(fam == "srdrm" and interp_init)}
+           "interp_init": bool(fam == "srdrm" and interp_init and not residual), "residual": residual, "content_weight": content_weight}
     start = 0
     prior_s = 0.0
     if resume and ckpt_path.exists():
@@ -311,7 +317,8 @@ def train(
                 lrb, hrb = (torch.from_numpy(a) for a in sampler.sr_batch(batch, patch, sp.scale))
                 with torch.autocast(**ac):
                     pred = net(lrb)
-                terms = L.srdrm_loss(pred.float(), hrb, content if sp.gan else None, 0.1 if sp.gan else 0.0)
+                cw = content_weight if content_weight >= 0 else (0.1 if sp.gan else 0.0)
+                terms = L.srdrm_loss(pred.float(), hrb, content if cw > 0 else None, cw)
                 if disc is not None and frac >= 0.3:
                     import torch.nn.functional as F
 

@@ -74,15 +74,20 @@ def jpeg(img: np.ndarray, q: int) -> np.ndarray:
 
 
 def make_lr(hr: np.ndarray, scale: int, rng: np.random.Generator | None = None, sigma: float | None = None) -> np.ndarray:
-    """LR of an HR image: 7×7 Gaussian blur + bicubic down-sampling (USR-248 protocol), with a
-    random σ ∈ [0, 0.8] and random JPEG (q 85–95, p 0.3) when `rng` is given."""
-    if sigma is None:  # USR-248's LR matched PIL bicubic with little or no blur (σ ≲ 0.8) best
-        sigma = float(rng.uniform(0.0, 0.8)) if rng is not None else 0.5
+    """LR of an HR image: optional light 7×7 Gaussian blur + PIL bicubic down-sampling + JPEG.
+
+    USR-248's own LR images match PIL (antialiased) bicubic followed by JPEG at PIL's default
+    quality 75 (35.2 dB agreement on the real-dev HR/LR pairs, vs 31.8 dB without the JPEG step and
+    ≤ 30 dB for a σ 1.5 Gaussian first), so training LR is JPEG-compressed most of the time
+    (q 60–92, p 0.85) with σ ∈ [0, 0.6] when `rng` is given; a super-resolver trained on clean LR
+    sharpens the block artefacts and falls below bicubic there."""
+    if sigma is None:
+        sigma = float(rng.uniform(0.0, 0.6)) if rng is not None else 0.0
     x = cv2.GaussianBlur(hr, (7, 7), sigma) if sigma > 0.05 else hr
     h, w = hr.shape[:2]
     lr = resize(x, (w // scale, h // scale))
-    if rng is not None and rng.random() < 0.3:
-        lr = jpeg(lr, int(rng.integers(85, 96)))
+    if rng is not None and rng.random() < 0.85:
+        lr = jpeg(lr, int(rng.integers(60, 93)))
     return lr
 
 
@@ -269,22 +274,27 @@ def training_items(model: str, data: str, cache_dir: Path, seed: int = 0) -> tup
     elif data == "mix":
         rd = REAL_DEV
         if family == "funie":
+            # real pairs dominate (~80 % of samples): the synthetic degradations are much stronger than
+            # real CycleGAN-style distortions, and an enhancer fitted to them over-corrects real frames
             items += [Item(i.target, i.input, None, 8.0, i.name) for i in _ufo_pairs(rd / "ufo120")]
-            items += [Item(i.target, None, None, 1.5, i.name) for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
-            desc["real"] = "UFO-120 lrd→hr (11 pairs) + USR-248 hr degraded on the fly (12)"
+            items += [Item(i.target, None, None, 0.5, i.name) for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
+            desc["real"] = "UFO-120 lrd→hr (11 pairs, ~80 % of samples) + USR-248 hr degraded on the fly (12)"
         elif family == "sesr":
-            items += [Item(i.target, i.input, None, 5.0, i.name) for i in _paired_folder(rd / "euvp", "euvp")]
-            items += [Item(i.target, None, None, 1.5, i.name) for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
-            desc["real"] = "EUVP pairs (11) + USR-248 hr degraded on the fly (12)"
+            items += [Item(i.target, i.input, None, 8.0, i.name) for i in _paired_folder(rd / "euvp", "euvp")]
+            items += [Item(i.target, None, None, 0.5, i.name) for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
+            desc["real"] = "EUVP pairs (11, ~80 % of samples) + USR-248 hr degraded on the fly (12)"
         else:
             items += [Item(i.target, None, None, 3.0, i.name) for i in _clean_folder(rd / "ufo120" / "hr", "ufo120")]
             items += [Item(i.target, None, None, 2.0, i.name) for i in _clean_folder(rd / "euvp" / "reference", "euvp")]
-            desc["real"] = "UFO-120 hr (11) + EUVP reference (11), LR = 7×7 Gaussian blur + bicubic ↓"
+            items += [Item(i.target, None, None, 1.0, i.name) for i in _clean_folder(rd / "usod_mixed", "usod")]
+            items += [Item(i.target, None, None, 0.3, i.name) for i in _clean_folder(rd / "divers" / "sequence", "divers")]
+            desc["real"] = ("UFO-120 hr (11) + EUVP reference (11) + USOD-mixed (28) + diver sequence (51 frames), "
+                            "LR = PIL bicubic ↓ after a 7×7 Gaussian (σ 0–0.6), then JPEG q 60–92 with p 0.85")
         if not items:
             desc["real"] = "real-dev not found: synthetic only"
     synth = _synth_items(cache_dir, seed, with_pairs=family != "srdrm")
-    if family == "funie" and data != "synth":
-        synth = [Item(i.target, i.input, i.mask, 0.5, i.name) for i in synth]
+    if family in ("funie", "sesr") and data != "synth":  # real pairs dominate (see above)
+        synth = [Item(i.target, i.input, i.mask, 0.08, i.name) for i in synth]
     items += synth
     desc["synthetic"] = "synth.sample_clip renders (clean/degraded/object mask) + random degradation of their clean frames"
     desc["n_items"] = len(items)

@@ -35,7 +35,7 @@ def load_trained(model_id: str, weights: Path):
 
     ck = torch.load(weights, map_location="cpu", weights_only=False)
     cfg = ck.get("config", {})
-    net = build(model_id, float(cfg.get("width", 1.0)))
+    net = build(model_id, float(cfg.get("width", 1.0)), bool(cfg.get("residual", False)))
     net.load_state_dict(ck["model"])
     net.eval()
     return inference_module(model_id, net), cfg
@@ -225,12 +225,22 @@ def card_for(model_id: str, cfg: dict, params: int, precision: str, variants: di
     sp = spec(model_id)
     width = float(cfg.get("width", 1.0))
     wtxt = "" if width == 1.0 else f" — narrowed CPU-trainable variant, width ×{width} (all channel counts ×{width})"
+    if cfg.get("residual"):
+        skip = {"funie": "output = clip(input + correction) instead of tanh; output conv zero-initialised so training "
+                         "starts at the identity",
+                "funie-up": "output = clip(input + correction) instead of tanh, identity start",
+                "sesr": "enhanced_lr = clip(input + Δ), sesr = clip(bicubic↑(input) + Δ) instead of tanh; both output "
+                        "convs zero-initialised",
+                "srdrm": "output = clip(bicubic↑(input) + detail) instead of tanh (VDSR-style global residual); output "
+                         "conv zero-initialised so training starts at bicubic"}[sp.family]
+        wtxt += ("; deviation (global skip): " + skip + " — with 11–50 real training images and a 2-core CPU budget "
+                 "the published tanh head started far below the raw input / bicubic and did not reach it in time")
     common = {
         "id": model_id, "version": "0.1.0", "kind": "onnx", "license": "MIT",
         "parameters": params, "source": "builtin",
         "training": {k: cfg.get(k) for k in ("steps_done", "steps", "batch", "patch", "data", "data_desc", "seed",
                                               "lr", "adv_weight", "content", "width", "bf16", "train_seconds_total",
-                                              "init", "torch")},
+                                              "init", "torch", "residual")},
         "precision_comparison": variants, "fidelity_floor_db": FIDELITY_DB,
         "notes": "Our own weights (MIT), trained on CPU in this repository with `seascope train`; "
                  "not the authors' released weights (use `seascope import-weights` for those).",
@@ -271,7 +281,7 @@ def card_for(model_id: str, cfg: dict, params: int, precision: str, variants: di
             "name": ("SRDRM-GAN" if sp.gan else "SRDRM") + f" {sp.scale}×", "task": "superres", "scale": sp.scale,
             "architecture": f"{'SRDRM-GAN generator' if sp.gan else 'SRDRM'}: {int(np.log2(sp.scale))} deep residual "
                             f"multiplier block(s) (8 residual blocks each, nearest ×2 + conv), "
-                            f"{9 if sp.gan else 5}×5 output conv, tanh" + wtxt,
+                            f"{9 if sp.gan else 5}×5 output conv" + ("" if cfg.get("residual") else ", tanh") + wtxt,
             "dissertation": "Chapter 8, 'Is a Standalone Super-resolution Module Useful?' (SRDRM, USR-248)",
             "inputs": [{"name": "image", "value_range": [-1, 1], "resize": "none"}],
             "outputs": [{"name": "sr", "kind": "image", "shape": f"({sp.scale}H, {sp.scale}W, 3)", "value_range": [-1, 1],

@@ -38,13 +38,14 @@ def spec(model_id: str) -> Spec:
         raise ValueError(f"unknown model {model_id!r}; choose from {', '.join(SPECS)}") from None
 
 
-def build(model_id: str, width: float = 1.0) -> nn.Module:
-    """The trainable module for an id (FUnIE-GAN-UP: the 4-network container)."""
+def build(model_id: str, width: float = 1.0, residual: bool = False) -> nn.Module:
+    """The trainable module for an id (FUnIE-GAN-UP: the 4-network container). `residual`:
+    our global-skip variants (FUnIE-GAN: input skip; SRDRM: bicubic skip) — see the model classes."""
     s = spec(model_id)
     if s.family == "funie":
         from .models.funie_gan import FunieGenerator
 
-        return FunieGenerator(width)
+        return FunieGenerator(width, residual=residual)
     if s.family == "funie-up":
         from .models.funie_gan import FunieGanUP
 
@@ -52,10 +53,10 @@ def build(model_id: str, width: float = 1.0) -> nn.Module:
     if s.family == "sesr":
         from .models.deep_sesr import DeepSESR
 
-        return DeepSESR(s.scale, width, s.fenet)
+        return DeepSESR(s.scale, width, s.fenet, residual=residual)
     from .models.srdrm import SRDRM
 
-    return SRDRM(s.scale, width, out_kernel=9 if s.gan else 5)
+    return SRDRM(s.scale, width, out_kernel=9 if s.gan else 5, skip="bicubic" if residual else "none")
 
 
 def inference_module(model_id: str, net: nn.Module) -> nn.Module:

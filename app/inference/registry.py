@@ -37,6 +37,7 @@ BUILTIN_PROVIDERS = (
     "app.systems.gestures.models:models",
     "app.systems.diver_following.models:models",
     "app.systems.relative_pose.models:models",
+    "app.systems.segmentation.models:models",
 )
 SHIPPED_MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 

@@ -25,6 +25,7 @@ class Dashboard:
         self.players: dict[int, Player] = {}
         self.panels: dict[int, JobsPanel] = {}
         self.zooms: dict[int, RoiZoom] = {}
+        self.restorations: dict[int, object] = {}
         self.pose_views: dict[int, object] = {}
         self._stop = threading.Event()
         api = f"http://{services.settings.host}:{services.settings.api_port}"
@@ -36,6 +37,12 @@ class Dashboard:
             with tabs.add_tab("Player", icon="player-play"):
                 player = Player(client, self.svc, self.default_media)
                 self.zooms[client.client_id] = RoiZoom(client, self.svc, player)
+                from app.views.attention_view import AttentionView
+
+                AttentionView(client, self.svc, player, self.zooms[client.client_id])
+                from app.views.restoration_view import RestorationPanel
+
+                self.restorations[client.client_id] = RestorationPanel(client, self.svc, player)
                 with client.gui.add_folder("Robot (gesture commands)", expand_by_default=False):
                     from app.views import robot_panel
 
@@ -71,6 +78,7 @@ class Dashboard:
             p = self.players.pop(client.client_id, None)
             self.panels.pop(client.client_id, None)
             self.zooms.pop(client.client_id, None)
+            self.restorations.pop(client.client_id, None)
             self.pose_views.pop(client.client_id, None)
             if p is not None:
                 p.close()

@@ -117,6 +117,8 @@ class Player:
         self.roi_box: tuple[int, int, int, int] | None = None
         self.current: tuple[int, np.ndarray] | None = None
         self.on_result: list = []  # callbacks(outputs) for panels that follow per-frame results
+        self.gates: list = []  # callables(idx, image) -> bool; False skips the pipeline on this frame
+        self.overlays: list = []  # callables(idx, image, processed, pname) -> same, drawn before composing
         self.max_display_fps = 10.0
         self.build()
         self.load_timeline()
@@ -342,6 +344,8 @@ class Player:
         image = src.read(idx)
         decode_ms = (time.perf_counter() - t0) * 1000
         run = self._pipeline_run()
+        if not all([g(idx, image) for g in self.gates]):
+            run = None  # 'enhance only when needed' (Attention panel): quality is good enough
         processed, pname, timings, uiqm, scalars = None, "processed", {}, {}, {}
         if run is not None:
             res = run.process(Frame(image, idx, src.timestamp(idx), st.media_id or "", src.info.fps))
@@ -366,6 +370,9 @@ class Player:
     def _show(self, idx: int, image: np.ndarray, processed: np.ndarray | None, pname: str | None) -> np.ndarray:
         """Compose, outline the zoomed RoI, letterbox to the viewport and send; remember the geometry."""
         st = self.state
+        raw = image
+        for fn in self.overlays:  # attention overlays (saliency, SUIM, RoIs); zoom still reads the raw frame
+            image, processed, pname = fn(idx, image, processed, pname)
         shown = compose(image, processed, st.view, st.split, ("original", pname or "processed"))
         if self.roi_box is not None:
             shown = draw_roi(shown, self.roi_box, st.view, image.shape[1])
@@ -376,7 +383,7 @@ class Player:
         framed, offset = fit_to_aspect(shown, aspect)
         self.geometry = ViewGeometry(framed.shape[1], framed.shape[0], offset[0], offset[1],
                                      st.view, image.shape[1], image.shape[0])
-        self.current = (idx, image)
+        self.current = (idx, raw)
         self.client.scene.set_background_image(framed, format="jpeg", jpeg_quality=85)
         return shown
 

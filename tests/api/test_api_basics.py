@@ -31,7 +31,9 @@ def test_models_cards(client):
     r = client.get("/v1/models/nope")
     assert r.status_code == 404 and r.headers["content-type"] == "application/problem+json"
     assert "rghs" in r.json()["detail"]
-    assert {c["id"] for c in client.get("/v1/models?task=quality").json()} == {"uiqm"}
+    quality = client.get("/v1/models?task=quality").json()
+    assert "uiqm" in {c["id"] for c in quality} and {c["task"] for c in quality} == {"quality"}
+    assert "rghs" not in {c["id"] for c in quality}
 
 
 def test_infer_json_and_png(client):

@@ -15,7 +15,7 @@ def test_choose_scale_smallest_reaching_target():
 
 
 def test_learned_models_preferred_over_bicubic():
-    ids = ["bicubic-2x", "bicubic-4x", "bicubic-8x", "srdrm-4x", "deep-sesr-2x"]
+    ids = ["bicubic-2x", "bicubic-4x", "bicubic-8x", "srdrm-4x", "deep-sesr-2x", "deep-sesr-4x"]
     assert zoom_models(ids) == {2: "deep-sesr-2x", 4: "srdrm-4x", 8: "bicubic-8x"}
     assert pick_zoom_model(ids, 100, 50) == ("srdrm-4x", 4)
 

@@ -102,8 +102,13 @@ class FENet2d(nn.Module):
 class DeepSESR(nn.Module):
     """Deep SESR; forward returns (enhanced_lr, sesr, saliency) like the released graph."""
 
-    def __init__(self, scale: int = 2, width: float = 1.0, fenet: str = "1d", n_rdb: int = 9) -> None:
+    def __init__(self, scale: int = 2, width: float = 1.0, fenet: str = "1d", n_rdb: int = 9,
+                 residual: bool = False) -> None:
+        """`residual=True` is our variant (not the authors'): enhanced_lr = clip(x + Δ) and sesr =
+        clip(bicubic↑(x) + Δ) with both output convs starting at zero, so the untrained net returns
+        the input / its bicubic up-sampling and training learns the corrections (see the card)."""
         super().__init__()
+        self.residual = residual
         c = ch(64, width)
         if fenet == "1d":
             self.fenet = FENet1d(c, n_rdb)
@@ -129,7 +134,18 @@ class DeepSESR(nn.Module):
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         g, last = self.fenet(x)
         t = self.trunk(g)
+        sal = torch.sigmoid(self.aan(last))
+        if self.residual:
+            up = nn.functional.interpolate(x, scale_factor=self.scale, mode="bicubic", align_corners=False)
+            enhanced = torch.clamp(x + self.enh(t), -1.0, 1.0)
+            sr = torch.clamp(up + self.sr_out(torch.relu(self.sr_conv(self.sr_up(self.sr_in(t))))), -1.0, 1.0)
+            return enhanced, sr, sal
         enhanced = torch.tanh(self.enh(t))
         sr = torch.tanh(self.sr_out(torch.relu(self.sr_conv(self.sr_up(self.sr_in(t))))))
-        sal = torch.sigmoid(self.aan(last))
         return enhanced, sr, sal
+
+    @torch.no_grad()
+    def zero_output(self) -> None:
+        for m in (self.enh, self.sr_out):
+            m.weight.zero_()
+            m.bias.zero_()

@@ -50,10 +50,17 @@ class _Up(nn.Module):
 
 
 class FunieGenerator(nn.Module):
-    """The [G] generator; `width` < 1 narrows every layer (the default is the released net)."""
+    """The [G] generator; `width` < 1 narrows every layer (the default is the released net).
 
-    def __init__(self, width: float = 1.0) -> None:
+    `residual=True` is our variant (not the authors'): the output is ``clip(x + conv_out, -1, 1)``
+    instead of ``tanh(conv_out)`` and the output conv starts at zero, so the untrained network is
+    the identity and training learns the correction. With 11 real training pairs and a CPU budget
+    this keeps the learned enhancer from ever starting below the raw input (see the model card).
+    """
+
+    def __init__(self, width: float = 1.0, residual: bool = False) -> None:
         super().__init__()
+        self.residual = residual
         e = [ch(c, width) for c in (32, 128, 256, 256, 256)]
         d = [ch(c, width) for c in (256, 256, 128, 32)]
         self.width = width
@@ -79,7 +86,17 @@ class FunieGenerator(nn.Module):
         y = self.d2(y, e3)
         y = self.d3(y, e2)
         y = self.d4(y, e1)
-        return torch.tanh(self.out_conv(self.out_up(y)))
+        z = self.out_conv(self.out_up(y))
+        return torch.clamp(x + z, -1.0, 1.0) if self.residual else torch.tanh(z)
+
+    @torch.no_grad()
+    def zero_output(self) -> None:
+        """Identity start for `residual=True` (output conv weights and bias = 0)."""
+        for m in self.out_conv.modules():
+            if isinstance(m, nn.Conv2d):
+                m.weight.zero_()
+                if m.bias is not None:
+                    m.bias.zero_()
 
 
 class FunieGanUP(nn.Module):

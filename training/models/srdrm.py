@@ -52,8 +52,15 @@ class DRM(nn.Module):
 class SRDRM(nn.Module):
     """SRDRM (`out_kernel=5`) or the SRDRM-GAN generator (`out_kernel=9`) for `scale` ∈ {2, 4, 8}."""
 
-    def __init__(self, scale: int = 2, width: float = 1.0, out_kernel: int = 5, n_res: int = 8) -> None:
+    def __init__(self, scale: int = 2, width: float = 1.0, out_kernel: int = 5, n_res: int = 8,
+                 skip: str = "none") -> None:
+        """`skip="bicubic"` is our variant (VDSR-style global residual, not the authors'): output =
+        ``clip(bicubic↑(x) + conv_out, -1, 1)`` with the output conv starting at zero, so the untrained
+        net *is* bicubic up-sampling and the DRMs learn only the missing detail."""
         super().__init__()
+        if skip not in ("none", "bicubic"):
+            raise ValueError(f"skip must be 'none' or 'bicubic', got {skip!r}")
+        self.skip = skip
         n = {2: 1, 4: 2, 8: 3}[scale]
         blocks, cin = [], 3
         for _ in range(n):
@@ -65,7 +72,16 @@ class SRDRM(nn.Module):
         self.width = width
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.out(self.blocks(x)))
+        z = self.out(self.blocks(x))
+        if self.skip == "bicubic":
+            up = nn.functional.interpolate(x, scale_factor=self.scale, mode="bicubic", align_corners=False)
+            return torch.clamp(up + z, -1.0, 1.0)
+        return torch.tanh(z)
+
+    @torch.no_grad()
+    def zero_output(self) -> None:
+        self.out.weight.zero_()
+        self.out.bias.zero_()
 
 
 def srdrm_gan_generator(scale: int = 2, width: float = 1.0) -> SRDRM:

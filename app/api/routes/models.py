@@ -4,6 +4,7 @@ from fastapi import APIRouter
 
 from app.api.deps import ServicesDep
 from app.api.schemas import PipelinePublic
+from app.inference.card import Task
 
 router = APIRouter(prefix="/v1", tags=["models"])
 
@@ -19,7 +20,8 @@ def _card(svc, card) -> dict:
 
 
 @router.get("/models", summary="Cards of every registered model (learned and classical)")
-def list_models(svc: ServicesDep, task: str | None = None) -> list[dict]:
+def list_models(svc: ServicesDep, task: Task | None = None) -> list[dict]:
+    """`?task=saliency` (or segment, quality, …) keeps that task's models; an unknown task is a 422."""
     return [_card(svc, c) for c in svc.registry.cards(task)]
 
 

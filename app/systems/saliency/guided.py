@@ -155,11 +155,24 @@ class RoiSesr(_Base):
                 "roi": {"box": [x, y, w, h], "model": model_id, "scale": scale}}
 
 
+def card_threshold(registry, model_id: str) -> float | None:
+    """The operating threshold measured for a quality model (its card's `operating_threshold`)."""
+    try:
+        t = (getattr(registry.card(model_id), "operating_threshold", None) or {}).get("youden_j_real_dev_euvp")
+    except (KeyError, AttributeError):
+        return None
+    return None if t is None else float(t)
+
+
 class OnDemandEnhance(_Base):
     """Hysteresis gate: `low`/`high` thresholds on the quality score (E-Light in [0, 1]; UIQM's own
-    scale when E-Light is not installed — set the thresholds accordingly)."""
+    scale when E-Light is not installed — set the thresholds accordingly).
 
-    defaults = {"quality": "auto", "enhancer": "auto", "low": 0.45, "high": 0.55, "uiqm_low": 2.0, "uiqm_high": 2.4}
+    `low`/`high` < 0 (the default) means: the quality model card's measured operating threshold
+    t (``operating_threshold.youden_j_real_dev_euvp``) ± 0.05, else the dissertation's 0.45 / 0.55
+    (Ch. 8 reports E-Light thresholds of 0.40–0.55)."""
+
+    defaults = {"quality": "auto", "enhancer": "auto", "low": -1.0, "high": -1.0, "uiqm_low": 2.0, "uiqm_high": 2.4}
     outputs = {
         "enhanced": OutputSpec(name="enhanced", kind="image", value_range=(0, 255)),
         "quality": OutputSpec(name="quality", kind="scalar"),
@@ -173,12 +186,20 @@ class OnDemandEnhance(_Base):
     def reset(self) -> None:
         self.on = False
 
+    def _thresholds(self, q_id: str) -> tuple[float, float]:
+        p = self.params
+        if p["low"] >= 0 and p["high"] >= 0:
+            return float(p["low"]), float(p["high"])
+        t = card_threshold(self.registry, q_id)
+        lo, hi = (t - 0.05, t + 0.05) if t is not None else (0.45, 0.55)
+        return (float(p["low"]) if p["low"] >= 0 else lo), (float(p["high"]) if p["high"] >= 0 else hi)
+
     def __call__(self, frame: Frame, ctx: dict[str, Any]) -> dict[str, Any]:
         p = self.params
         q_id = _pick(self.registry, p["quality"], QUALITY_ORDER, "quality")
         q_out = self._run(q_id, frame.image)
         q = float(q_out.get("quality", q_out.get("uiqm")))
-        low, high = (p["low"], p["high"]) if q_id != "uiqm" else (p["uiqm_low"], p["uiqm_high"])
+        low, high = self._thresholds(q_id) if q_id != "uiqm" else (p["uiqm_low"], p["uiqm_high"])
         if q < low:
             self.on = True
         elif q > high:

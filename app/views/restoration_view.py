@@ -1,0 +1,147 @@
+"""Restoration panel of the player: FUnIE-GAN vs a classical enhancer side by side (Ch. 5) and the
+SESR view (Ch. 6: LR-enhanced image, 2×/3×/4× SESR output and the AAN saliency map of Deep SESR).
+
+Both run on demand on the player's current raw frame. The pure functions (`compare_enhancers`,
+`sesr_outputs`) take the pipelines service and a frame, so they are usable without a browser.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import cv2
+import numpy as np
+
+from app.frames import Frame
+from app.metrics.uiqm import uiqm
+from app.render.compare import as_rgb, label, side_by_side
+
+LEARNED_ENHANCERS = ("funie-gan", "funie-gan-up")
+CLASSICAL_ENHANCERS = ("gw-clahe", "ms-fusion", "rghs", "ucm", "ms-retinex")
+
+
+def enhancers(registry) -> tuple[list[str], list[str]]:
+    """(learned, classical) enhancement model ids that are registered, learned first."""
+    ids = registry.ids()
+    learned = [m for m in LEARNED_ENHANCERS if m in ids]
+    learned += sorted(m for m in ids if registry.card(m).task == "enhance" and m not in learned
+                      and m not in CLASSICAL_ENHANCERS)
+    classical = [m for m in CLASSICAL_ENHANCERS if m in ids]
+    return learned, classical
+
+
+def sesr_models(registry) -> list[str]:
+    return sorted((m for m in registry.ids() if registry.card(m).task == "sesr"),
+                  key=lambda m: int(getattr(registry.card(m), "scale", 0) or 0))
+
+
+def _run(pipelines, model_id: str, frame: np.ndarray, idx: int = 0) -> tuple[dict, float]:
+    t0 = time.perf_counter()
+    res = pipelines.build(model_id).process(Frame(np.ascontiguousarray(frame), idx))
+    return res.outputs, (time.perf_counter() - t0) * 1000.0
+
+
+def compare_enhancers(pipelines, frame: np.ndarray, a: str, b: str, idx: int = 0) -> dict:
+    """Enhance `frame` with models `a` and `b`; returns the labelled `[a | b]` image and, per model,
+    ms and UIQM (with the raw frame's UIQM for reference)."""
+    rows = {}
+    outs = []
+    for mid in (a, b):
+        out, ms = _run(pipelines, mid, frame, idx)
+        img = as_rgb(out["enhanced"])
+        rows[mid] = {"ms": round(ms, 1), "uiqm": round(float(uiqm(img)["uiqm"]), 3)}
+        outs.append(label(img, mid))
+    return {"image": side_by_side(outs[0], outs[1]), "models": rows,
+            "input_uiqm": round(float(uiqm(frame)["uiqm"]), 3)}
+
+
+def saliency_heat(sal: np.ndarray) -> np.ndarray:
+    """A [0, 1] (or 8-bit) saliency map as a colour image (JET) for display."""
+    s = np.asarray(sal)
+    u8 = s if s.dtype == np.uint8 else np.clip(np.rint(s.astype(np.float32) * 255.0), 0, 255).astype(np.uint8)
+    return cv2.cvtColor(cv2.applyColorMap(u8, cv2.COLORMAP_JET), cv2.COLOR_BGR2RGB)
+
+
+def sesr_outputs(pipelines, frame: np.ndarray, model_id: str, idx: int = 0) -> dict:
+    """Deep SESR on `frame`: `enhanced_lr` (input size), `sesr` (scale × input size), `saliency`
+    (heat map at input size) and the run time."""
+    out, ms = _run(pipelines, model_id, frame, idx)
+    return {"enhanced_lr": as_rgb(out["enhanced_lr"]), "sesr": as_rgb(out["sesr"]),
+            "saliency": saliency_heat(out["saliency"]), "ms": round(ms, 1)}
+
+
+class RestorationPanel:
+    """GUI folder 'Restoration': enhancer comparison and the SESR view."""
+
+    def __init__(self, client, services, player) -> None:
+        self.client, self.svc, self.player = client, services, player
+        self._lock = threading.Lock()
+        self.last: dict = {}
+        gui = client.gui
+        learned, classical = enhancers(self.svc.registry)
+        with gui.add_folder("Restoration (FUnIE-GAN vs classical, SESR)", expand_by_default=False):
+            both = learned + classical
+            self.gui_a = gui.add_dropdown("enhancer A", both or ["(none)"], initial_value=(learned or both or ["(none)"])[0])
+            self.gui_b = gui.add_dropdown("enhancer B", both or ["(none)"],
+                                          initial_value=(classical or both or ["(none)"])[0])
+            self.gui_cmp = gui.add_button("Compare on current frame", disabled=not both)
+            self.gui_cmp_info = gui.add_markdown("")
+            self.gui_cmp_img = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="A | B", visible=False)
+            sesr = sesr_models(self.svc.registry)
+            self.gui_sesr_model = gui.add_dropdown("SESR model", sesr or ["(no Deep SESR installed)"],
+                                                   initial_value=(sesr or ["(no Deep SESR installed)"])[0])
+            self.gui_sesr = gui.add_button("SESR current frame", disabled=not sesr)
+            self.gui_sesr_info = gui.add_markdown("" if sesr else "_No Deep SESR model is registered._")
+            self.gui_lr = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="LR-enhanced", visible=False)
+            self.gui_hr = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="SESR", visible=False)
+            self.gui_sal = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="saliency (AAN)", visible=False)
+
+        self.gui_cmp.on_click(lambda _e: threading.Thread(target=self.compare, daemon=True).start())
+        self.gui_sesr.on_click(lambda _e: threading.Thread(target=self.sesr, daemon=True).start())
+
+    def _frame(self):
+        cur = self.player.current
+        if cur is None:
+            return None
+        return cur
+
+    def compare(self) -> dict | None:
+        cur = self._frame()
+        if cur is None:
+            self.gui_cmp_info.content = "_Open a media item first._"
+            return None
+        idx, frame = cur
+        with self._lock:
+            try:
+                r = compare_enhancers(self.svc.pipelines, frame, self.gui_a.value, self.gui_b.value, idx)
+            except Exception as exc:  # noqa: BLE001 - shown to the user, the player keeps running
+                self.gui_cmp_info.content = f"⚠️ {exc}"
+                return None
+            self.gui_cmp_img.image = r["image"]
+            self.gui_cmp_img.visible = True
+            self.gui_cmp_info.content = (f"frame {idx} · input UIQM {r['input_uiqm']:.2f} · "
+                                         + " · ".join(f"**{m}** UIQM {v['uiqm']:.2f} ({v['ms']:.0f} ms)"
+                                                      for m, v in r["models"].items()))
+            self.last["compare"] = r
+        return r
+
+    def sesr(self) -> dict | None:
+        cur = self._frame()
+        if cur is None:
+            self.gui_sesr_info.content = "_Open a media item first._"
+            return None
+        idx, frame = cur
+        with self._lock:
+            try:
+                r = sesr_outputs(self.svc.pipelines, frame, self.gui_sesr_model.value, idx)
+            except Exception as exc:  # noqa: BLE001
+                self.gui_sesr_info.content = f"⚠️ {exc}"
+                return None
+            self.gui_lr.image, self.gui_hr.image, self.gui_sal.image = r["enhanced_lr"], r["sesr"], r["saliency"]
+            for g in (self.gui_lr, self.gui_hr, self.gui_sal):
+                g.visible = True
+            h, w = r["sesr"].shape[:2]
+            self.gui_sesr_info.content = f"frame {idx} · **{self.gui_sesr_model.value}** → {w}×{h} in {r['ms']:.0f} ms"
+            self.last["sesr"] = r
+        return r

@@ -1,0 +1,66 @@
+"""The restoration panel's pure functions: enhancer comparison and the SESR view outputs."""
+
+import numpy as np
+import pytest
+
+from app.inference.card import ModelCard, OutputSpec
+from app.inference.classical import FunctionModel
+from app.inference.registry import Registry
+from app.pipeline.registry import Pipelines
+from app.views.restoration_view import compare_enhancers, enhancers, saliency_heat, sesr_models, sesr_outputs
+from tests.conftest import underwater_image
+
+
+def _fake_sesr(scale: int):
+    card = ModelCard(id=f"fake-sesr-{scale}x", name="fake SESR", task="sesr", kind="classical", scale=scale,
+                     outputs=[OutputSpec(name="enhanced_lr", kind="image"), OutputSpec(name="sesr", kind="image"),
+                              OutputSpec(name="saliency", kind="score_map", dtype="float32", value_range=(0, 1))])
+
+    def fn(img):
+        h, w = img.shape[:2]
+        sal = np.zeros((h, w), np.float32)
+        sal[: h // 2] = 1.0
+        return {"enhanced_lr": 255 - img, "sesr": np.repeat(np.repeat(img, scale, 0), scale, 1), "saliency": sal}
+
+    return card, (lambda: FunctionModel(card, fn))
+
+
+@pytest.fixture()
+def pipes():
+    reg = Registry(intra_op_threads=1)
+    for s in (4, 2):
+        reg.register(*_fake_sesr(s), origin="test")
+    return Pipelines(reg)
+
+
+def test_enhancer_lists_and_sesr_models_are_sorted(pipes):
+    learned, classical = enhancers(pipes.registry)
+    assert classical[0] == "gw-clahe" and set(classical) <= {"gw-clahe", "ms-fusion", "rghs", "ucm", "ms-retinex"}
+    assert not set(learned) & set(classical)
+    sesr = sesr_models(pipes.registry)
+    assert sesr.index("fake-sesr-2x") < sesr.index("fake-sesr-4x")  # by scale
+
+
+def test_compare_enhancers_side_by_side_with_uiqm(pipes):
+    img = underwater_image(96, 64)
+    r = compare_enhancers(pipes, img, "gw-clahe", "ucm")
+    assert r["image"].shape == (64, 2 * 96 + 4, 3)
+    assert set(r["models"]) == {"gw-clahe", "ucm"}
+    for v in r["models"].values():
+        assert v["ms"] >= 0 and np.isfinite(v["uiqm"])
+    assert r["models"]["gw-clahe"]["uiqm"] != r["input_uiqm"]  # it really ran the enhancer
+
+
+def test_sesr_outputs_sizes_and_heat(pipes):
+    img = underwater_image(40, 30)
+    r = sesr_outputs(pipes, img, "fake-sesr-4x")
+    assert r["enhanced_lr"].shape == (30, 40, 3) and r["sesr"].shape == (120, 160, 3)
+    assert np.array_equal(r["enhanced_lr"], 255 - img)
+    heat = r["saliency"]
+    assert heat.shape == (30, 40, 3)
+    assert heat[0, 0, 0] > 100 and heat[0, 0, 2] < 100  # salient half is red in JET
+    assert heat[-1, 0, 2] > 100 and heat[-1, 0, 0] < 100  # background is blue
+
+
+def test_saliency_heat_accepts_uint8():
+    assert saliency_heat(np.full((2, 2), 255, np.uint8)).shape == (2, 2, 3)
