@@ -67,16 +67,42 @@ print(json.dumps({"status": "ok", "ms": statistics.median(ts), "min_ms": min(ts)
 
 
 # -- FLOPs and peak ----------------------------------------------------------------------------
-def conv_gflop(model_path: Path) -> float:
-    """2 × multiply-accumulates of every Conv / ConvTranspose, shapes from ONNX shape inference."""
+def _run_shapes(m, names: list[str], x: np.ndarray) -> dict[str, list[int]]:
+    """Shapes of intermediate tensors `names`, by running the graph once with them as outputs."""
+    import onnx
+    import onnxruntime as ort
+
+    m = onnx.ModelProto.FromString(m.SerializeToString())
+    have = {o.name for o in m.graph.output}
+    for n in names:
+        if n not in have:
+            m.graph.output.append(onnx.helper.make_empty_tensor_value_info(n))
+    so = ort.SessionOptions()
+    so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
+    sess = ort.InferenceSession(m.SerializeToString(), so, providers=["CPUExecutionProvider"])
+    outs = sess.run(names, {sess.get_inputs()[0].name: x})
+    return {n: list(o.shape) for n, o in zip(names, outs)}
+
+
+def conv_gflop(model_path: Path, x: np.ndarray | None = None) -> float:
+    """2 × multiply-accumulates of every Conv / ConvTranspose. Shapes from ONNX shape inference; where
+    it cannot resolve them (e.g. Keras-'same' pads computed in the graph, dynamic sizes), from one run
+    on `x`."""
     import onnx
     from onnx import shape_inference
 
     m = shape_inference.infer_shapes(onnx.load(str(model_path)))
     shapes: dict[str, list[int]] = {}
     for vi in list(m.graph.value_info) + list(m.graph.input) + list(m.graph.output):
-        dims = [d.dim_value if d.HasField("dim_value") else 1 for d in vi.type.tensor_type.shape.dim]
-        shapes[vi.name] = dims
+        dims = vi.type.tensor_type.shape.dim
+        if dims and all(d.HasField("dim_value") for d in dims):
+            shapes[vi.name] = [d.dim_value for d in dims]
+    if x is not None:
+        need = [n.output[0] if n.op_type == "Conv" else n.input[0] for n in m.graph.node
+                if n.op_type in ("Conv", "ConvTranspose")]
+        need = [t for t in need if t not in shapes]
+        if need:
+            shapes.update(_run_shapes(m, need, x))
     inits = {t.name: list(t.dims) for t in m.graph.initializer}
     macs = 0
     for n in m.graph.node:
@@ -169,6 +195,11 @@ def onnx_model_for(model_id: str, tmp: Path) -> tuple[Path, str]:
                     return path, f"shipped model {model_id!r} ({card.architecture or card.name})"
     except Exception as exc:  # noqa: BLE001 - fall back to the reference graph
         print(f"bench restoration: registry lookup failed ({exc}); using the official graph", file=sys.stderr)
+    return official_onnx(model_id, tmp)
+
+
+def official_onnx(model_id: str, tmp: Path) -> tuple[Path, str]:
+    """The official Keras graph converted to ONNX by our importer, with random weights."""
     from app.importers import keras_graph, official
 
     arch = MODELS[model_id]["arch"]
@@ -285,7 +316,7 @@ def run_bench(repeats: int = 20, sesr_repeats: int | None = None, threads: int |
             path, source = onnx_model_for(model_id, tmp)
             x_nhwc = np.random.default_rng(0).uniform(-1, 1, (1, h, w, 3)).astype(np.float32)
             x = np.ascontiguousarray(x_nhwc.transpose(0, 3, 1, 2))
-            gflop = conv_gflop(path)
+            gflop = conv_gflop(path, x)
             row: dict[str, Any] = {"model": model_id, "input_nchw": [1, 3, h, w], "onnx_source": source,
                                    "gflop_per_frame": round(gflop, 2), "repeats": reps, "warmup": warmup}
             row["onnx"] = onnx_timings(path, x, reps, threads, warmup)
@@ -296,6 +327,15 @@ def run_bench(repeats: int = 20, sesr_repeats: int | None = None, threads: int |
                 v["ms"], v["min_ms"] = round(v["ms"], 2), round(v["min_ms"], 2)
             best = min(ok, key=lambda k: ok[k]["ms"]) if ok else None
             row["onnx_best"] = best
+            if "random weights" not in source:  # also the identical official graph: runtime vs runtime
+                opath, osrc = official_onnx(model_id, tmp)
+                og = conv_gflop(opath, x)
+                ot = onnx_timings(opath, x, reps, threads, warmup).get("onnxruntime:fp32", {})
+                if ot.get("status") == "ok":
+                    ot["gflops_achieved"] = round(og / (ot["ms"] / 1000), 1)
+                    ot["share_of_fp32_peak"] = round(ot["gflops_achieved"] / peak["peak_gflops"], 3)
+                    ot["ms"], ot["min_ms"] = round(ot["ms"], 2), round(ot["min_ms"], 2)
+                row["onnx_official_graph"] = {"source": osrc, "gflop_per_frame": round(og, 2), "onnxruntime:fp32": ot}
             if keras:
                 kr = keras_timing(model_id, x_nhwc, reps, threads, tmp, tf_python_path, warmup)
                 # the Keras graph's own FLOPs are the official graph's; count them from our conversion of it
@@ -318,6 +358,9 @@ def run_bench(repeats: int = 20, sesr_repeats: int | None = None, threads: int |
                         row["ratio_keras_over_onnxruntime_fp32"] = round(kr["ms"] / ok["onnxruntime:fp32"]["ms"], 2)
                     if model_id == "funie-gan" and best:
                         row["goal_3x_faster_met"] = row["ratio_keras_over_onnx_best"] >= 3.0
+                    og = row.get("onnx_official_graph", {}).get("onnxruntime:fp32", {})
+                    if og.get("status") == "ok":
+                        row["ratio_keras_over_onnx_same_graph"] = round(kr["ms"] / og["ms"], 2)
                 row["keras_tf_graph_mode"] = kr
             out["models"].append(row)
     out["machine_after"] = machine_load()
