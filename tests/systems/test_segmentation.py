@@ -41,6 +41,7 @@ def test_probs5_threshold_and_argmax():
 
 
 def test_five_class_channel_order_matches_training():
+    pytest.importorskip("torch")  # the training package (optional `train` extra) imports torch
     from training.models.suim_net import FIVE, FIVE_INDEX
 
     assert tuple(suim.FIVE) == FIVE and tuple(suim.FIVE_INDEX) == FIVE_INDEX
