@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import random
 import time
 from pathlib import Path
@@ -128,6 +127,7 @@ def train(
 
     from . import losses as L
     from .data import Sampler, training_items
+    from .schedule import half_cosine, run_fraction
     from .zoo import build, spec
 
     torch.set_num_threads(threads)
@@ -256,15 +256,12 @@ def train(
         task = prog.add_task("train", total=steps, completed=start, info="")
         for step in range(start, steps):
             # cosine decay to 10 % over the last half of the run
-            frac = step / max(1, steps)
-            if max_minutes > 0:
-                elapsed = time.time() - t0 + prior_s
-                frac = max(frac, elapsed / (60.0 * max_minutes))
-                if elapsed > 60.0 * max_minutes:
-                    typer.echo(f"time budget of {max_minutes} min reached at step {step}", err=True)
-                    steps_done = step
-                    break
-            lr_now = lr if frac < 0.5 else lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * (frac - 0.5) / 0.5)))
+            frac = run_fraction(step, steps, time.time() - t0 + prior_s, max_minutes)
+            if frac is None:
+                typer.echo(f"time budget of {max_minutes} min reached at step {step}", err=True)
+                steps_done = step
+                break
+            lr_now = half_cosine(lr, frac)
             for o in (opt_g, opt_d):
                 if o is not None:
                     for gr in o.param_groups:

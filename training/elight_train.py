@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import time
 from pathlib import Path
 from typing import Optional
@@ -62,6 +61,7 @@ def train_elight(
     from .models.e_light import ELight, entangled_bce
     from .models.funie_gan import FunieGenerator
     from .plot import line_plot
+    from .schedule import half_cosine, run_fraction
 
     torch.set_num_threads(threads)
     torch.manual_seed(seed)
@@ -120,13 +120,11 @@ def train_elight(
         m.train()
     step = start
     while step < steps:
-        frac = step / steps
-        if max_minutes > 0:
-            frac = max(frac, elapsed() / (60 * max_minutes))
-            if elapsed() > 60 * max_minutes:
-                typer.echo(f"time budget reached at step {step}", err=True)
-                break
-        lr_now = lr if frac < 0.5 else lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * (frac - 0.5) / 0.5)))
+        frac = run_fraction(step, steps, elapsed(), max_minutes)
+        if frac is None:
+            typer.echo(f"time budget reached at step {step}", err=True)
+            break
+        lr_now = half_cosine(lr, frac)
         for o in opts.values():
             for g in o.param_groups:
                 g["lr"] = lr_now

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import time
 from pathlib import Path
 
@@ -138,6 +137,7 @@ def train_suim(
 
     from .models.suim_net import SuimNet, five_class_target
     from .plot import line_plot
+    from .schedule import cosine, run_fraction
 
     if arch not in TRAIN_HW:
         raise typer.BadParameter("arch must be rsb or vgg")
@@ -191,13 +191,11 @@ def train_suim(
     net.train()
     step = start
     while step < steps:
-        frac = step / steps
-        if max_minutes > 0:
-            frac = max(frac, elapsed() / (60 * max_minutes))
-            if elapsed() > 60 * max_minutes:
-                typer.echo(f"time budget reached at step {step}", err=True)
-                break
-        lr_now = lr * (0.01 + 0.99 * 0.5 * (1 + math.cos(math.pi * min(1.0, frac))))
+        frac = run_fraction(step, steps, elapsed(), max_minutes)
+        if frac is None:
+            typer.echo(f"time budget reached at step {step}", err=True)
+            break
+        lr_now = cosine(lr, frac)
         for g in opt.param_groups:
             g["lr"] = lr_now
         x, y = sample_batch(imgs, labs, batch, TRAIN_HW[arch], rng, zoom)

@@ -21,7 +21,9 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, Field
 
-from app.metrics.suim_eval import IMAGE_EXT, default_real_dev, read_rgb
+from app.metrics import folders
+from app.metrics.folders import read_rgb
+from app.metrics.suim_eval import default_real_dev
 
 #: Dissertation: E-Light threshold range suggested for the on-demand enhancement gate.
 DISSERTATION_THRESHOLD = (0.40, 0.55)
@@ -88,10 +90,8 @@ class QualityReport(BaseModel):
 
 
 def list_images(folder: Path) -> list[Path]:
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise FileNotFoundError(f"folder not found: {folder}")
-    out = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_EXT)
+    """`app.metrics.folders.list_images`, and a ValueError when the folder holds no image."""
+    out = folders.list_images(folder)
     if not out:
         raise ValueError(f"no images in {folder}")
     return out

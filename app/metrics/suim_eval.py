@@ -23,9 +23,9 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, Field
 
+from app.metrics.folders import list_images, read_rgb
 from app.metrics.segmentation import SUIM_CODES, confusion_matrix, rgb_to_suim, scores_from_confusion
 
-IMAGE_EXT = (".jpg", ".jpeg", ".png", ".bmp")
 FIVE_ORDER = ("HD", "WR", "RO", "RI", "FV")  #: the dissertation's table order
 SALIENT = (1, 3, 4, 6)  #: HD, WR, RO, FV
 #: Dissertation Table (full SUIM test set, percent): F and mIoU per class, then combined and saliency.
@@ -73,19 +73,11 @@ def pair_folder(images: Path, masks: Path) -> list[tuple[str, Path, Path]]:
     for d in (images, masks):
         if not d.is_dir():
             raise FileNotFoundError(f"folder not found: {d}")
-    by_stem = {p.stem: p for p in sorted(masks.iterdir()) if p.suffix.lower() in IMAGE_EXT}
-    pairs = [(p.stem, p, by_stem[p.stem]) for p in sorted(images.iterdir())
-             if p.suffix.lower() in IMAGE_EXT and p.stem in by_stem]
+    by_stem = {p.stem: p for p in list_images(masks)}
+    pairs = [(p.stem, p, by_stem[p.stem]) for p in list_images(images) if p.stem in by_stem]
     if not pairs:
         raise ValueError(f"no image in {images} has a mask of the same stem in {masks}")
     return pairs
-
-
-def read_rgb(path: Path) -> np.ndarray:
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise ValueError(f"cannot read image {path}")
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
 def _nan_none(v: float) -> float | None:
