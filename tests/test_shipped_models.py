@@ -42,3 +42,26 @@ def test_shipped_model_runs_on_odd_size(card_path):
         assert out[name].shape == shape, name
     for name in names & {"enhanced", "sr", "sesr", "enhanced_lr"} | ({"saliency"} if card["task"] == "saliency" else set()):
         assert out[name].dtype == np.uint8
+
+
+# the model ids of the restoration issue's contract: each must be installed with its output names
+RESTORATION_CONTRACT = {
+    "funie-gan": ("enhance", {"enhanced"}), "funie-gan-up": ("enhance", {"enhanced"}),
+    "deep-sesr-2x": ("sesr", {"enhanced_lr", "sesr", "saliency"}),
+    "deep-sesr-3x": ("sesr", {"enhanced_lr", "sesr", "saliency"}),
+    "deep-sesr-4x": ("sesr", {"enhanced_lr", "sesr", "saliency"}),
+    "srdrm-2x": ("superres", {"sr"}), "srdrm-4x": ("superres", {"sr"}), "srdrm-8x": ("superres", {"sr"}),
+    "srdrm-gan-2x": ("superres", {"sr"}), "srdrm-gan-4x": ("superres", {"sr"}),
+}
+
+
+@pytest.mark.parametrize("model_id", sorted(RESTORATION_CONTRACT))
+def test_restoration_contract_ids_are_shipped_with_their_outputs(model_id):
+    card = json.loads((MODELS / model_id / "card.json").read_text())
+    task, names = RESTORATION_CONTRACT[model_id]
+    assert card["task"] == task
+    assert {o["name"] for o in card["outputs"]} == names
+    if task != "enhance":
+        assert card["scale"] == int(model_id.rsplit("-", 1)[1][:-1])
+    m = card["metrics"]["ours"]  # measured on the real-dev evaluation split, recorded in the card
+    assert m["n"] > 0 and m["psnr"] > 0 and 0 < m["ssim"] <= 1

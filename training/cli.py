@@ -67,6 +67,30 @@ def validation_set(family: str, scale: int, limit: int = 4) -> list[tuple[str, n
     return out
 
 
+def ema_update(avg, net, decay: float) -> None:
+    """avg ← decay·avg + (1 − decay)·net for parameters; buffers (BatchNorm statistics) copied."""
+    import torch
+
+    with torch.no_grad():
+        for a, p in zip(avg.parameters(), net.parameters()):
+            a.mul_(decay).add_(p.detach(), alpha=1.0 - decay)
+        for a, b in zip(avg.buffers(), net.buffers()):
+            a.copy_(b)
+
+
+def pad_kernel(w, shape):
+    """A conv kernel zero-padded (centred) to a larger odd kernel of the same channels, e.g. SRDRM's 5×5
+    output conv → SRDRM-GAN's 9×9, which computes the same function; None when that does not apply."""
+    import torch.nn.functional as F
+
+    if w.dim() != 4 or len(shape) != 4 or tuple(w.shape[:2]) != tuple(shape[:2]):
+        return None
+    dh, dw = shape[2] - w.shape[2], shape[3] - w.shape[3]
+    if dh < 0 or dw < 0 or dh % 2 or dw % 2 or (dh == dw == 0):
+        return None
+    return F.pad(w, (dw // 2, dw // 2, dh // 2, dh // 2))
+
+
 def _validate(net, family: str, scale: int, vset, bf16: bool) -> dict:
     import torch
 
@@ -118,6 +142,15 @@ def train(
     residual: bool = typer.Option(False, help="global-skip variant: FUnIE-GAN output = input + correction, SRDRM "
                                                "output = bicubic + detail; the net starts as that identity/bicubic"),
     interp_init: bool = typer.Option(True, help="SRDRM: start from bilinear interpolation (see models.srdrm.interpolation_init)"),
+    ema: float = typer.Option(0.0, help="keep an exponential moving average of the weights with this decay "
+                                        "(e.g. 0.995); validation and final.pt then use the average (0 = off)"),
+    identity_weight: float = typer.Option(0.4, help="FUnIE-GAN / Deep SESR mix: sampling weight of each clean real "
+                                                  "frame as an unchanged (identity) pair; 0.4 ≈ 9 % of samples"),
+    warmup: int = typer.Option(-1, help="linear LR warm-up over the first N steps of this session "
+                                        "(-1 = 50 with --init or --resume, else 0): a full first Adam step "
+                                        "knocks a fine-tuned model off its optimum"),
+    substitute: str = typer.Option("ssim+grad", help="content substitute without VGG weights: ssim+grad "
+                                                     "((1-SSIM) + Sobel-gradient L1) | ssim (1-SSIM only)"),
     max_minutes: float = typer.Option(0.0, help="wall-clock budget: stop (checkpointed) after this many minutes; "
                                                  "the LR schedule then follows elapsed time (0 = no limit)"),
 ) -> None:
@@ -151,8 +184,8 @@ def train(
 
     if fam in ("funie", "funie-up"):
         init_normal(net)
-    if residual and hasattr(net, "zero_output") and init is None:
-        net.zero_output()  # start exactly at the skip path (identity / bicubic)
+    if residual and hasattr(net, "zero_output"):
+        net.zero_output()  # start exactly at the skip path (identity / bicubic); --init overwrites what it holds
     if fam == "srdrm" and interp_init and not residual:
         from .models.srdrm import freeze_interpolation_path, interpolation_init
 
@@ -172,8 +205,12 @@ def train(
     if init is not None:
         sd = torch.load(init, map_location="cpu", weights_only=False)  # our own ckpt.pt files hold configs too
         sd = sd.get("model", sd)
+        if fam == "funie-up":
+            sd = net.generator_keys(sd)
         own = net.state_dict()
         ok = {k: v for k, v in sd.items() if k in own and own[k].shape == v.shape}
+        ok.update({k: pad_kernel(v, own[k].shape) for k, v in sd.items()
+                   if k in own and k not in ok and pad_kernel(v, own[k].shape) is not None})
         net.load_state_dict(ok, strict=False)
         typer.echo(f"initialised {len(ok)}/{len(own)} tensors from {init}")
     if fam == "funie-up":
@@ -186,21 +223,41 @@ def train(
     opt_d = torch.optim.Adam(d_params, lr=lr, betas=(0.5, 0.99)) if d_params else None
     if adv_weight < 0:
         adv_weight = {"funie": 0.05, "funie-up": 1.0, "sesr": 0.0, "srdrm": 1e-3}[fam]
-    content = L.make_content(vgg_weights, layer=31 if fam.startswith("funie") else 34)
+    if substitute not in L.SUBSTITUTES:
+        raise typer.BadParameter(f"one of {sorted(L.SUBSTITUTES)}", param_hint="--substitute")
+    content = L.make_content(vgg_weights, layer=31 if fam.startswith("funie") else 34, substitute=substitute)
 
-    items, data_desc = training_items(model, data, out.parent / ".cache", seed)
+    items, data_desc = training_items(model, data, out.parent / ".cache", seed, identity_weight)
+    if identity_weight != 0.4:
+        data_desc["identity_weight"] = identity_weight
     sampler = Sampler(items, seed)
     cfg = {"model": model, "steps": steps, "batch": batch, "patch": patch, "data": data, "data_desc": data_desc,
            "seed": seed, "bf16": bf16, "width": width, "lr": lr, "adv_weight": adv_weight,
-           "content": "vgg19" if vgg_weights else "substitute: (1-SSIM) + Sobel-gradient L1",
+           "content": "vgg19" if vgg_weights else {"ssim+grad": "substitute: (1-SSIM) + Sobel-gradient L1",
+                                                    "ssim": "substitute: (1-SSIM)"}[substitute],
            "scale": sp.scale, "torch": torch.__version__, "threads": threads,
            "init": str(init) if init else None,
            "interp_init": bool(fam == "srdrm" and interp_init and not residual), "residual": residual, "content_weight": content_weight}
+    if warmup < 0:
+        warmup = 50 if (init is not None or resume) else 0
+    cfg["warmup"] = warmup
+    if not 0.0 <= ema < 1.0:
+        raise typer.BadParameter("a decay in [0, 1)", param_hint="--ema")
+    cfg["ema"] = ema
+    ema_net = None
+    if ema > 0:
+        import copy
+
+        ema_net = copy.deepcopy(net).eval()
+        for q in ema_net.parameters():
+            q.requires_grad_(False)
     start = 0
     prior_s = 0.0
     if resume and ckpt_path.exists():
         ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
         net.load_state_dict(ck["model"])
+        if ema_net is not None:
+            ema_net.load_state_dict(ck.get("ema") or ck["model"])
         opt_g.load_state_dict(ck["opt_g"])
         if disc is not None and ck.get("disc") is not None:
             disc.load_state_dict(ck["disc"])
@@ -227,6 +284,7 @@ def train(
     def save_ckpt(step: int) -> None:
         tmp = ckpt_path.with_suffix(".tmp")
         torch.save({"model": net.state_dict(), "opt_g": opt_g.state_dict(),
+                    "ema": ema_net.state_dict() if ema_net is not None else None,
                     "disc": disc.state_dict() if disc is not None else None,
                     "opt_d": opt_d.state_dict() if opt_d is not None else None,
                     "step": step, "train_seconds": time.time() - t0 + prior_s, "torch_rng": torch.get_rng_state(), "np_rng": sampler.rng.bit_generator.state,
@@ -234,7 +292,7 @@ def train(
         tmp.replace(ckpt_path)
 
     def val(step: int) -> None:
-        r = _validate(net, fam, sp.scale, vset, bf16)
+        r = _validate(ema_net if ema_net is not None else net, fam, sp.scale, vset, bf16)
         if not r:
             return
         r = {"step": step, **r}
@@ -261,7 +319,7 @@ def train(
                 typer.echo(f"time budget of {max_minutes} min reached at step {step}", err=True)
                 steps_done = step
                 break
-            lr_now = half_cosine(lr, frac)
+            lr_now = half_cosine(lr, frac) * min(1.0, (step - start + 1) / warmup) if warmup > 0 else half_cosine(lr, frac)
             for o in (opt_g, opt_d):
                 if o is not None:
                     for gr in o.param_groups:
@@ -338,6 +396,8 @@ def train(
                 opt_g.zero_grad(set_to_none=True)
                 loss.backward()
                 opt_g.step()
+            if ema_net is not None:
+                ema_update(ema_net, net, ema)
             row = {"step": step + 1, "time_s": round(time.time() - t0, 2), "lr": lr_now,
                    **{k: round(float(v.detach() if hasattr(v, 'detach') else v), 6) for k, v in terms.items()}}
             if log_w is None:
@@ -364,7 +424,10 @@ def train(
         val(steps_done)
     cfg["steps_done"] = steps_done
     cfg["train_seconds_total"] = round(time.time() - t0 + prior_s, 1)
-    torch.save({"model": net.state_dict(), "config": cfg, "step": steps_done}, out / "final.pt")
+    final = {"model": (ema_net or net).state_dict(), "config": cfg, "step": steps_done}
+    if ema_net is not None:
+        final["model_raw"] = net.state_dict()  # the last iterate; "model" is the moving average
+    torch.save(final, out / "final.pt")
     _plots(out)
     summary = {"config": cfg, "steps": steps_done, "train_seconds_this_session": round(time.time() - t0, 1),
                "val": val_rows[-1] if val_rows else None}

@@ -6,16 +6,19 @@ Sources (the split is fixed per model so that nothing is evaluated on what it tr
   seed; the object mask — fish and diver — is recovered from the renderer's per-pixel range map
   and serves as the saliency label), plus our own on-the-fly random underwater degradation of
   clean images (:func:`random_degrade`: per-channel attenuation e^{-βz} with red fastest, veiling
-  light, forward-scatter blur, noise, JPEG), randomised per sample;
+  light, forward-scatter blur, noise, JPEG), randomised per sample, and its shallow-range form
+  (:func:`mild_degrade`: the contrast loss and veil measured on real pairs);
 * **real-dev** (``../shared/data/real-dev``, read at run time, never copied into the project):
 
   ============  ==========================================  =========================
   model         trains on                                   evaluated on
   ============  ==========================================  =========================
   funie-gan     UFO-120 lrd→hr pairs (hr ↓ to lrd size),     EUVP pairs
-                USR-248 hr degraded on the fly, synthetic
+                USR-248 hr + UFO-120 hr mild-degraded,
+                synthetic
   deep-sesr     EUVP pairs (LR = ↓ distorted, HR = ref),     UFO-120 (lrd→hr, mask)
-                USR-248 hr degraded on the fly, synthetic
+                USR-248 hr + EUVP ref mild-degraded,
+                synthetic
   srdrm         UFO-120 hr + EUVP reference (LR = 7×7        USR-248
                 Gaussian blur + bicubic ↓), synthetic clean
   ============  ==========================================  =========================
@@ -126,6 +129,38 @@ def random_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return out
 
 
+def mild_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The same image-formation model at shallow range: I_c = J_c·t_c + B_c·(1 − t_c) with the
+    transmission t drawn directly (red 0.35–0.9, green/blue 0.65–1.0, a small vertical gradient) and a
+    blue-green veil B, then light blur, noise and JPEG.
+
+    Real paired underwater data looks like this rather than like :func:`random_degrade`: a per-channel
+    least-squares fit input ≈ a·reference + b over the real-dev UFO-120 pairs gives slopes a (R, G, B)
+    ≈ 0.82 / 0.97 / 0.91 (red down to 0.59) and offsets b ≈ −0.03 / 0.07 / 0.08 — a loss of contrast
+    (most in red) plus a veil, at transmissions the deep renders of the data engine rarely produce.
+    An enhancer must learn to undo that contrast loss, which UFO-120 pairs alone barely teach
+    (their luminance contrast ratio reference/input is ≈ 1.0).
+    """
+    j = clean.astype(np.float32) / 255.0
+    h = j.shape[0]
+    t = np.array([rng.uniform(0.35, 0.9), rng.uniform(0.65, 1.0), rng.uniform(0.65, 1.0)], np.float32)
+    ramp = np.linspace(-0.5, 0.5, h, dtype=np.float32)[:, None, None] * rng.uniform(-0.15, 0.15)
+    t = np.clip(t[None, None, :] * (1 + ramp), 0.2, 1.0)
+    veil = np.array([rng.uniform(0.0, 0.15), rng.uniform(0.3, 0.7), rng.uniform(0.3, 0.8)], np.float32)
+    img = j * t + veil[None, None, :] * (1 - t)
+    if rng.random() < 0.3:
+        s = rng.uniform(0.3, 0.8)
+        img = img * 0.5 + cv2.GaussianBlur(img, (0, 0), s) * 0.5
+    img = img + rng.standard_normal(img.shape).astype(np.float32) * rng.uniform(0.0, 0.01)
+    out = np.clip(img * 255 + 0.5, 0, 255).astype(np.uint8)
+    if rng.random() < 0.5:
+        out = jpeg(out, int(rng.integers(75, 96)))
+    return out
+
+
+DEGRADERS = {"strong": random_degrade, "mild": mild_degrade}
+
+
 # ----------------------------------------------------------------------------------------------
 # synthetic renders
 # ----------------------------------------------------------------------------------------------
@@ -209,6 +244,7 @@ class Item:
     mask: np.ndarray | None = None
     weight: float = 1.0
     name: str = ""
+    degrade: str = "strong"  # how `input` is made on the fly when None: a key of DEGRADERS
 
 
 def _paired_folder(folder: Path, name: str) -> list[Item]:
@@ -261,8 +297,11 @@ def _synth_items(cache_dir: Path, seed: int, with_pairs: bool = True, n: int = 0
     return items
 
 
-def training_items(model: str, data: str, cache_dir: Path, seed: int = 0) -> tuple[list[Item], dict]:
-    """The training items for a model family (`funie`, `sesr`, `srdrm`) and a data choice."""
+def training_items(model: str, data: str, cache_dir: Path, seed: int = 0,
+                   identity_weight: float = 0.4) -> tuple[list[Item], dict]:
+    """The training items for a model family (`funie`, `sesr`, `srdrm`) and a data choice.
+    `identity_weight`: sampling weight of each clean real frame as an identity pair in the enhancement
+    mixes (0.4 ≈ 9 % of samples)."""
     family = model_family(model)
     items: list[Item] = []
     desc: dict = {"data": data}
@@ -274,15 +313,28 @@ def training_items(model: str, data: str, cache_dir: Path, seed: int = 0) -> tup
     elif data == "mix":
         rd = REAL_DEV
         if family == "funie":
-            # real pairs dominate (~80 % of samples): the synthetic degradations are much stronger than
-            # real CycleGAN-style distortions, and an enhancer fitted to them over-corrects real frames
-            items += [Item(i.target, i.input, None, 8.0, i.name) for i in _ufo_pairs(rd / "ufo120")]
-            items += [Item(i.target, None, None, 0.5, i.name) for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
-            desc["real"] = "UFO-120 lrd→hr (11 pairs, ~80 % of samples) + USR-248 hr degraded on the fly (12)"
-        elif family == "sesr":
-            items += [Item(i.target, i.input, None, 8.0, i.name) for i in _paired_folder(rd / "euvp", "euvp")]
-            items += [Item(i.target, None, None, 0.5, i.name) for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
-            desc["real"] = "EUVP pairs (11, ~80 % of samples) + USR-248 hr degraded on the fly (12)"
+            # real pairs ~45 % of samples, clean real frames under the mild (shallow-range) degradation
+            # ~40 %, the data engine's deep renders ~15 %: the deep degradations are much stronger than
+            # real distortions and an enhancer fitted mostly to them over-corrects real frames, while
+            # UFO-120 pairs alone do not teach the contrast restoration real footage needs
+            items += [Item(i.target, i.input, None, 4.0, i.name) for i in _ufo_pairs(rd / "ufo120")]
+            items += [Item(i.target, None, None, 1.5, i.name, "mild") for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
+            items += [Item(i.target, None, None, 1.5, i.name + ":clean", "mild") for i in _ufo_pairs(rd / "ufo120")]
+            # identity pairs (~9 %): a frame that is already good must pass through unchanged — without
+            # them the enhancer re-coloured clear blue-water frames (−3 dB on such a frame)
+            items += [Item(i.target, i.target, None, identity_weight, i.name + ":identity")
+                      for i in _clean_folder(rd / "usr248" / "hr", "usr248") + _ufo_pairs(rd / "ufo120")]
+            desc["real"] = ("UFO-120 lrd→hr (11 pairs, ~43 % of samples) + USR-248 hr (12) and UFO-120 hr (11) under "
+                            "the mild shallow-range degradation (~33 %) and unchanged (identity pairs, ~9 %)")
+        elif family == "sesr":  # the same proportions as FUnIE-GAN, with EUVP (UFO-120 is its eval set)
+            items += [Item(i.target, i.input, None, 4.0, i.name) for i in _paired_folder(rd / "euvp", "euvp")]
+            items += [Item(i.target, None, None, 1.5, i.name, "mild") for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
+            items += [Item(i.target, None, None, 1.5, i.name + ":clean", "mild")
+                      for i in _paired_folder(rd / "euvp", "euvp")]
+            items += [Item(i.target, i.target, None, identity_weight, i.name + ":identity")
+                      for i in _clean_folder(rd / "usr248" / "hr", "usr248") + _paired_folder(rd / "euvp", "euvp")]
+            desc["real"] = ("EUVP pairs (11, ~43 % of samples) + USR-248 hr (12) and EUVP references (11) under "
+                            "the mild shallow-range degradation (~33 %) and unchanged (identity pairs, ~9 %)")
         else:
             items += [Item(i.target, None, None, 3.0, i.name) for i in _clean_folder(rd / "ufo120" / "hr", "ufo120")]
             items += [Item(i.target, None, None, 2.0, i.name) for i in _clean_folder(rd / "euvp" / "reference", "euvp")]
@@ -293,8 +345,9 @@ def training_items(model: str, data: str, cache_dir: Path, seed: int = 0) -> tup
         if not items:
             desc["real"] = "real-dev not found: synthetic only"
     synth = _synth_items(cache_dir, seed, with_pairs=family != "srdrm")
-    if family in ("funie", "sesr") and data != "synth":  # real pairs dominate (see above)
-        synth = [Item(i.target, i.input, i.mask, 0.08, i.name) for i in synth]
+    if family in ("funie", "sesr") and data != "synth":  # see above: deep renders ~15 %, their clean frames mild-degraded
+        synth = [Item(i.target, i.input, i.mask, 0.05 if i.input is not None else 0.1, i.name,
+                      "strong" if i.input is not None else "mild") for i in synth]
     items += synth
     desc["synthetic"] = "synth.sample_clip renders (clean/degraded/object mask) + random degradation of their clean frames"
     desc["n_items"] = len(items)
@@ -361,7 +414,7 @@ class Sampler:
             tgt, inp, _ = self._rescale(it, 0.45, 0.9) if it.target.shape[0] > 1.5 * patch else (it.target, it.input, None)
             tgt, inp = self._crop([tgt, inp], patch, patch)
             if inp is None:
-                inp = random_degrade(tgt, self.rng)
+                inp = DEGRADERS[it.degrade](tgt, self.rng)
             if self.rng.random() < 0.15:  # the authors' blend augmentation (input drawn toward target)
                 a = float(self.rng.uniform(0, 0.5))
                 inp = (inp.astype(np.float32) * (1 - a) + tgt.astype(np.float32) * a).astype(np.uint8)
@@ -386,7 +439,7 @@ class Sampler:
             it = self._pick()
             tgt, inp, mask = self._crop([it.target, it.input, it.mask], patch * scale, patch * scale)
             if inp is None:
-                inp = random_degrade(tgt, self.rng)
+                inp = DEGRADERS[it.degrade](tgt, self.rng)
             x = make_lr(inp, scale, self.rng)
             xs.append(x)
             lr_t.append(resize(tgt, (patch, patch)))

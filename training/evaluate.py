@@ -45,8 +45,12 @@ def evaluate_model(model_id: str, input_dir: Path, ref_dir: Path, mask_dir: Path
         if not refp.exists():
             continue
         x, ref = read_rgb(p), read_rgb(refp)
+        lr_size = (max(1, round(ref.shape[1] / scale)), max(1, round(ref.shape[0] / scale)))
+        derived = task == "sesr" and scale > 1 and abs(x.shape[1] - lr_size[0]) > 1
+        if derived:  # UFO-120 dev holds only the 2× LR (lrd): 3×/4× LR = lrd ↓ PIL bicubic to HR / scale
+            x = resize(x, lr_size)
         out = mdl.predict(x)
-        row: dict = {"name": p.name}
+        row: dict = {"name": p.name, "lr_derived": derived}
         if task == "enhance":
             pred = out["enhanced"]
             q, b = paired_quality(pred, ref), paired_quality(x, ref)
@@ -78,6 +82,10 @@ def evaluate_model(model_id: str, input_dir: Path, ref_dir: Path, mask_dir: Path
         raise ValueError(f"no (input, reference) pairs in {input_dir} / {ref_dir}")
     res: dict = {"model": model_id, "task": task, "scale": scale, "n": len(rows), "input": str(input_dir),
                  "reference": str(ref_dir), "per_image": rows}
+    if task == "sesr" and scale > 1 and any(r.get("lr_derived") for r in rows):
+        res["lr_note"] = f"LR for {scale}× = the 2× LR input ↓ PIL bicubic to HR/{scale} (only 2× LR is in the dev set)"
+    for r in rows:
+        r.pop("lr_derived", None)
     for k in rows[0]:
         if k != "name":
             res[k] = round(_mean([r[k] for r in rows]), 4)

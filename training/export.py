@@ -240,7 +240,7 @@ def card_for(model_id: str, cfg: dict, params: int, precision: str, variants: di
         "parameters": params, "source": "builtin",
         "training": {k: cfg.get(k) for k in ("steps_done", "steps", "batch", "patch", "data", "data_desc", "seed",
                                               "lr", "adv_weight", "content", "width", "bf16", "train_seconds_total",
-                                              "init", "torch", "residual")},
+                                              "init", "torch", "residual", "content_weight", "warmup", "ema")},
         "precision_comparison": variants, "fidelity_floor_db": FIDELITY_DB,
         "notes": "Our own weights (MIT), trained on CPU in this repository with `seascope train`; "
                  "not the authors' released weights (use `seascope import-weights` for those).",
@@ -281,7 +281,7 @@ def card_for(model_id: str, cfg: dict, params: int, precision: str, variants: di
             "name": ("SRDRM-GAN" if sp.gan else "SRDRM") + f" {sp.scale}×", "task": "superres", "scale": sp.scale,
             "architecture": f"{'SRDRM-GAN generator' if sp.gan else 'SRDRM'}: {int(np.log2(sp.scale))} deep residual "
                             f"multiplier block(s) (8 residual blocks each, nearest ×2 + conv), "
-                            f"{9 if sp.gan else 5}×5 output conv" + ("" if cfg.get("residual") else ", tanh") + wtxt,
+                            f"{9 if sp.gan else 5}×{9 if sp.gan else 5} output conv" + ("" if cfg.get("residual") else ", tanh") + wtxt,
             "dissertation": "Chapter 8, 'Is a Standalone Super-resolution Module Useful?' (SRDRM, USR-248)",
             "inputs": [{"name": "image", "value_range": [-1, 1], "resize": "none"}],
             "outputs": [{"name": "sr", "kind": "image", "shape": f"({sp.scale}H, {sp.scale}W, 3)", "value_range": [-1, 1],

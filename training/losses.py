@@ -83,6 +83,15 @@ def content_substitute(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor
     return (1.0 - ssim(p, t)) + gradient_l1(p, t)
 
 
+def content_ssim(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """The structure half of the substitute alone: 1 − SSIM on [0, 1] images. At 8× the Sobel term
+    rewards hallucinated edges that do not line up with the reference and costs SSIM."""
+    return 1.0 - ssim(to01(pred), to01(target))
+
+
+SUBSTITUTES = {"ssim+grad": content_substitute, "ssim": content_ssim}
+
+
 # ----------------------------------------------------------------------------------------------
 # VGG-19 content term (pluggable)
 # ----------------------------------------------------------------------------------------------
@@ -123,12 +132,15 @@ class VGGContent(nn.Module):
         return F.mse_loss(self.features(pred.float()), self.features(target.float()))
 
 
-def make_content(vgg_weights: str | Path | None, layer: int = 31):
-    """`(pred, target) -> loss`: VGG-19 feature L2 when weights are given, else the substitute."""
+def make_content(vgg_weights: str | Path | None, layer: int = 31, substitute: str = "ssim+grad"):
+    """`(pred, target) -> loss`: VGG-19 feature L2 when weights are given, else the substitute
+    (`ssim+grad` = :func:`content_substitute`, `ssim` = :func:`content_ssim`)."""
     if vgg_weights:
         vgg = VGGContent(vgg_weights, layer)
         return vgg
-    return content_substitute
+    if substitute not in SUBSTITUTES:
+        raise ValueError(f"unknown content substitute {substitute!r}: one of {sorted(SUBSTITUTES)}")
+    return SUBSTITUTES[substitute]
 
 
 # ----------------------------------------------------------------------------------------------

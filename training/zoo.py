@@ -49,7 +49,7 @@ def build(model_id: str, width: float = 1.0, residual: bool = False) -> nn.Modul
     if s.family == "funie-up":
         from .models.funie_gan import FunieGanUP
 
-        return FunieGanUP(width)
+        return FunieGanUP(width, residual=residual)
     if s.family == "sesr":
         from .models.deep_sesr import DeepSESR
 

@@ -73,3 +73,13 @@ def test_one_training_step_decreases_the_loss_on_a_fixed_batch():
         opt.step()
     after = float(L.srdrm_loss(net(lr), hr)["total"])
     assert after < before
+
+
+def test_ssim_only_substitute_and_its_choice():
+    a = torch.rand(1, 3, 32, 32) * 2 - 1
+    b = (a + 0.3 * torch.randn_like(a)).clamp(-1, 1)
+    assert float(L.content_ssim(a, a)) == pytest.approx(0.0, abs=1e-5)
+    assert 0.0 < float(L.content_ssim(a, b)) < float(L.content_substitute(a, b))
+    assert L.make_content(None, substitute="ssim") is L.content_ssim
+    with pytest.raises(ValueError, match="unknown content substitute"):
+        L.make_content(None, substitute="vgg")

@@ -13,7 +13,7 @@ def test_train_smoke_and_resume(tmp_path, monkeypatch):
     out = tmp_path / "run"
     kw = dict(batch=2, patch=16, data="synth", out=out, seed=0, bf16=False, vgg_weights=None, val_every=0,
               width=0.25, lr=0.0, init=None, adv_weight=-1.0, ckpt_every=2, threads=1, max_minutes=0.0, interp_init=True,
-              residual=False, content_weight=-1.0)
+              residual=False, content_weight=-1.0, substitute="ssim+grad", warmup=-1, ema=0.0, identity_weight=0.4)
     train("srdrm-2x", steps=2, resume=False, **kw)
     assert (out / "ckpt.pt").exists() and (out / "final.pt").exists() and (out / "loss.png").exists()
     train("srdrm-2x", steps=4, resume=True, **kw)
@@ -31,8 +31,31 @@ def test_train_loop_smoke_for_every_family(tmp_path, monkeypatch, model, patch):
     out = tmp_path / model
     train(model, steps=2, batch=2, patch=patch, resume=False, data="synth", out=out, seed=0, bf16=False,
           vgg_weights=None, val_every=0, width=0.25, lr=0.0, init=None, adv_weight=-1.0, ckpt_every=2,
-          threads=1, max_minutes=0.0, interp_init=True, residual=False, content_weight=-1.0)
+          threads=1, max_minutes=0.0, interp_init=True, residual=False, content_weight=-1.0, substitute="ssim+grad",
+          warmup=-1, ema=0.0, identity_weight=0.4)
     rows = list(csv.DictReader(open(out / "log.csv")))
     assert len(rows) == 2 and all(float(r["total"]) == float(r["total"]) for r in rows)
     if model != "deep-sesr-4x" and model != "deep-sesr-2x-2d":
         assert rows[-1].get("d") not in (None, "")  # the adversarial branch ran
+
+
+def test_fine_tune_from_init_with_weight_averaging(tmp_path, monkeypatch):
+    """--init (+ kernel padding into SRDRM-GAN), warm-up and --ema: final.pt holds the average and the raw
+    last iterate; a resumed run keeps the average."""
+    monkeypatch.setenv("SEASCOPE_SYNTH_N", "4")
+    kw = dict(batch=2, patch=16, data="synth", seed=0, bf16=False, vgg_weights=None, val_every=0, width=0.25,
+              lr=0.0, adv_weight=-1.0, ckpt_every=1, threads=1, max_minutes=0.0, interp_init=True, residual=True,
+              content_weight=-1.0, substitute="ssim", warmup=-1, identity_weight=0.4)
+    base = tmp_path / "base"
+    train("srdrm-2x", steps=1, resume=False, out=base, init=None, ema=0.0, **kw)
+    out = tmp_path / "gan"
+    train("srdrm-gan-2x", steps=2, resume=False, out=out, init=base / "final.pt", ema=0.5, **kw)
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["warmup"] == 50 and cfg["ema"] == 0.5 and cfg["content"] == "substitute: (1-SSIM)"
+    fin = torch.load(out / "final.pt", map_location="cpu", weights_only=False)
+    assert set(fin) >= {"model", "model_raw"}
+    ow = [k for k in fin["model"] if k.endswith("weight") and fin["model"][k].dim() == 4 and fin["model"][k].shape[-1] == 9]
+    assert ow  # the 9x9 output conv exists and came through
+    train("srdrm-gan-2x", steps=3, resume=True, out=out, init=None, ema=0.5, **kw)
+    ck = torch.load(out / "ckpt.pt", map_location="cpu", weights_only=False)
+    assert ck["step"] == 3 and ck["ema"] is not None

@@ -106,14 +106,28 @@ class FunieGanUP(nn.Module):
     λcyc = 0.1 (see :func:`training.losses.funie_unpaired_losses`).
     """
 
-    def __init__(self, width: float = 1.0, d_width: float = 1.0) -> None:
+    def __init__(self, width: float = 1.0, d_width: float = 1.0, residual: bool = False) -> None:
         super().__init__()
         from .discriminators import FunieDiscriminator
 
-        self.g_f = FunieGenerator(width)
-        self.g_r = FunieGenerator(width)
+        self.g_f = FunieGenerator(width, residual=residual)
+        self.g_r = FunieGenerator(width, residual=residual)
         self.d_y = FunieDiscriminator(in_channels=3, width=d_width)
         self.d_x = FunieDiscriminator(in_channels=3, width=d_width)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.g_f(x)
+
+    @torch.no_grad()
+    def zero_output(self) -> None:
+        """Both residual generators start as the identity."""
+        self.g_f.zero_output()
+        self.g_r.zero_output()
+
+    @staticmethod
+    def generator_keys(state_dict: dict) -> dict:
+        """A paired FUnIE-GAN generator's state dict as G_F's keys (`g_f.` prefix), so the unpaired
+        model can start from a paired generator (`seascope train funie-gan-up --init …`)."""
+        if any(k.startswith(("g_f.", "g_r.")) for k in state_dict):
+            return state_dict
+        return {f"g_f.{k}": v for k, v in state_dict.items()}
