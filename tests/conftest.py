@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+
+# Shipped models run on the pinned reference backend in tests: automatic selection measures every
+# backend × precision (int8 calibration included) on first use, minutes over 16 learned models, and is
+# tested on its own in tests/inference/test_backends.py (which builds its selectors explicitly).
+os.environ.setdefault("SEASCOPE_BACKEND", "onnxruntime:fp32")
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = (ROOT / ".." / "shared").resolve()
