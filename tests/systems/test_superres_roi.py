@@ -18,6 +18,19 @@ def test_learned_models_preferred_over_bicubic():
     ids = ["bicubic-2x", "bicubic-4x", "bicubic-8x", "srdrm-4x", "deep-sesr-2x", "deep-sesr-4x"]
     assert zoom_models(ids) == {2: "deep-sesr-2x", 4: "srdrm-4x", 8: "bicubic-8x"}
     assert pick_zoom_model(ids, 100, 50) == ("srdrm-4x", 4)
+    ids += ["srdrm-2x", "srdrm-gan-2x", "srdrm-gan-4x", "bicubic-3x", "deep-sesr-3x"]
+    assert zoom_models(ids) == {2: "srdrm-gan-2x", 3: "deep-sesr-3x", 4: "srdrm-gan-4x", 8: "bicubic-8x"}
+
+
+def test_installed_models_zoom_with_the_measured_best():
+    ids = Registry().ids()
+    best = zoom_models(ids)
+    assert set(best) == {2, 3, 4, 8}
+    for s, mid in best.items():
+        if f"srdrm-gan-{s}x" in ids:
+            assert mid == f"srdrm-gan-{s}x"
+        elif f"srdrm-{s}x" in ids:
+            assert mid == f"srdrm-{s}x"
 
 
 def test_bicubic_models_exact_scale():

@@ -4,16 +4,17 @@ The dissertation runs 2×–8× SR (SRDRM) or SESR (Deep SESR) on an operator-ch
 (Ch. 8, SRDRM zoom-in figure; Ch. 6 'Operational Feasibility & Design Choices') but gives no
 rule for the scale; SeaScope's rule: the smallest available scale that brings the RoI's longer side
 to at least `target` pixels (default 256, the size of the pinned zoom panel), else the largest.
-Learned models are preferred over bicubic at the same scale; SRDRM before Deep SESR, because the
-shipped SRDRMs beat bicubic on USR-248 while the shipped Deep SESR 2× (which also re-colours) is below
-bicubic in PSNR on UFO-120 (see their cards) — pick Deep SESR explicitly in the zoom panel for SESR.
+Learned models are preferred over bicubic at the same scale: SRDRM-GAN, then SRDRM, then Deep SESR —
+the shipped SRDRM-GANs measure above the SRDRMs at 2× and 4× on USR-248 and both beat bicubic, while the
+shipped Deep SESRs (which also re-colour) are below bicubic in PSNR on UFO-120 (see their cards); Deep SESR
+is what a 3× zoom gets, or pick it explicitly in the zoom panel for SESR.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 
-PREFERENCE = ("srdrm-{s}x", "srdrm-gan-{s}x", "deep-sesr-{s}x", "bicubic-{s}x")
+PREFERENCE = ("srdrm-gan-{s}x", "srdrm-{s}x", "deep-sesr-{s}x", "bicubic-{s}x")
 
 
 def choose_scale(width: int, height: int, available: Iterable[int], target: int = 256) -> int:
