@@ -160,7 +160,8 @@ def train(
 
     from . import losses as L
     from .data import Sampler, training_items
-    from .schedule import half_cosine, run_fraction
+    from .runlog import append_csv_row
+    from .schedule import half_cosine, run_fraction, set_lr, warmup_factor
     from .zoo import build, spec
 
     torch.set_num_threads(threads)
@@ -297,12 +298,7 @@ def train(
             return
         r = {"step": step, **r}
         val_rows.append(r)
-        new = not (out / "val.csv").exists()
-        with open(out / "val.csv", "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(r))
-            if new:
-                w.writeheader()
-            w.writerow(r)
+        append_csv_row(out / "val.csv", r)
         typer.echo(f"[val {step}] PSNR {r['psnr']:.2f} (baseline {r['baseline_psnr']:.2f}) "
                    f"SSIM {r['ssim']:.3f} (baseline {r['baseline_ssim']:.3f})", err=True)
 
@@ -319,11 +315,8 @@ def train(
                 typer.echo(f"time budget of {max_minutes} min reached at step {step}", err=True)
                 steps_done = step
                 break
-            lr_now = half_cosine(lr, frac) * min(1.0, (step - start + 1) / warmup) if warmup > 0 else half_cosine(lr, frac)
-            for o in (opt_g, opt_d):
-                if o is not None:
-                    for gr in o.param_groups:
-                        gr["lr"] = lr_now
+            lr_now = half_cosine(lr, frac) * warmup_factor(step - start, warmup)
+            set_lr((opt_g, opt_d), lr_now)
             terms: dict = {}
             if fam == "funie":
                 x, y = (torch.from_numpy(a) for a in sampler.enhance_batch(batch, patch))

@@ -61,7 +61,7 @@ def train_elight(
     from .models.e_light import ELight, entangled_bce
     from .models.funie_gan import FunieGenerator
     from .plot import line_plot
-    from .schedule import half_cosine, run_fraction
+    from .schedule import half_cosine, run_fraction, set_lr
 
     torch.set_num_threads(threads)
     torch.manual_seed(seed)
@@ -125,9 +125,7 @@ def train_elight(
             typer.echo(f"time budget reached at step {step}", err=True)
             break
         lr_now = half_cosine(lr, frac)
-        for o in opts.values():
-            for g in o.param_groups:
-                g["lr"] = lr_now
+        set_lr(opts.values(), lr_now)
         x, y = (torch.from_numpy(a) for a in sampler.enhance_batch(batch, patch))
         n = x.shape[0]
         fake = G(x)

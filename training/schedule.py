@@ -26,3 +26,17 @@ def half_cosine(lr: float, frac: float, floor: float = 0.1) -> float:
 def cosine(lr: float, frac: float, floor: float = 0.01) -> float:
     """Cosine decay from `lr` to `floor`·lr over the whole run."""
     return lr * (floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * min(1.0, frac))))
+
+
+def warmup_factor(session_step: int, warmup: int) -> float:
+    """Linear warm-up multiplier over the first `warmup` steps of a session (1 when `warmup` ≤ 0);
+    `session_step` counts from 0 at the session's first step."""
+    return min(1.0, (session_step + 1) / warmup) if warmup > 0 else 1.0
+
+
+def set_lr(optimizers, lr: float) -> None:
+    """Set `lr` on every parameter group of every optimizer (None entries skipped)."""
+    for o in optimizers:
+        if o is not None:
+            for group in o.param_groups:
+                group["lr"] = lr

@@ -137,7 +137,7 @@ def train_suim(
 
     from .models.suim_net import SuimNet, five_class_target
     from .plot import line_plot
-    from .schedule import cosine, run_fraction
+    from .schedule import cosine, run_fraction, set_lr
 
     if arch not in TRAIN_HW:
         raise typer.BadParameter("arch must be rsb or vgg")
@@ -196,8 +196,7 @@ def train_suim(
             typer.echo(f"time budget reached at step {step}", err=True)
             break
         lr_now = cosine(lr, frac)
-        for g in opt.param_groups:
-            g["lr"] = lr_now
+        set_lr([opt], lr_now)
         x, y = sample_batch(imgs, labs, batch, TRAIN_HW[arch], rng, zoom)
         xt, yt = torch.from_numpy(x), torch.from_numpy(y)
         loss, terms = suim_loss(net(xt), yt, torch.from_numpy(five_class_target(y)), w_ce, w_pos)

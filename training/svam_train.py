@@ -211,6 +211,7 @@ def train_saliency(
     from . import losses_saliency as L
     from .models.common import count_params
     from .models.svam_net import SvamNet, init_weights
+    from .runlog import append_csv_row
 
     if stage not in ("pretrain", "e2e"):
         raise typer.BadParameter("stage must be pretrain or e2e")
@@ -276,12 +277,7 @@ def train_saliency(
 
     def val(step: int) -> None:
         r = {"step": step, "time_s": round(elapsed(), 1), **watch_scores(net, watch, size)}
-        new = not (out / "val.csv").exists()
-        with open(out / "val.csv", "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(r))
-            if new:
-                w.writeheader()
-            w.writerow(r)
+        append_csv_row(out / "val.csv", r)
         typer.echo(json.dumps(r), err=True)
 
     log_f = open(out / "log.csv", "a", newline="")

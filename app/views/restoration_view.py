@@ -100,24 +100,27 @@ class RestorationPanel:
         self.gui_cmp.on_click(lambda _e: threading.Thread(target=self.compare, daemon=True).start())
         self.gui_sesr.on_click(lambda _e: threading.Thread(target=self.sesr, daemon=True).start())
 
-    def _frame(self):
+    def _run_on_current(self, info, compute) -> tuple[int, dict] | None:
+        """`compute(frame, idx)` on the player's current frame under the panel lock; problems (no
+        media, a model error) are shown in the `info` markdown and give None."""
         cur = self.player.current
         if cur is None:
-            return None
-        return cur
-
-    def compare(self) -> dict | None:
-        cur = self._frame()
-        if cur is None:
-            self.gui_cmp_info.content = "_Open a media item first._"
+            info.content = "_Open a media item first._"
             return None
         idx, frame = cur
+        try:
+            return idx, compute(frame, idx)
+        except Exception as exc:  # noqa: BLE001 - shown to the user, the player keeps running
+            info.content = f"⚠️ {exc}"
+            return None
+
+    def compare(self) -> dict | None:
         with self._lock:
-            try:
-                r = compare_enhancers(self.svc.pipelines, frame, self.gui_a.value, self.gui_b.value, idx)
-            except Exception as exc:  # noqa: BLE001 - shown to the user, the player keeps running
-                self.gui_cmp_info.content = f"⚠️ {exc}"
+            got = self._run_on_current(self.gui_cmp_info, lambda frame, idx: compare_enhancers(
+                self.svc.pipelines, frame, self.gui_a.value, self.gui_b.value, idx))
+            if got is None:
                 return None
+            idx, r = got
             self.gui_cmp_img.image = r["image"]
             self.gui_cmp_img.visible = True
             self.gui_cmp_info.content = (f"frame {idx} · input UIQM {r['input_uiqm']:.2f} · "
@@ -127,17 +130,12 @@ class RestorationPanel:
         return r
 
     def sesr(self) -> dict | None:
-        cur = self._frame()
-        if cur is None:
-            self.gui_sesr_info.content = "_Open a media item first._"
-            return None
-        idx, frame = cur
         with self._lock:
-            try:
-                r = sesr_outputs(self.svc.pipelines, frame, self.gui_sesr_model.value, idx)
-            except Exception as exc:  # noqa: BLE001
-                self.gui_sesr_info.content = f"⚠️ {exc}"
+            got = self._run_on_current(self.gui_sesr_info, lambda frame, idx: sesr_outputs(
+                self.svc.pipelines, frame, self.gui_sesr_model.value, idx))
+            if got is None:
                 return None
+            idx, r = got
             self.gui_lr.image, self.gui_hr.image, self.gui_sal.image = r["enhanced_lr"], r["sesr"], r["saliency"]
             for g in (self.gui_lr, self.gui_hr, self.gui_sal):
                 g.visible = True

@@ -64,3 +64,42 @@ def test_sesr_outputs_sizes_and_heat(pipes):
 
 def test_saliency_heat_accepts_uint8():
     assert saliency_heat(np.full((2, 2), 255, np.uint8)).shape == (2, 2, 3)
+
+
+class _Handle:
+    def __init__(self, value=None):
+        self.value, self.content, self.image, self.visible = value, "", None, False
+
+
+def _panel(pipes, current):
+    """The panel's button handlers on stand-in GUI handles (no viser server needed)."""
+    import threading
+    from types import SimpleNamespace
+
+    from app.views.restoration_view import RestorationPanel
+
+    p = object.__new__(RestorationPanel)
+    p.svc = SimpleNamespace(pipelines=pipes, registry=pipes.registry)
+    p.player = SimpleNamespace(current=current)
+    p._lock, p.last = threading.Lock(), {}
+    p.gui_a, p.gui_b = _Handle("gw-clahe"), _Handle("ucm")
+    p.gui_cmp_info, p.gui_cmp_img = _Handle(), _Handle()
+    p.gui_sesr_model, p.gui_sesr_info = _Handle("fake-sesr-2x"), _Handle()
+    p.gui_lr, p.gui_hr, p.gui_sal = _Handle(), _Handle(), _Handle()
+    return p
+
+
+def test_panel_buttons_report_no_media_errors_and_results(pipes):
+    p = _panel(pipes, None)
+    assert p.compare() is None and "Open a media item" in p.gui_cmp_info.content
+    assert p.sesr() is None and "Open a media item" in p.gui_sesr_info.content
+
+    frame = underwater_image(40, 30)
+    p = _panel(pipes, (7, frame))
+    r = p.compare()
+    assert r is not None and p.gui_cmp_img.visible and p.gui_cmp_info.content.startswith("frame 7")
+    r = p.sesr()
+    assert r["sesr"].shape == (60, 80, 3) and p.gui_hr.visible and "80×60" in p.gui_sesr_info.content
+
+    p.gui_sesr_model.value = "no-such-model"
+    assert p.sesr() is None and p.gui_sesr_info.content.startswith("⚠️")
