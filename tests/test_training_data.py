@@ -6,7 +6,8 @@ No torch needed: these run in CI too.
 import numpy as np
 import pytest
 
-from training.data import DEGRADERS, Item, Sampler, mild_degrade, random_degrade
+from training.data import (DEGRADERS, Item, Sampler, mild_degrade, random_degrade, revised_degrade,
+                           shallow_degrade, training_items)
 
 
 def _scene(seed: int = 0) -> np.ndarray:
@@ -53,6 +54,59 @@ def test_mild_is_milder_than_the_deep_renders_and_both_are_seeded():
     assert np.array_equal(mild_degrade(clean, np.random.default_rng(7)), mild_degrade(clean, np.random.default_rng(7)))
     assert np.array_equal(random_degrade(clean, np.random.default_rng(7)),
                           random_degrade(clean, np.random.default_rng(7)))
+
+
+def _luma(img: np.ndarray) -> np.ndarray:
+    return img.reshape(-1, 3).astype(np.float64) @ np.array([0.299, 0.587, 0.114])
+
+
+def test_revised_degrade_keeps_exposure_and_casts_the_frame_green_or_blue():
+    clean = _scene(4)
+    rng = np.random.default_rng(5)
+    ratios, casts, red_loss = [], [], []
+    for _ in range(40):
+        d = revised_degrade(clean, rng)
+        assert d.shape == clean.shape and d.dtype == np.uint8
+        ratios.append(_luma(d).mean() / _luma(clean).mean())
+        shift = d.reshape(-1, 3).mean(0) - clean.reshape(-1, 3).mean(0)
+        casts.append(np.argmax(shift[1:]) + 1)             # which of green / blue rose more
+        red_loss.append(shift[0] - shift[1:].mean())
+    assert 0.8 < min(ratios) and max(ratios) < 1.2         # auto-exposure: mean luminance 0.85–1.15 (+ noise/JPEG)
+    assert {1, 2} <= set(casts)                            # both green and blue water occur
+    assert np.mean(red_loss) < -15                         # red drops against the water colour (≈ 6 % of range)
+    assert np.array_equal(revised_degrade(clean, np.random.default_rng(9)),
+                          revised_degrade(clean, np.random.default_rng(9)))
+
+
+def test_revised_hue_shift_turns_a_red_object_toward_the_water_colour():
+    red = np.zeros((64, 64, 3), np.uint8)
+    red[..., 0] = 200
+    red[..., 1:] = 40
+    hue = []
+    for i in range(30):
+        d = revised_degrade(red, np.random.default_rng(i)).reshape(-1, 3).mean(0)
+        hue.append(d[0] - d[1:].max())
+    # red − max(green, blue) falls from 160 to ≈ 5 on average (mild_degrade, no hue shift: ≈ 70), and in
+    # some draws the object turns green or blue (mild_degrade: never below 0)
+    assert np.mean(hue) < 35
+    assert min(hue) < -30
+
+
+def test_shallow_draws_either_model_reproducibly():
+    clean = _scene(5)
+    seen = set()
+    for i in range(12):
+        rng = np.random.default_rng(i)
+        first = rng.random() < 0.5
+        expected = (mild_degrade if first else revised_degrade)(clean, rng)
+        assert np.array_equal(shallow_degrade(clean, np.random.default_rng(i)), expected)
+        seen.add(first)
+    assert seen == {True, False}
+
+
+def test_training_items_rejects_an_unknown_degradation(tmp_path):
+    with pytest.raises(ValueError, match="unknown degradation 'nope'"):
+        training_items("funie-gan", "synth", tmp_path, shallow="nope")
 
 
 def test_sampler_uses_each_items_degradation():

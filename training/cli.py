@@ -133,7 +133,7 @@ def train(
     val_every: int = typer.Option(250, help="validate on real-dev every N steps (0 = never)"),
     width: float = typer.Option(1.0, help="channel width multiplier (1.0 = the published architecture)"),
     lr: float = typer.Option(0.0, help="Adam learning rate (0 = default)"),
-    init: Optional[Path] = typer.Option(None, help="initialise from these weights (final.pt/ckpt.pt; matching keys)"),
+    init: Optional[Path] = typer.Option(None, help="initialise from these weights (final.pt/ckpt.pt, or a shipped model.onnx; matching keys)"),
     adv_weight: float = typer.Option(-1.0, help="adversarial weight for GAN models (-1 = default)"),
     ckpt_every: int = typer.Option(200, help="checkpoint every N steps"),
     threads: int = typer.Option(2, help="torch intra-op threads"),
@@ -151,6 +151,9 @@ def train(
                                         "knocks a fine-tuned model off its optimum"),
     substitute: str = typer.Option("ssim+grad", help="content substitute without VGG weights: ssim+grad "
                                                      "((1-SSIM) + Sobel-gradient L1) | ssim (1-SSIM only)"),
+    shallow: str = typer.Option("mild", help="FUnIE-GAN / Deep SESR mix: how clean frames are degraded on the fly — "
+                                             "mild (one transmission, the UFO-120 statistics) | revised (separate "
+                                             "backscatter, green/blue hue) | shallow (either, equal odds)"),
     max_minutes: float = typer.Option(0.0, help="wall-clock budget: stop (checkpointed) after this many minutes; "
                                                  "the LR schedule then follows elapsed time (0 = no limit)"),
 ) -> None:
@@ -204,8 +207,16 @@ def train(
 
         disc = SrdrmDiscriminator(width=0.5, sigmoid=False)
     if init is not None:
-        sd = torch.load(init, map_location="cpu", weights_only=False)  # our own ckpt.pt files hold configs too
-        sd = sd.get("model", sd)
+        if init.suffix.lower() == ".onnx":  # a shipped model (app/models/<id>/model.onnx)
+            from .onnx_weights import onnx_state_dict
+
+            try:
+                sd = onnx_state_dict(init)
+            except ValueError as e:
+                raise typer.BadParameter(str(e), param_hint="--init")
+        else:
+            sd = torch.load(init, map_location="cpu", weights_only=False)  # our own ckpt.pt files hold configs too
+            sd = sd.get("model", sd)
         if fam == "funie-up":
             sd = net.generator_keys(sd)
         own = net.state_dict()
@@ -228,9 +239,14 @@ def train(
         raise typer.BadParameter(f"one of {sorted(L.SUBSTITUTES)}", param_hint="--substitute")
     content = L.make_content(vgg_weights, layer=31 if fam.startswith("funie") else 34, substitute=substitute)
 
-    items, data_desc = training_items(model, data, out.parent / ".cache", seed, identity_weight)
+    try:
+        items, data_desc = training_items(model, data, out.parent / ".cache", seed, identity_weight, shallow)
+    except ValueError as e:
+        raise typer.BadParameter(str(e), param_hint="--shallow") from e
     if identity_weight != 0.4:
         data_desc["identity_weight"] = identity_weight
+    if shallow != "mild":
+        data_desc["shallow"] = shallow
     sampler = Sampler(items, seed)
     cfg = {"model": model, "steps": steps, "batch": batch, "patch": patch, "data": data, "data_desc": data_desc,
            "seed": seed, "bf16": bf16, "width": width, "lr": lr, "adv_weight": adv_weight,

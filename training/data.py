@@ -6,18 +6,19 @@ Sources (the split is fixed per model so that nothing is evaluated on what it tr
   seed; the object mask — fish and diver — is recovered from the renderer's per-pixel range map
   and serves as the saliency label), plus our own on-the-fly random underwater degradation of
   clean images (:func:`random_degrade`: per-channel attenuation e^{-βz} with red fastest, veiling
-  light, forward-scatter blur, noise, JPEG), randomised per sample, and its shallow-range form
-  (:func:`mild_degrade`: the contrast loss and veil measured on real pairs);
+  light, forward-scatter blur, noise, JPEG), randomised per sample, and its shallow-range forms
+  (:func:`mild_degrade`: the contrast loss and veil measured on real pairs; :func:`revised_degrade`:
+  backscatter on its own coefficient, green/blue hue shift, auto-exposure; ``--shallow`` picks);
 * **real-dev** (``../shared/data/real-dev``, read at run time, never copied into the project):
 
   ============  ==========================================  =========================
   model         trains on                                   evaluated on
   ============  ==========================================  =========================
   funie-gan     UFO-120 lrd→hr pairs (hr ↓ to lrd size),     EUVP pairs
-                USR-248 hr + UFO-120 hr mild-degraded,
+                USR-248 hr + UFO-120 hr shallow-degraded,
                 synthetic
   deep-sesr     EUVP pairs (LR = ↓ distorted, HR = ref),     UFO-120 (lrd→hr, mask)
-                USR-248 hr + EUVP ref mild-degraded,
+                USR-248 hr + EUVP ref shallow-degraded,
                 synthetic
   srdrm         UFO-120 hr + EUVP reference (LR = 7×7        USR-248
                 Gaussian blur + bicubic ↓), synthetic clean
@@ -158,7 +159,64 @@ def mild_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return out
 
 
-DEGRADERS = {"strong": random_degrade, "mild": mild_degrade}
+def revised_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Shallow-range formation with the direct signal and the backscatter on separate coefficients
+    (Akkaynak & Treibitz 2018, the revised model the dissertation cites in §5.1):
+    I_c = g·(J_c·e^{−β^D_c z} + B^∞_c·(1 − e^{−β^B_c z})), then light blur, noise and JPEG.
+
+    :func:`mild_degrade` ties both terms to one transmission, so a bright veil always comes with a
+    strong loss of contrast and an image with high transmission has almost no cast. With β^B ≠ β^D
+    the veil can dominate a frame whose objects are still sharp — the "dominating green or blue hue"
+    of §5.1 — which is what the enhancer must learn to take out. The water is blue or green (the
+    brighter veil channel), the backscatter fraction 1 − e^{−β^B z} is 0.05–0.45 with little spectral
+    spread, and g models the camera's auto-exposure: the mean luminance stays within 0.85–1.15 of
+    the scene's. On the real clean training frames the input PSNR is 24.3 ± 3.2 dB (p10–p90 20.9–28.3),
+    between :func:`mild_degrade` (27.1 ± 3.6, like the UFO-120 training pairs' 26.7) and the deep
+    renders (20.2 ± 3.4); the published EUVP test inputs are 17.27 ± 2.88 dB (Table 5.3). With p 0.6 a share a of the red signal (0.1–0.45)
+    reappears in the water's colour: the red → green/blue hue shift of the learned (CycleGAN)
+    distortions the EUVP and UFO-120 pairs are made with (§5.2, §6.3), which neither image-formation
+    model produces.
+    """
+    j = clean.astype(np.float32) / 255.0
+    h = j.shape[0]
+    green = rng.random() < 0.5
+    t = np.array([rng.uniform(0.3, 0.9), rng.uniform(0.6, 1.0), rng.uniform(0.6, 1.0)], np.float32)
+    veil = np.array([rng.uniform(0.03, 0.2), rng.uniform(0.35, 0.65), rng.uniform(0.5, 0.85)], np.float32)
+    if green:  # green water: green the brighter veil channel, blue attenuated faster
+        veil[1], veil[2] = veil[2], veil[1]
+        t[1], t[2] = max(t[1], t[2]), min(t[1], t[2])
+    ramp = np.linspace(-0.5, 0.5, h, dtype=np.float32)[:, None, None] * rng.uniform(-0.15, 0.15)
+    t = np.clip(t[None, None, :] * (1 + ramp), 0.2, 1.0)
+    back = rng.uniform(0.05, 0.45) * rng.uniform(0.85, 1.15, 3).astype(np.float32)
+    img = j * t + veil[None, None, :] * np.clip(back, 0, 0.6)[None, None, :]
+    if rng.random() < 0.6:  # hue shift: part of the red signal reappears in the water's colour
+        a = rng.uniform(0.1, 0.45)
+        mix = np.eye(3, dtype=np.float32)
+        mix[0, 0] = 1 - a
+        w = rng.uniform(0.55, 0.9)
+        mix[1, 0], mix[2, 0] = (a * w, a * (1 - w)) if green else (a * (1 - w), a * w)
+        img = img @ mix.T
+    lum = np.array([0.299, 0.587, 0.114], np.float32)
+    gain = float((j @ lum).mean() * rng.uniform(0.85, 1.15) / max(float((img @ lum).mean()), 1e-3))
+    img = img * gain
+    if rng.random() < 0.3:
+        s = rng.uniform(0.3, 0.8)
+        img = img * 0.5 + cv2.GaussianBlur(img, (0, 0), s) * 0.5
+    img = img + rng.standard_normal(img.shape).astype(np.float32) * rng.uniform(0.0, 0.01)
+    out = np.clip(img * 255 + 0.5, 0, 255).astype(np.uint8)
+    if rng.random() < 0.5:
+        out = jpeg(out, int(rng.integers(75, 96)))
+    return out
+
+
+def shallow_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Either shallow-range model with equal odds: :func:`mild_degrade` (one transmission for both
+    terms, the UFO-120 statistics) or :func:`revised_degrade` (separate backscatter)."""
+    return (mild_degrade if rng.random() < 0.5 else revised_degrade)(clean, rng)
+
+
+DEGRADERS = {"strong": random_degrade, "mild": mild_degrade, "revised": revised_degrade,
+             "shallow": shallow_degrade}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -298,10 +356,13 @@ def _synth_items(cache_dir: Path, seed: int, with_pairs: bool = True, n: int = 0
 
 
 def training_items(model: str, data: str, cache_dir: Path, seed: int = 0,
-                   identity_weight: float = 0.4) -> tuple[list[Item], dict]:
+                   identity_weight: float = 0.4, shallow: str = "mild") -> tuple[list[Item], dict]:
     """The training items for a model family (`funie`, `sesr`, `srdrm`) and a data choice.
     `identity_weight`: sampling weight of each clean real frame as an identity pair in the enhancement
-    mixes (0.4 ≈ 9 % of samples)."""
+    mixes (0.4 ≈ 9 % of samples). `shallow`: the DEGRADERS key that degrades the clean real and
+    synthetic frames of those mixes on the fly (``mild``, ``revised`` or ``shallow`` = either)."""
+    if shallow not in DEGRADERS:
+        raise ValueError(f"unknown degradation {shallow!r}: one of {sorted(DEGRADERS)}")
     family = model_family(model)
     items: list[Item] = []
     desc: dict = {"data": data}
@@ -313,28 +374,28 @@ def training_items(model: str, data: str, cache_dir: Path, seed: int = 0,
     elif data == "mix":
         rd = REAL_DEV
         if family == "funie":
-            # real pairs ~45 % of samples, clean real frames under the mild (shallow-range) degradation
+            # real pairs ~45 % of samples, clean real frames under a shallow-range degradation (`shallow`)
             # ~40 %, the data engine's deep renders ~15 %: the deep degradations are much stronger than
             # real distortions and an enhancer fitted mostly to them over-corrects real frames, while
             # UFO-120 pairs alone do not teach the contrast restoration real footage needs
             items += [Item(i.target, i.input, None, 4.0, i.name) for i in _ufo_pairs(rd / "ufo120")]
-            items += [Item(i.target, None, None, 1.5, i.name, "mild") for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
-            items += [Item(i.target, None, None, 1.5, i.name + ":clean", "mild") for i in _ufo_pairs(rd / "ufo120")]
+            items += [Item(i.target, None, None, 1.5, i.name, shallow) for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
+            items += [Item(i.target, None, None, 1.5, i.name + ":clean", shallow) for i in _ufo_pairs(rd / "ufo120")]
             # identity pairs (~9 %): a frame that is already good must pass through unchanged — without
             # them the enhancer re-coloured clear blue-water frames (−3 dB on such a frame)
             items += [Item(i.target, i.target, None, identity_weight, i.name + ":identity")
                       for i in _clean_folder(rd / "usr248" / "hr", "usr248") + _ufo_pairs(rd / "ufo120")]
             desc["real"] = ("UFO-120 lrd→hr (11 pairs, ~43 % of samples) + USR-248 hr (12) and UFO-120 hr (11) under "
-                            "the mild shallow-range degradation (~33 %) and unchanged (identity pairs, ~9 %)")
+                            f"the '{shallow}' shallow-range degradation (~33 %, data.DEGRADERS) and unchanged (identity pairs, ~9 %)")
         elif family == "sesr":  # the same proportions as FUnIE-GAN, with EUVP (UFO-120 is its eval set)
             items += [Item(i.target, i.input, None, 4.0, i.name) for i in _paired_folder(rd / "euvp", "euvp")]
-            items += [Item(i.target, None, None, 1.5, i.name, "mild") for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
-            items += [Item(i.target, None, None, 1.5, i.name + ":clean", "mild")
+            items += [Item(i.target, None, None, 1.5, i.name, shallow) for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
+            items += [Item(i.target, None, None, 1.5, i.name + ":clean", shallow)
                       for i in _paired_folder(rd / "euvp", "euvp")]
             items += [Item(i.target, i.target, None, identity_weight, i.name + ":identity")
                       for i in _clean_folder(rd / "usr248" / "hr", "usr248") + _paired_folder(rd / "euvp", "euvp")]
             desc["real"] = ("EUVP pairs (11, ~43 % of samples) + USR-248 hr (12) and EUVP references (11) under "
-                            "the mild shallow-range degradation (~33 %) and unchanged (identity pairs, ~9 %)")
+                            f"the '{shallow}' shallow-range degradation (~33 %, data.DEGRADERS) and unchanged (identity pairs, ~9 %)")
         else:
             items += [Item(i.target, None, None, 3.0, i.name) for i in _clean_folder(rd / "ufo120" / "hr", "ufo120")]
             items += [Item(i.target, None, None, 2.0, i.name) for i in _clean_folder(rd / "euvp" / "reference", "euvp")]
@@ -347,7 +408,7 @@ def training_items(model: str, data: str, cache_dir: Path, seed: int = 0,
     synth = _synth_items(cache_dir, seed, with_pairs=family != "srdrm")
     if family in ("funie", "sesr") and data != "synth":  # see above: deep renders ~15 %, their clean frames mild-degraded
         synth = [Item(i.target, i.input, i.mask, 0.05 if i.input is not None else 0.1, i.name,
-                      "strong" if i.input is not None else "mild") for i in synth]
+                      "strong" if i.input is not None else shallow) for i in synth]
     items += synth
     desc["synthetic"] = "synth.sample_clip renders (clean/degraded/object mask) + random degradation of their clean frames"
     desc["n_items"] = len(items)

@@ -25,12 +25,15 @@ def _mean(v: list[float]) -> float:
 
 
 def evaluate_model(model_id: str, input_dir: Path, ref_dir: Path, mask_dir: Path | None = None,
-                   threads: int = 2, limit: int = 0) -> dict:
+                   threads: int = 2, limit: int = 0, backend: str | None = None) -> dict:
+    """`backend`: pin the serving backend (e.g. ``onnxruntime:fp32`` = run the shipped file as it is);
+    None = the engine's automatic selection, what a user gets by default."""
     from app.inference.registry import Registry
+    from app.inference.selection import Selector
     from app.metrics.image_quality import paired_quality
     from app.metrics.uiqm import uiqm
 
-    reg = Registry(intra_op_threads=threads)
+    reg = Registry(intra_op_threads=threads, selector=Selector(backend=backend) if backend else None)
     card = reg.card(model_id)
     mdl = reg.get(model_id)
     task = card.task

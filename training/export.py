@@ -204,8 +204,10 @@ def choose(results: dict, max_bytes: int = 30 * 2**20) -> str:
     return "fp32"
 
 
-def export_all_variants(model_id: str, weights: Path, work: Path) -> tuple[dict, str, Path, dict]:
-    """Export fp32/fp16/int8 into `work`, measure, return (results, chosen, chosen_path, cfg)."""
+def export_all_variants(model_id: str, weights: Path, work: Path,
+                        precision: str | None = None) -> tuple[dict, str, Path, dict]:
+    """Export fp32/fp16/int8 into `work`, measure, return (results, chosen, chosen_path, cfg);
+    `precision` overrides :func:`choose`."""
     net, cfg = load_trained(model_id, weights)
     work.mkdir(parents=True, exist_ok=True)
     fp32 = export_onnx(net, model_id, work / f"{model_id}.fp32.onnx")
@@ -217,7 +219,9 @@ def export_all_variants(model_id: str, weights: Path, work: Path) -> tuple[dict,
         print(f"int8 quantisation failed for {model_id}: {exc}")
     evalf = calibration_frames(model_id, 12)[8:]  # frames not used for calibration
     res = compare_variants(model_id, variants, evalf)
-    best = choose(res)
+    best = precision or choose(res)
+    if best not in variants:
+        raise ValueError(f"no {best} variant of {model_id} (have {sorted(variants)})")
     return res, best, variants[best], cfg
 
 
@@ -292,15 +296,16 @@ def card_for(model_id: str, cfg: dict, params: int, precision: str, variants: di
     return card
 
 
-def ship(model_id: str, weights: Path, work: Path = Path("/tmp/seascope-export"), metrics: dict | None = None) -> Path:
-    """Export, compare precisions, copy the chosen file to app/models/<id>/model.onnx, write the card."""
+def ship(model_id: str, weights: Path, work: Path = Path("/tmp/seascope-export"), metrics: dict | None = None,
+         precision: str | None = None) -> Path:
+    """Export, compare precisions, copy the chosen file (or `precision`) to app/models/<id>/model.onnx, write the card."""
     import shutil
 
     from app.store.files import sha256_file
 
     from .models.common import count_params
 
-    res, best, path, cfg = export_all_variants(model_id, weights, work / model_id)
+    res, best, path, cfg = export_all_variants(model_id, weights, work / model_id, precision)
     dst_dir = MODELS_DIR / model_id
     dst_dir.mkdir(parents=True, exist_ok=True)
     dst = dst_dir / "model.onnx"

@@ -43,14 +43,45 @@ EVAL_SPLIT = {
 }
 
 
+# the task-metric guard: a reduced-precision file ships only if it loses at most this much on the eval set
+GUARD_PSNR_DB = 0.05
+GUARD_SSIM = 0.002
+PINNED = "onnxruntime:fp32"  # the serving backend that runs a file as it is
+
+
+def keeps_quality(reduced: dict, fp32: dict) -> bool:
+    """Whether a reduced-precision variant's eval-set PSNR / SSIM hold against the fp32 file's."""
+    return (reduced["psnr"] >= fp32["psnr"] - GUARD_PSNR_DB) and (reduced["ssim"] >= fp32["ssim"] - GUARD_SSIM)
+
+
 def finalize(model_id: str, run: Path) -> dict:
+    """Ship `run/final.pt`. The precision rule of :func:`training.export.choose` looks at fidelity to the
+    fp32 output on sample frames; a reduced-precision pick is then also measured on the eval set and
+    replaced by fp32 when it loses more than GUARD_PSNR_DB / GUARD_SSIM there (FUnIE-GAN's int8 file was
+    46 dB from fp32 on the sample frames yet 0.12 dB lower on EUVP-dev)."""
     sp = spec(model_id)
     weights = run / "final.pt"
     ship(model_id, weights)
     task = {"funie": "enhance", "funie-up": "enhance", "sesr": "sesr", "srdrm": "superres"}[sp.family]
     d_in, d_ref, d_mask = DEFAULT_SETS[task]
-    res = evaluate_model(model_id, REAL_DEV / d_in.format(s=sp.scale), REAL_DEV / d_ref,
-                         REAL_DEV / d_mask if d_mask else None)
+
+    def _evaluate(backend: str | None = None) -> dict:
+        return evaluate_model(model_id, REAL_DEV / d_in.format(s=sp.scale), REAL_DEV / d_ref,
+                              REAL_DEV / d_mask if d_mask else None, backend=backend)
+
+    chosen = json.loads((MODELS_DIR / model_id / "card.json").read_text())["weights"]["precision"]
+    guard = None
+    if chosen != "fp32":  # both files run as they are (no runtime re-quantisation) for the comparison
+        r_red = _evaluate(PINNED)
+        ship(model_id, weights, precision="fp32")
+        r32 = _evaluate(PINNED)
+        guard = {chosen: {"psnr": r_red["psnr"], "ssim": r_red["ssim"]}, "fp32": {"psnr": r32["psnr"], "ssim": r32["ssim"]},
+                 "rule": f"{chosen} ships only within {GUARD_PSNR_DB} dB PSNR / {GUARD_SSIM} SSIM of fp32 on the eval set"}
+        guard["shipped"] = chosen if keeps_quality(r_red, r32) else "fp32"
+        if guard["shipped"] == chosen:
+            ship(model_id, weights, precision=chosen)
+    res = _evaluate()  # as served by default (the engine's automatic backend / precision selection)
+    as_file = _evaluate(PINNED)
     summary = {k: v for k, v in res.items() if k not in ("per_image", "input", "reference")}
     fam = "funie" if sp.family.startswith("funie") else sp.family
     metrics = {"eval_set": EVAL_SPLIT[sp.family],
@@ -65,6 +96,9 @@ def finalize(model_id: str, run: Path) -> dict:
         metrics["beats_input_and_classical"] = bool(summary["psnr"] > best and summary["ssim"] > best_s)
     else:
         metrics["beats_bicubic"] = bool(summary["psnr"] > summary["bicubic_psnr"] and summary["ssim"] > summary["bicubic_ssim"])
+    metrics["ours_file_as_is"] = {"backend": PINNED, **{k: as_file[k] for k in ("psnr", "ssim", "uiqm") if k in as_file}}
+    if guard is not None:
+        metrics["precision_guard"] = guard
     if (run / "log.json").exists():
         metrics["training_log"] = {"final_val": json.loads((run / "log.json").read_text()).get("val")}
     update_card(model_id, metrics=metrics)

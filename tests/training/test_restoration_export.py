@@ -58,3 +58,12 @@ def test_fp16_storage_variant_is_close_and_half_the_size(tmp_path):
 def test_inference_module_of_unpaired_is_forward_generator():
     m = build("funie-gan-up", 0.25)
     assert inference_module("funie-gan-up", m) is m.g_f
+
+
+def test_reduced_precision_ships_only_if_the_eval_metrics_hold():
+    from training.finalize import keeps_quality
+
+    fp32 = {"psnr": 23.17, "ssim": 0.739}
+    assert keeps_quality({"psnr": 23.14, "ssim": 0.738}, fp32)
+    assert not keeps_quality({"psnr": 23.05, "ssim": 0.7356}, fp32)  # FUnIE-GAN's int8 file: −0.12 dB
+    assert not keeps_quality({"psnr": 23.20, "ssim": 0.734}, fp32)   # SSIM lost

@@ -13,7 +13,7 @@ def test_train_smoke_and_resume(tmp_path, monkeypatch):
     out = tmp_path / "run"
     kw = dict(batch=2, patch=16, data="synth", out=out, seed=0, bf16=False, vgg_weights=None, val_every=0,
               width=0.25, lr=0.0, init=None, adv_weight=-1.0, ckpt_every=2, threads=1, max_minutes=0.0, interp_init=True,
-              residual=False, content_weight=-1.0, substitute="ssim+grad", warmup=-1, ema=0.0, identity_weight=0.4)
+              residual=False, content_weight=-1.0, substitute="ssim+grad", warmup=-1, ema=0.0, identity_weight=0.4, shallow="mild")
     train("srdrm-2x", steps=2, resume=False, **kw)
     assert (out / "ckpt.pt").exists() and (out / "final.pt").exists() and (out / "loss.png").exists()
     train("srdrm-2x", steps=4, resume=True, **kw)
@@ -32,7 +32,7 @@ def test_train_loop_smoke_for_every_family(tmp_path, monkeypatch, model, patch):
     train(model, steps=2, batch=2, patch=patch, resume=False, data="synth", out=out, seed=0, bf16=False,
           vgg_weights=None, val_every=0, width=0.25, lr=0.0, init=None, adv_weight=-1.0, ckpt_every=2,
           threads=1, max_minutes=0.0, interp_init=True, residual=False, content_weight=-1.0, substitute="ssim+grad",
-          warmup=-1, ema=0.0, identity_weight=0.4)
+          warmup=-1, ema=0.0, identity_weight=0.4, shallow="mild")
     rows = list(csv.DictReader(open(out / "log.csv")))
     assert len(rows) == 2 and all(float(r["total"]) == float(r["total"]) for r in rows)
     if model != "deep-sesr-4x" and model != "deep-sesr-2x-2d":
@@ -45,7 +45,7 @@ def test_fine_tune_from_init_with_weight_averaging(tmp_path, monkeypatch):
     monkeypatch.setenv("SEASCOPE_SYNTH_N", "4")
     kw = dict(batch=2, patch=16, data="synth", seed=0, bf16=False, vgg_weights=None, val_every=0, width=0.25,
               lr=0.0, adv_weight=-1.0, ckpt_every=1, threads=1, max_minutes=0.0, interp_init=True, residual=True,
-              content_weight=-1.0, substitute="ssim", warmup=-1, identity_weight=0.4)
+              content_weight=-1.0, substitute="ssim", warmup=-1, identity_weight=0.4, shallow="mild")
     base = tmp_path / "base"
     train("srdrm-2x", steps=1, resume=False, out=base, init=None, ema=0.0, **kw)
     out = tmp_path / "gan"
@@ -59,3 +59,24 @@ def test_fine_tune_from_init_with_weight_averaging(tmp_path, monkeypatch):
     train("srdrm-gan-2x", steps=3, resume=True, out=out, init=None, ema=0.5, **kw)
     ck = torch.load(out / "ckpt.pt", map_location="cpu", weights_only=False)
     assert ck["step"] == 3 and ck["ema"] is not None
+
+
+def test_fine_tune_from_a_shipped_onnx_model(tmp_path, monkeypatch):
+    """--init model.onnx: training continues from the exported weights (warm-up keeps the first step small)."""
+    from training.export import export_onnx, load_trained
+
+    monkeypatch.setenv("SEASCOPE_SYNTH_N", "4")
+    kw = dict(batch=2, patch=32, data="synth", seed=0, bf16=False, vgg_weights=None, val_every=0, width=0.25,
+              lr=0.0, adv_weight=0.0, ckpt_every=1, threads=1, max_minutes=0.0, interp_init=True, residual=True,
+              content_weight=-1.0, substitute="ssim", warmup=-1, identity_weight=0.4, shallow="mild", resume=False)
+    train("funie-gan", steps=2, out=tmp_path / "base", init=None, ema=0.0, **kw)
+    net, _ = load_trained("funie-gan", tmp_path / "base" / "final.pt")
+    onnx_path = export_onnx(net, "funie-gan", tmp_path / "shipped" / "model.onnx")
+    train("funie-gan", steps=1, out=tmp_path / "ft", init=onnx_path, ema=0.0, **kw)
+    ref = net.state_dict()
+    fin = torch.load(tmp_path / "ft" / "final.pt", map_location="cpu", weights_only=False)["model"]
+    w = "d1.conv.weight"
+    assert not torch.allclose(ref[w], torch.zeros_like(ref[w]))
+    assert torch.allclose(fin[w], ref[w], atol=2e-4)  # one warm-up step (lr/50) away from the exported weights
+    fresh = torch.load(tmp_path / "base" / "final.pt", map_location="cpu", weights_only=False)["model"]
+    assert torch.equal(fresh[w], ref[w])
