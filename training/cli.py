@@ -225,6 +225,10 @@ def train(
                    if k in own and k not in ok and pad_kernel(v, own[k].shape) is not None})
         net.load_state_dict(ok, strict=False)
         typer.echo(f"initialised {len(ok)}/{len(own)} tensors from {init}")
+        missing = [k for k in own if k not in ok and not k.endswith("num_batches_tracked")]
+        if init.suffix.lower() == ".onnx" and missing:
+            typer.echo(f"warning: {len(missing)} tensors are not in {init.name} (BatchNorm folded into convolutions "
+                       f"by the export, e.g. {missing[0]}); they start from their fresh initialisation", err=True)
     if fam == "funie-up":
         g_params = list(net.g_f.parameters()) + list(net.g_r.parameters())
         d_params = list(net.d_x.parameters()) + list(net.d_y.parameters())

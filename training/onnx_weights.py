@@ -1,8 +1,11 @@
 """Read a shipped model's weights back out of its ONNX file, to fine-tune it (`--init model.onnx`).
 
 Our exporter (:func:`training.export.export_onnx`, ``torch.onnx.export`` with ``dynamo=False``) keeps
-every parameter and BatchNorm buffer as an initializer named by its state-dict key (BatchNorm is not
-folded into the convs), so the trained network is recoverable exactly. fp16-storage exports hold
+every parameter and BatchNorm buffer as an initializer named by its state-dict key, so a network whose
+BatchNorm follows an activation (FUnIE-GAN: conv → LeakyReLU → BN) is recoverable exactly. Where BatchNorm
+directly follows a convolution (Deep SESR's RDBs) constant folding fuses the two into one ``onnx::Conv_*``
+tensor that no longer maps to a key; those layers are left out (``seascope train`` reports how many
+tensors it initialised and warns when layers are missing). fp16-storage exports hold
 ``<key>__fp16`` initializers behind a ``Cast``; those are read back as float32 (the fp16 rounding
 stays). Quantised (int8 QDQ) files are refused: their weights are no longer the trained ones.
 """

@@ -80,3 +80,22 @@ def test_fine_tune_from_a_shipped_onnx_model(tmp_path, monkeypatch):
     assert torch.allclose(fin[w], ref[w], atol=2e-4)  # one warm-up step (lr/50) away from the exported weights
     fresh = torch.load(tmp_path / "base" / "final.pt", map_location="cpu", weights_only=False)["model"]
     assert torch.equal(fresh[w], ref[w])
+
+
+def test_init_from_onnx_warns_about_layers_folded_by_the_export(tmp_path, monkeypatch, capsys):
+    """Deep SESR's conv → BatchNorm pairs are fused by the ONNX export: --init says which tensors are missing."""
+    from training.export import export_onnx, load_trained
+
+    monkeypatch.setenv("SEASCOPE_SYNTH_N", "4")
+    kw = dict(batch=2, patch=8, data="synth", seed=0, bf16=False, vgg_weights=None, val_every=0, width=0.25,
+              lr=0.0, adv_weight=0.0, ckpt_every=1, threads=1, max_minutes=0.0, interp_init=True, residual=True,
+              content_weight=-1.0, substitute="ssim", warmup=-1, identity_weight=0.4, shallow="mild", resume=False,
+              ema=0.0)
+    train("deep-sesr-2x", steps=1, out=tmp_path / "base", init=None, **kw)
+    net, _ = load_trained("deep-sesr-2x", tmp_path / "base" / "final.pt")
+    onnx_path = export_onnx(net, "deep-sesr-2x", tmp_path / "m.onnx")
+    capsys.readouterr()
+    train("deep-sesr-2x", steps=1, out=tmp_path / "ft", init=onnx_path, **kw)
+    out = capsys.readouterr()
+    assert "initialised" in out.out
+    assert "BatchNorm folded" in out.err
