@@ -207,7 +207,8 @@ def train(
 
         disc = SrdrmDiscriminator(width=0.5, sigmoid=False)
     if init is not None:
-        if init.suffix.lower() == ".onnx":  # a shipped model (app/models/<id>/model.onnx)
+        from_onnx = init.suffix.lower() == ".onnx"  # a shipped model (app/models/<id>/model.onnx)
+        if from_onnx:
             from .onnx_weights import onnx_state_dict
 
             try:
@@ -226,7 +227,7 @@ def train(
         net.load_state_dict(ok, strict=False)
         typer.echo(f"initialised {len(ok)}/{len(own)} tensors from {init}")
         missing = [k for k in own if k not in ok and not k.endswith("num_batches_tracked")]
-        if init.suffix.lower() == ".onnx" and missing:
+        if from_onnx and missing:
             typer.echo(f"warning: {len(missing)} tensors are not in {init.name} (BatchNorm folded into convolutions "
                        f"by the export, e.g. {missing[0]}); they start from their fresh initialisation", err=True)
     if fam == "funie-up":

@@ -130,6 +130,25 @@ def random_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return out
 
 
+def _vertical_ramp(t: np.ndarray, h: int, rng: np.random.Generator) -> np.ndarray:
+    """Per-channel transmissions (3,) → (h, 1, 3) with a small vertical gradient (the scene's range
+    changes from the top of the frame to the bottom)."""
+    ramp = np.linspace(-0.5, 0.5, h, dtype=np.float32)[:, None, None] * rng.uniform(-0.15, 0.15)
+    return np.clip(t[None, None, :] * (1 + ramp), 0.2, 1.0)
+
+
+def _shallow_camera(img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The camera end of the shallow-range models: light blur (p 0.3), sensor noise, 8 bits, JPEG (p 0.5)."""
+    if rng.random() < 0.3:
+        s = rng.uniform(0.3, 0.8)
+        img = img * 0.5 + cv2.GaussianBlur(img, (0, 0), s) * 0.5
+    img = img + rng.standard_normal(img.shape).astype(np.float32) * rng.uniform(0.0, 0.01)
+    out = np.clip(img * 255 + 0.5, 0, 255).astype(np.uint8)
+    if rng.random() < 0.5:
+        out = jpeg(out, int(rng.integers(75, 96)))
+    return out
+
+
 def mild_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """The same image-formation model at shallow range: I_c = J_c·t_c + B_c·(1 − t_c) with the
     transmission t drawn directly (red 0.35–0.9, green/blue 0.65–1.0, a small vertical gradient) and a
@@ -145,18 +164,10 @@ def mild_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     j = clean.astype(np.float32) / 255.0
     h = j.shape[0]
     t = np.array([rng.uniform(0.35, 0.9), rng.uniform(0.65, 1.0), rng.uniform(0.65, 1.0)], np.float32)
-    ramp = np.linspace(-0.5, 0.5, h, dtype=np.float32)[:, None, None] * rng.uniform(-0.15, 0.15)
-    t = np.clip(t[None, None, :] * (1 + ramp), 0.2, 1.0)
+    t = _vertical_ramp(t, h, rng)
     veil = np.array([rng.uniform(0.0, 0.15), rng.uniform(0.3, 0.7), rng.uniform(0.3, 0.8)], np.float32)
     img = j * t + veil[None, None, :] * (1 - t)
-    if rng.random() < 0.3:
-        s = rng.uniform(0.3, 0.8)
-        img = img * 0.5 + cv2.GaussianBlur(img, (0, 0), s) * 0.5
-    img = img + rng.standard_normal(img.shape).astype(np.float32) * rng.uniform(0.0, 0.01)
-    out = np.clip(img * 255 + 0.5, 0, 255).astype(np.uint8)
-    if rng.random() < 0.5:
-        out = jpeg(out, int(rng.integers(75, 96)))
-    return out
+    return _shallow_camera(img, rng)
 
 
 def revised_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -185,8 +196,7 @@ def revised_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     if green:  # green water: green the brighter veil channel, blue attenuated faster
         veil[1], veil[2] = veil[2], veil[1]
         t[1], t[2] = max(t[1], t[2]), min(t[1], t[2])
-    ramp = np.linspace(-0.5, 0.5, h, dtype=np.float32)[:, None, None] * rng.uniform(-0.15, 0.15)
-    t = np.clip(t[None, None, :] * (1 + ramp), 0.2, 1.0)
+    t = _vertical_ramp(t, h, rng)
     back = rng.uniform(0.05, 0.45) * rng.uniform(0.85, 1.15, 3).astype(np.float32)
     img = j * t + veil[None, None, :] * np.clip(back, 0, 0.6)[None, None, :]
     if rng.random() < 0.6:  # hue shift: part of the red signal reappears in the water's colour
@@ -199,14 +209,7 @@ def revised_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     lum = np.array([0.299, 0.587, 0.114], np.float32)
     gain = float((j @ lum).mean() * rng.uniform(0.85, 1.15) / max(float((img @ lum).mean()), 1e-3))
     img = img * gain
-    if rng.random() < 0.3:
-        s = rng.uniform(0.3, 0.8)
-        img = img * 0.5 + cv2.GaussianBlur(img, (0, 0), s) * 0.5
-    img = img + rng.standard_normal(img.shape).astype(np.float32) * rng.uniform(0.0, 0.01)
-    out = np.clip(img * 255 + 0.5, 0, 255).astype(np.uint8)
-    if rng.random() < 0.5:
-        out = jpeg(out, int(rng.integers(75, 96)))
-    return out
+    return _shallow_camera(img, rng)
 
 
 def shallow_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:

@@ -204,10 +204,8 @@ def choose(results: dict, max_bytes: int = 30 * 2**20) -> str:
     return "fp32"
 
 
-def export_all_variants(model_id: str, weights: Path, work: Path,
-                        precision: str | None = None) -> tuple[dict, str, Path, dict]:
-    """Export fp32/fp16/int8 into `work`, measure, return (results, chosen, chosen_path, cfg);
-    `precision` overrides :func:`choose`."""
+def export_all_variants(model_id: str, weights: Path, work: Path) -> tuple[dict, str, dict[str, Path], dict]:
+    """Export fp32/fp16/int8 into `work`, measure, return (results, chosen, {precision: path}, cfg)."""
     net, cfg = load_trained(model_id, weights)
     work.mkdir(parents=True, exist_ok=True)
     fp32 = export_onnx(net, model_id, work / f"{model_id}.fp32.onnx")
@@ -219,10 +217,7 @@ def export_all_variants(model_id: str, weights: Path, work: Path,
         print(f"int8 quantisation failed for {model_id}: {exc}")
     evalf = calibration_frames(model_id, 12)[8:]  # frames not used for calibration
     res = compare_variants(model_id, variants, evalf)
-    best = precision or choose(res)
-    if best not in variants:
-        raise ValueError(f"no {best} variant of {model_id} (have {sorted(variants)})")
-    return res, best, variants[best], cfg
+    return res, choose(res), variants, cfg
 
 
 def card_for(model_id: str, cfg: dict, params: int, precision: str, variants: dict, extra: dict) -> dict:
@@ -296,29 +291,34 @@ def card_for(model_id: str, cfg: dict, params: int, precision: str, variants: di
     return card
 
 
-def ship(model_id: str, weights: Path, work: Path = Path("/tmp/seascope-export"), metrics: dict | None = None,
-         precision: str | None = None) -> Path:
-    """Export, compare precisions, copy the chosen file (or `precision`) to app/models/<id>/model.onnx, write the card."""
+def install(model_id: str, weights: Path, cfg: dict, results: dict, precision: str, path: Path,
+            metrics: dict | None = None) -> Path:
+    """Copy one exported variant to app/models/<id>/model.onnx and write its card."""
     import shutil
 
     from app.store.files import sha256_file
 
     from .models.common import count_params
 
-    res, best, path, cfg = export_all_variants(model_id, weights, work / model_id, precision)
     dst_dir = MODELS_DIR / model_id
     dst_dir.mkdir(parents=True, exist_ok=True)
     dst = dst_dir / "model.onnx"
     shutil.copyfile(path, dst)
     net, _ = load_trained(model_id, weights)
-    card = card_for(model_id, cfg, count_params(net), best, res, {"metrics": metrics or {}})
+    card = card_for(model_id, cfg, count_params(net), precision, results, {"metrics": metrics or {}})
     card["weights"] = {"file": "model.onnx", "sha256": sha256_file(dst), "bytes": dst.stat().st_size,
-                       "precision": best, "format": "onnx"}
-    card["precision_choice"] = (f"{best}: int8 ships only when ≥ 1.3× faster than fp32 with ≥ {FIDELITY_DB:.0f} dB "
+                       "precision": precision, "format": "onnx"}
+    card["precision_choice"] = (f"{precision}: int8 ships only when ≥ 1.3× faster than fp32 with ≥ {FIDELITY_DB:.0f} dB "
                                 "vs the fp32 output, fp16 (weights stored fp16, computed fp32) only when fp32 "
                                 "exceeds 30 MiB; timings: onnxruntime CPU, 2 threads, on a shared 2-core machine")
     (dst_dir / "card.json").write_text(json.dumps(card, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
     return dst_dir
+
+
+def ship(model_id: str, weights: Path, work: Path = Path("/tmp/seascope-export"), metrics: dict | None = None) -> Path:
+    """Export, compare precisions, install the chosen file with its card."""
+    res, best, variants, cfg = export_all_variants(model_id, weights, work / model_id)
+    return install(model_id, weights, cfg, res, best, variants[best], metrics)
 
 
 def update_card(model_id: str, **fields) -> None:

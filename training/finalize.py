@@ -12,7 +12,7 @@ from pathlib import Path
 
 from .data import REAL_DEV
 from .evaluate import DEFAULT_SETS, evaluate_model
-from .export import MODELS_DIR, ship, update_card
+from .export import MODELS_DIR, export_all_variants, install, update_card
 from .zoo import spec
 
 DISSERTATION = {
@@ -47,6 +47,7 @@ EVAL_SPLIT = {
 GUARD_PSNR_DB = 0.05
 GUARD_SSIM = 0.002
 PINNED = "onnxruntime:fp32"  # the serving backend that runs a file as it is
+EXPORT_WORK = Path("/tmp/seascope-export")
 
 
 def keeps_quality(reduced: dict, fp32: dict) -> bool:
@@ -61,7 +62,12 @@ def finalize(model_id: str, run: Path) -> dict:
     46 dB from fp32 on the sample frames yet 0.12 dB lower on EUVP-dev)."""
     sp = spec(model_id)
     weights = run / "final.pt"
-    ship(model_id, weights)
+    res_v, chosen, variants, cfg = export_all_variants(model_id, weights, EXPORT_WORK / model_id)
+
+    def _install(precision: str) -> None:
+        install(model_id, weights, cfg, res_v, precision, variants[precision])
+
+    _install(chosen)
     task = {"funie": "enhance", "funie-up": "enhance", "sesr": "sesr", "srdrm": "superres"}[sp.family]
     d_in, d_ref, d_mask = DEFAULT_SETS[task]
 
@@ -69,17 +75,16 @@ def finalize(model_id: str, run: Path) -> dict:
         return evaluate_model(model_id, REAL_DEV / d_in.format(s=sp.scale), REAL_DEV / d_ref,
                               REAL_DEV / d_mask if d_mask else None, backend=backend)
 
-    chosen = json.loads((MODELS_DIR / model_id / "card.json").read_text())["weights"]["precision"]
     guard = None
     if chosen != "fp32":  # both files run as they are (no runtime re-quantisation) for the comparison
         r_red = _evaluate(PINNED)
-        ship(model_id, weights, precision="fp32")
+        _install("fp32")
         r32 = _evaluate(PINNED)
         guard = {chosen: {"psnr": r_red["psnr"], "ssim": r_red["ssim"]}, "fp32": {"psnr": r32["psnr"], "ssim": r32["ssim"]},
                  "rule": f"{chosen} ships only within {GUARD_PSNR_DB} dB PSNR / {GUARD_SSIM} SSIM of fp32 on the eval set"}
         guard["shipped"] = chosen if keeps_quality(r_red, r32) else "fp32"
         if guard["shipped"] == chosen:
-            ship(model_id, weights, precision=chosen)
+            _install(chosen)
     res = _evaluate()  # as served by default (the engine's automatic backend / precision selection)
     as_file = _evaluate(PINNED)
     summary = {k: v for k, v in res.items() if k not in ("per_image", "input", "reference")}

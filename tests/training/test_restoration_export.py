@@ -67,3 +67,24 @@ def test_reduced_precision_ships_only_if_the_eval_metrics_hold():
     assert keeps_quality({"psnr": 23.14, "ssim": 0.738}, fp32)
     assert not keeps_quality({"psnr": 23.05, "ssim": 0.7356}, fp32)  # FUnIE-GAN's int8 file: −0.12 dB
     assert not keeps_quality({"psnr": 23.20, "ssim": 0.734}, fp32)   # SSIM lost
+
+
+def test_install_writes_the_variant_and_a_card_that_names_it(tmp_path, monkeypatch):
+    """finalize installs one exported variant after another (the precision guard): each install leaves
+    model.onnx = that variant's file and a card whose sha256 / precision describe it."""
+    import json
+
+    from app.store.files import sha256_file
+
+    torch.manual_seed(0)
+    net = build("funie-gan", 0.25, residual=True)
+    weights = tmp_path / "final.pt"
+    torch.save({"model": net.state_dict(), "config": {"width": 0.25, "residual": True}}, weights)
+    monkeypatch.setattr(ex, "MODELS_DIR", tmp_path / "models")
+    res, best, variants, cfg = ex.export_all_variants("funie-gan", weights, tmp_path / "work")
+    assert best in variants and {"fp32", "fp16"} <= set(variants)
+    for precision in ("fp16", "fp32"):
+        d = ex.install("funie-gan", weights, cfg, res, precision, variants[precision])
+        card = json.loads((d / "card.json").read_text())
+        assert card["weights"]["precision"] == precision
+        assert card["weights"]["sha256"] == sha256_file(d / "model.onnx") == sha256_file(variants[precision])
