@@ -31,15 +31,22 @@ PLUGINS = (
     ("training.evaluate", "eval_restoration", "eval-restoration", "command"),
     ("app.systems.gestures.cli", "gestures_cli", "gestures", "group"),
     ("app.annotation.cli", "datasets_cli", "datasets", "group"),
+    ("app.batch.cli", "batch", "batch", "command"),
 )
 
 
-def _mount_plugins() -> None:
+def _mount_plugins(only: str | None = None) -> None:
+    """Mount the plugin commands (all, or only the one named ``only``: importing every plugin
+    costs seconds, so `seascope version` or `seascope gestures …` load just what they run)."""
     import importlib
 
     if getattr(cli, "_plugins_mounted", False):
         return
+    done = cli.__dict__.setdefault("_plugins_done", set())
     for mod, attr, name, kind in PLUGINS:
+        if (only is not None and name != only) or name in done:
+            continue
+        done.add(name)
         try:
             obj = getattr(importlib.import_module(mod), attr)
         except ModuleNotFoundError as exc:
@@ -50,7 +57,20 @@ def _mount_plugins() -> None:
             cli.command(name=name)(obj)
         else:
             cli.add_typer(obj() if kind == "loader" else obj, name=name)
-    cli._plugins_mounted = True
+    if only is None:
+        cli._plugins_mounted = True
+
+
+def _invoked(argv: list[str]) -> str | None:
+    """The plugin ``argv`` runs, ``""`` for a built-in command, None when unclear (help: mount all)."""
+    first = next((a for a in argv if not a.startswith("-")), None)
+    if first is None:
+        return None
+    if first in {p[2] for p in PLUGINS}:
+        return first
+    builtin = {c.name or (c.callback.__name__.replace("_", "-") if c.callback else "") for c in cli.registered_commands}
+    builtin |= {g.name for g in cli.registered_groups}
+    return "" if first in builtin else None
 
 
 IMAGE_EXT = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
@@ -59,6 +79,15 @@ IMAGE_EXT = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
 def fail(message: str, code: int = 2) -> None:
     typer.secho(f"error: {message}", err=True, fg="red")
     raise typer.Exit(code)
+
+
+def _require_data(paths: list[Path], options: str) -> None:
+    """Exit 2 with where the data goes when an evaluation folder is missing (no traceback)."""
+    from app.core.real_dev import missing_data_message
+
+    msg = missing_data_message(paths, options)
+    if msg:
+        fail(msg)
 
 
 def parse_kv(pairs: list[str], raw_json: str | None) -> dict[str, Any]:
@@ -100,6 +129,8 @@ def serve(
     ui_port: int = typer.Option(None, help="viser dashboard port (default 8080)"),
     data_dir: Path = typer.Option(None, help="uploads, results and the SQLite database"),
     no_dashboard: bool = typer.Option(False, "--no-dashboard", help="REST API only"),
+    allow_unauthenticated: bool = typer.Option(False, "--allow-unauthenticated",
+                                               help="bind beyond loopback without SEASCOPE_API_TOKEN (trusted networks only)"),
 ) -> None:
     """Start the REST API (OpenAPI at /docs) and the viser dashboard in one process."""
     import logging
@@ -114,19 +145,35 @@ def serve(
     if no_dashboard:
         overrides["dashboard"] = False
     settings = Settings(**overrides)
+    from app.views.access import bind_refusal, is_loopback
+
+    refusal = bind_refusal(settings.host, settings.api_token, allow_unauthenticated)
+    if refusal:
+        fail(refusal)
+    if not is_loopback(settings.host) and not settings.api_token:
+        typer.secho(f"warning: serving on {settings.host} without a token (--allow-unauthenticated)", err=True, fg="yellow")
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    typer.echo(f"SeaScope {__version__}: API http://{settings.host}:{settings.api_port}/docs · "
-               f"dashboard http://{settings.host}:{settings.ui_port} · data {settings.data_dir.resolve()}")
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.api_port, log_level="info")
+    from app.views.access import public_host
+
+    shown = public_host(None, settings.host)  # a URL one can open: never http://0.0.0.0
+    typer.echo(f"SeaScope {__version__}: API http://{shown}:{settings.api_port}/docs · "
+               f"dashboard http://{shown}:{settings.ui_port} · data {settings.data_dir.resolve()}")
+    app = create_app(settings)
+    app.state.prepare_models = True  # start the default live models' backend selection in the background
+    uvicorn.run(app, host=settings.host, port=settings.api_port, log_level="info")
 
 
 @cli.command()
 def models(json_out: bool = typer.Option(False, "--json", help="print the cards as a JSON list"),
            task: Optional[str] = typer.Option(None, help="only models of this task")) -> None:
     """List registered models (learned and classical) with their cards."""
-    cards = _registry().cards(task)
+    reg = _registry()
+    cards = reg.cards(task)
     if json_out:
-        typer.echo(json.dumps([c.model_dump(mode="json") for c in cards], indent=2))
+        from app.inference.served import card_out
+
+        # runtime: the pinned / cached backend choice this machine serves (null: chosen on first use)
+        typer.echo(json.dumps([card_out(reg, c, planned=True) for c in cards], indent=2))
         return
     from rich.console import Console
     from rich.table import Table
@@ -135,6 +182,21 @@ def models(json_out: bool = typer.Option(False, "--json", help="print the cards 
     for c in cards:
         t.add_row(c.id, c.task, c.kind, c.version, ", ".join(o.name for o in c.outputs), c.license)
     Console().print(t)
+
+
+@cli.command("pipelines")
+def pipelines_cmd(json_out: bool = typer.Option(False, "--json", help="print the named pipelines as a JSON list")) -> None:
+    """List the named pipelines (id, name, stages); every model id is also a one-stage pipeline."""
+    from app.pipeline.registry import Pipelines
+
+    specs = Pipelines(_registry()).specs()
+    rows = [{"id": p.id, "name": p.name, "description": p.description,
+             "stages": [s.model_dump() for s in p.stages]} for p in specs]
+    if json_out:
+        typer.echo(json.dumps(rows, indent=2))
+        return
+    for r in rows:
+        typer.echo(f"{r['id']:<22} {' → '.join(s['name'] or s['model'] for s in r['stages'])}  ({r['name']})")
 
 
 RUN_HELP = """Run a model or pipeline on an image, a folder/zip of images or a video.
@@ -270,6 +332,7 @@ def eval_saliency(
 
         images = images or default_real_dev() / "ufo120" / "lrd"
         gt = gt or default_real_dev() / "ufo120" / "mask"
+        _require_data([images, gt], "--images DIR --gt DIR")
         try:
             rep = evaluate_models(_registry(), list(model), images, gt, threshold)
         except (FileNotFoundError, ValueError) as exc:
@@ -302,17 +365,19 @@ def eval_suim(
                                                         "and suim-net-vgg)"),
     classes: int = typer.Option(8, help="5 (the dissertation's HD/WR/RO/RI/FV configuration) or 8"),
     images: Optional[Path] = typer.Option(None, help="folder of images (default: real-dev suim/images)"),
-    masks: Optional[Path] = typer.Option(None, help="folder of SUIM RGB masks, paired by stem (default: real-dev "
-                                                    "suim/masks)"),
+    masks: Optional[Path] = typer.Option(None, "--gt", "--masks", help="folder of SUIM RGB masks, paired by stem "
+                                                                     "(default: real-dev suim/masks)"),
     json_path: Optional[Path] = typer.Option(None, "--json", help="also write the full result here"),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="confusion matrices (row-normalised) as a PNG"),
 ) -> None:
     """Per-class F score and IoU, mean F and mIoU of SUIM segmentation models (table + JSON)."""
-    from app.metrics.suim_eval import default_real_dev, evaluate_models, format_table
+    from app.metrics.suim_eval import confusion_plot, default_real_dev, evaluate_models, format_table
 
     if classes not in (5, 8):
         fail("--classes must be 5 or 8")
     images = images or default_real_dev() / "suim" / "images"
     masks = masks or default_real_dev() / "suim" / "masks"
+    _require_data([images, masks], "--images DIR --masks DIR")
     reg = _registry()
     ids = list(model) or [m for m in ("suim-net-rsb", "suim-net-vgg") if m in reg]
     if not ids:
@@ -325,6 +390,50 @@ def eval_suim(
     payload = [r.model_dump() for r in res]
     if json_path:
         json_path.write_text(json.dumps(payload, indent=2))
+    if plot:
+        confusion_plot(res, plot)
+    typer.echo(json.dumps(payload))
+
+
+@eval_cli.command("detect")
+def eval_detect(
+    model: list[str] = typer.Option([], "--model", help="detector id (repeatable; default: the `divers` pipeline's)"),
+    images: Path = typer.Option(..., help="folder of images"),
+    gt: Path = typer.Option(..., help="folder of ground truth per image stem: <stem>.json ({'boxes': [...]}, the "
+                                      "REST box format) or a SUIM RGB mask (<stem>.png/.bmp; HD → diver, RO → robot)"),
+    iou: float = typer.Option(0.3, help="IoU a detection needs to match a ground-truth box"),
+    score: float = typer.Option(0.5, help="operating point: detections at score >= this count"),
+    json_path: Optional[Path] = typer.Option(None, "--json", help="also write the full result (PR curves) here"),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="PR curves of all models in one PNG"),
+) -> None:
+    """Recall, precision (at IoU ≥ --iou, score ≥ --score) and AP of diver/robot detectors (table + JSON)."""
+    from app.metrics.detect_eval import evaluate_model, pair_gt, pr_plot
+    from app.pipeline.best import TASK_PIPELINES, resolve
+
+    reg = _registry()
+    ids = list(model)
+    if not ids:
+        got = resolve(reg, next(t for t in TASK_PIPELINES if t.id == "divers"))
+        ids = [got[0]] if got else []
+    if not ids:
+        fail("no detector registered")
+    try:
+        pairs = pair_gt(images, gt)
+        res = [evaluate_model(lambda img, m=reg.get(mid): m.predict(img)["boxes"], pairs, mid, iou, score)
+               for mid in ids]
+    except (FileNotFoundError, ValueError, KeyError) as exc:
+        fail(str(exc))
+    for r in res:
+        for s_ in r.labels:
+            typer.echo(f"{r.model:16s} {s_.label:6s} gt {s_.n_gt:4d}  det {s_.n_det:4d}  "
+                       f"recall {s_.recall if s_.recall is not None else float('nan'):.3f}  "
+                       f"precision {s_.precision if s_.precision is not None else float('nan'):.3f}  "
+                       f"AP {s_.ap if s_.ap is not None else float('nan'):.3f}", err=True)
+    payload = [r.model_dump(exclude={"labels": {"__all__": {"pr_recall", "pr_precision"}}}) for r in res]
+    if json_path:
+        json_path.write_text(json.dumps([r.model_dump() for r in res], indent=2))
+    if plot:
+        pr_plot(res, plot)
     typer.echo(json.dumps(payload))
 
 
@@ -342,6 +451,7 @@ def eval_quality(
     from app.metrics.quality_eval import default_dirs, default_scorers, distribution_plot, evaluate_scorers
 
     d0, g0 = default_dirs()
+    _require_data([distorted or d0, good or g0], "--distorted DIR --good DIR")
     try:
         rep = evaluate_scorers(default_scorers(_registry(), model), distorted or d0, good or g0)
     except (FileNotFoundError, ValueError) as exc:
@@ -358,7 +468,7 @@ def eval_quality(
 
 
 def main() -> None:
-    _mount_plugins()
+    _mount_plugins(_invoked(sys.argv[1:]))
     try:
         cli()
     except KeyboardInterrupt:  # pragma: no cover

@@ -7,7 +7,7 @@ import logging
 from contextlib import asynccontextmanager
 from pathlib import Path
 
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import RedirectResponse
 from fastapi.staticfiles import StaticFiles
@@ -29,6 +29,8 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
     async def lifespan(app: FastAPI):
         svc = services or Services.create(settings)
         app.state.services = svc
+        if getattr(app.state, "prepare_models", False):  # `seascope serve`: backend selection in the background
+            svc.registry.prepare_in_background()
         app.state.dashboard = None
         if settings.dashboard:
             from app.views.dashboard import Dashboard
@@ -52,20 +54,30 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
         description="Underwater vision workstation: enhancement, super-resolution, saliency, segmentation, "
         "diver following, gestures and relative pose (after Islam, 2021). Errors are RFC 7807 problem+json.",
         lifespan=lifespan,
+        docs_url=None,  # offline Swagger UI / ReDoc from package files (app/api/docs.py)
+        redoc_url=None,
     )
+    from app.api import hardening
+
+    hardening.install(app, settings)  # write policy, body limit, pixel limit (CORS below stays outermost)
     if settings.cors_origins:
         app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=["*"],
                            allow_headers=["*"])
     problems.install(app)
     app.include_router(api_router)
+    from app.api import docs
+
+    docs.install(app)
     if STATIC_DIR.is_dir():
         app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
 
     @app.get("/", include_in_schema=False)
-    def root():
+    def root(request: Request):
         dash = getattr(app.state, "dashboard", None)
-        if dash is not None:
-            return RedirectResponse(f"http://{settings.host}:{dash.port}/")
+        if dash is not None:  # the host the client used, never the bind address (0.0.0.0)
+            from app.views.access import public_host
+
+            return RedirectResponse(f"http://{public_host(request.url.hostname, settings.host)}:{dash.port}/")
         return RedirectResponse("/docs")
 
     return app

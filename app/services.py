@@ -42,7 +42,10 @@ class Services:
         pipelines = Pipelines(registry)
         media = MediaStore(db, settings.data_dir, settings.max_upload_bytes)
         jobs = JobService(db, pipelines, settings.data_dir, workers=settings.job_workers)
-        streams = StreamManager(db, pipelines, stall_s=settings.stream_stall_s)
+        jobs.settings = settings  # archive jobs (`"executor": "ray"`) read the Ray address and models folder
+        streams = StreamManager(db, pipelines, stall_s=settings.stream_stall_s,
+                                roots=[settings.data_dir, *settings.media_roots],
+                                max_failures=settings.stream_max_failures)
         svc = cls(settings, db, registry, pipelines, media, jobs, streams, {})
         from app.annotation.service import AnnotationService
 

@@ -48,9 +48,12 @@ def _water(specs: list[str]) -> dict:
 
 
 def _progress():
+    from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    # progress on stderr: stdout carries the command's result alone
+    return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                    console=Console(stderr=True))
 
 
 def _generate(mode: str, n: int, out: Path, seed: int, water: list[str], size: str, preset: str,

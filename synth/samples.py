@@ -82,7 +82,7 @@ class Sample:
         return kp
 
     def lr(self, factor: int, order: str = "U", image: str = "degraded", rng=None) -> np.ndarray:
-        from synth.datasets import make_lr
+        from synth.lowres import make_lr
 
         return make_lr(getattr(self, image), factor, order, rng)
 

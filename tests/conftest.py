@@ -15,6 +15,13 @@ import pytest
 os.environ.setdefault("SEASCOPE_BACKEND", "onnxruntime:fp32")
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# Training tests need the `train` extra (torch, onnx); CI installs only runtime + dev: skip cleanly. (Kept here, not
+# in a tests/training/conftest.py, whose module name `conftest` would shadow this file's helpers for `from conftest
+# import …` in other test modules.)
+import importlib.util as _importlib_util  # noqa: E402
+
+collect_ignore_glob = [] if _importlib_util.find_spec("torch") is not None else ["training/test_*.py"]
 SHARED = (ROOT / ".." / "shared").resolve()
 
 
@@ -75,3 +82,21 @@ def client(settings):
 @pytest.fixture()
 def clip(tmp_path) -> Path:
     return index_clip(tmp_path / "clip.mp4")
+
+
+def _skipped_for_shared(report) -> bool:
+    """A skip whose reason names ../shared (its path or the words), i.e. the data is absent here."""
+    reason = str(report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr)
+    return "../shared" in reason or str(SHARED) in reason or "shared/data" in reason
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    """One line naming every test skipped because ../shared is absent (instead of one reason each)."""
+    skipped = [r for r in terminalreporter.stats.get("skipped", []) if _skipped_for_shared(r)]
+    if not skipped:
+        return
+    names = sorted({r.nodeid.split("::", 1)[-1] if "::" in r.nodeid else r.nodeid for r in skipped})
+    files = sorted({r.nodeid.split("::", 1)[0] for r in skipped})
+    terminalreporter.write_line(
+        f"{len(skipped)} skipped: ../shared absent ({SHARED}) — {len(files)} files: " + ", ".join(files)
+        + f" · tests: {', '.join(names)}", yellow=True)

@@ -35,9 +35,17 @@ def test_shipped_model_runs_on_odd_size(card_path):
                 "superres": {"sr": (73 * scale, 97 * scale, 3)},
                 "sesr": {"enhanced_lr": (73, 97, 3), "sesr": (73 * scale, 97 * scale, 3), "saliency": (73, 97)},
                 "saliency": {"saliency": (73, 97)},
-                "quality": {}}
+                "segment": {"mask": (73, 97, 3)},
+                "quality": {}, "detect": {}}
     if card["task"] == "quality":
         assert 0.0 <= float(out["quality"]) <= 1.0
+    if card["task"] == "detect":  # decoded boxes in the REST / CLI format, inside the image
+        assert isinstance(out["boxes"], list)
+        for b in model.predict(img, score_threshold=0.0)["boxes"]:
+            x, y, w, h = b["box"]
+            assert set(b) == {"label", "score", "box"} and w > 0 and h > 0 and x + w <= 98 and y + h <= 74
+    if card["task"] == "segment":
+        assert out["mask"].dtype == np.uint8 and sum(c["share"] for c in out["classes"]) == pytest.approx(1, abs=1e-4)
     for name, shape in expected[card["task"]].items():
         assert out[name].shape == shape, name
     for name in names & {"enhanced", "sr", "sesr", "enhanced_lr"} | ({"saliency"} if card["task"] == "saliency" else set()):

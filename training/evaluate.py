@@ -118,17 +118,32 @@ def eval_restoration(
     threads: int = typer.Option(2, help="onnxruntime threads"),
 ) -> None:
     """PSNR/SSIM/UIQM of an SR / SESR / enhancement model vs bicubic / raw input (+ saliency Fβ, MAE)."""
-    from app.inference.registry import Registry
+    from app.inference.registry import Registry, UnknownModel
 
-    task = Registry(intra_op_threads=1).card(model).task
-    scale = int(getattr(Registry(intra_op_threads=1).card(model), "scale", 1) or 1)
+    try:
+        card = Registry(intra_op_threads=1).card(model)
+    except UnknownModel as exc:
+        typer.secho(f"error: {exc}", err=True, fg="red")
+        raise typer.Exit(2) from None
+    task = card.task
+    scale = int(getattr(card, "scale", 1) or 1)
     d_in, d_ref, d_mask = DEFAULT_SETS.get(task, (None, None, None))
     input = input or (REAL_DEV / d_in.format(s=scale) if d_in else None)
     ref = ref or (REAL_DEV / d_ref if d_ref else None)
     mask = mask or (REAL_DEV / d_mask if d_mask else None)
     if input is None or ref is None:
         raise typer.BadParameter("give --input and --ref")
-    res = evaluate_model(model, input, ref, mask, threads)
+    from app.core.real_dev import missing_data_message
+
+    msg = missing_data_message([input, ref, mask], "--input DIR --ref DIR")
+    if msg:
+        typer.secho(f"error: {msg}", err=True, fg="red")
+        raise typer.Exit(2)
+    try:
+        res = evaluate_model(model, input, ref, mask, threads)
+    except (FileNotFoundError, ValueError) as exc:
+        typer.secho(f"error: {exc}", err=True, fg="red")
+        raise typer.Exit(2) from None
     if json_path:
         json_path.write_text(json.dumps(res, indent=2, default=float))
     typer.echo(json.dumps({k: v for k, v in res.items() if k != "per_image"}, indent=2, default=float))

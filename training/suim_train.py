@@ -28,13 +28,39 @@ import csv
 import json
 import time
 from pathlib import Path
+from typing import Optional
 
 import cv2
 import numpy as np
 import typer
 
 CACHE_SIZE = (320, 256)  # render size (W, H); cached at half of it
-TRAIN_HW = {"rsb": (120, 160), "vgg": (128, 160)}
+TRAIN_HW = {"rsb": (120, 160), "vgg": (128, 160), "mnv2": (192, 256)}
+#: serving size (H, W) of the pretrained-encoder segmenter (SUIM-Net's are training.models.suim_net.INPUT_HW)
+MNV2_HW = (240, 320)
+MNV2_PRETRAINED = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "pretrained" / \
+    "mobilenet_v2_imagenet_int8.tflite"
+
+
+def serve_hw(arch: str) -> tuple[int, int]:
+    from .models.suim_net import INPUT_HW
+
+    return MNV2_HW if arch == "mnv2" else INPUT_HW[arch]
+
+
+def build_net(arch: str, width: float, pretrained: Path | None = None):
+    """SUIM-Net (rsb | vgg, at ``width``) or the MobileNetV2 + Lite R-ASPP segmenter (mnv2; its encoder
+    read from the tflite file ``pretrained`` when given). All return {"c5", "c8"} logits."""
+    if arch == "mnv2":
+        from .models.mnv2_seg import MobileNetV2Seg, load_tflite_mobilenet_v2
+
+        net = MobileNetV2Seg()
+        if pretrained is not None:
+            load_tflite_mobilenet_v2(net.encoder, pretrained)
+        return net
+    from .models.suim_net import SuimNet
+
+    return SuimNet(arch, width, heads=("c5", "c8"))
 
 
 def build_cache(path: Path, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -131,8 +157,15 @@ def train_suim(
     ckpt_every: int = typer.Option(50),
     balance: bool = typer.Option(True, help="frequency-balanced class weights (CE) and positive weights (BCE)"),
     zoom: float = typer.Option(2.5, help="max zoom-in of the crop augmentation (1 = none)"),
+    data: str = typer.Option("synth", help="synth (data-engine renders) | real (../shared/data/train/suim, "
+                                           "the 90 % train split; validation = training.suim_real)"),
+    train_size: str = typer.Option("", help="training crop H,W (default: half the published size for synth, "
+                                            "the published size for real)"),
+    init: Optional[Path] = typer.Option(None, help="start from a final.pt / ckpt.pt of the same arch and width"),
+    pretrained: Path = typer.Option(MNV2_PRETRAINED, help="mnv2: the ImageNet MobileNetV2 tflite file for the encoder"),
+    encoder_lr_scale: float = typer.Option(0.1, help="mnv2: encoder learning rate = lr × this (pretrained layers)"),
 ) -> None:
-    """Train SUIM-Net_RSB / _VGG (5-class sigmoid + 8-class softmax heads) on synthetic SUIM data."""
+    """Train SUIM-Net_RSB / _VGG (5-class sigmoid + 8-class softmax heads) on synthetic or real SUIM data."""
     import torch
 
     from .models.suim_net import SuimNet, five_class_target
@@ -140,23 +173,54 @@ def train_suim(
     from .schedule import cosine, run_fraction, set_lr
 
     if arch not in TRAIN_HW:
-        raise typer.BadParameter("arch must be rsb or vgg")
+        raise typer.BadParameter("arch must be rsb, vgg or mnv2")
+    if arch == "mnv2" and not Path(pretrained).is_file():
+        raise typer.BadParameter(f"--pretrained {pretrained} not found (the ImageNet MobileNetV2 tflite file)")
+    if data not in ("synth", "real"):
+        raise typer.BadParameter("--data must be synth or real")
     torch.set_num_threads(threads)
     torch.manual_seed(seed)
     out.mkdir(parents=True, exist_ok=True)
     t_cache = time.time()
-    imgs, labs = build_cache(cache, n_cache, seed)
-    typer.echo(f"cache: {len(imgs)} samples ({time.time() - t_cache:.0f} s)", err=True)
-    net = SuimNet(arch, width, heads=("c5", "c8"))
-    opt = torch.optim.Adam(net.parameters(), lr=lr, betas=(0.9, 0.999))
+    if data == "real":
+        from .suim_real import load_split
+
+        h_pub, w_pub = serve_hw(arch)
+        imgs, labs, _ = load_split("train", (w_pub, h_pub))
+        hw = (h_pub, w_pub)
+        data_desc = (f"real SUIM train split ({len(imgs)} images of ../shared/data/train/suim, md5(stem) % 10 != 0), "
+                     f"resized to {w_pub}x{h_pub}")
+    else:
+        imgs, labs = build_cache(cache, n_cache, seed)
+        hw = TRAIN_HW[arch]
+        data_desc = (f"synth.datasets.SyntheticDataset('suim', n={n_cache}, size={CACHE_SIZE}, seed={seed}) "
+                     "cached at 160x128")
+    if train_size:
+        try:
+            hw = tuple(int(v) for v in train_size.split(","))  # type: ignore[assignment]
+            assert len(hw) == 2
+        except (ValueError, AssertionError):
+            raise typer.BadParameter("--train-size must be H,W") from None
+    typer.echo(f"data: {len(imgs)} samples ({time.time() - t_cache:.0f} s), crops {hw}", err=True)
+    net = build_net(arch, width, pretrained if arch == "mnv2" and init is None else None)
+    if init is not None:
+        ck0 = torch.load(init, map_location="cpu", weights_only=False)
+        net.load_state_dict(ck0["model"])
+    if arch == "mnv2":  # the pretrained encoder moves slower than the new decoder
+        groups = [{"params": list(net.encoder.parameters()), "lr_scale": encoder_lr_scale},
+                  {"params": list(net.decoder.parameters()), "lr_scale": 1.0}]
+    else:
+        groups = [{"params": list(net.parameters()), "lr_scale": 1.0}]
+    opt = torch.optim.Adam(groups, lr=lr, betas=(0.9, 0.999))
     rng = np.random.default_rng(seed)
     ce_w, pos_w = class_weights(labs)
     w_ce = torch.from_numpy(ce_w) if balance else None
     w_pos = torch.from_numpy(pos_w) if balance else None
     cfg = {"arch": arch, "width": width, "steps": steps, "batch": batch, "lr": lr, "n_cache": n_cache,
-           "train_hw": TRAIN_HW[arch], "seed": seed, "max_minutes": max_minutes, "threads": threads,
-           "data": f"synth.datasets.SyntheticDataset('suim', n={n_cache}, size={CACHE_SIZE}, seed={seed}) "
-                   "cached at 160x128", "loss": "BCE(5 sigmoid maps) + CE(8-class softmax)" + (" class-balanced" if balance else ""),
+           "train_hw": list(hw), "seed": seed, "max_minutes": max_minutes, "threads": threads,
+           "data": data_desc, "data_kind": data, "init": str(init) if init else None,
+           "pretrained": (f"{Path(pretrained).name} (ImageNet-1k MobileNetV2, Apache-2.0)" if arch == "mnv2" else None),
+           "encoder_lr_scale": encoder_lr_scale if arch == "mnv2" else None, "loss": "BCE(5 sigmoid maps) + CE(8-class softmax)" + (" class-balanced" if balance else ""),
            "ce_weights": [round(float(v), 3) for v in ce_w] if balance else None,
            "bce_pos_weights": [round(float(v), 3) for v in pos_w] if balance else None,
            "augmentation": f"flip, zoom-in crop 1..{zoom} (p 0.7), colour jitter (p 0.8)",
@@ -197,7 +261,9 @@ def train_suim(
             break
         lr_now = cosine(lr, frac)
         set_lr([opt], lr_now)
-        x, y = sample_batch(imgs, labs, batch, TRAIN_HW[arch], rng, zoom)
+        for group in opt.param_groups:
+            group["lr"] = lr_now * group.get("lr_scale", 1.0)
+        x, y = sample_batch(imgs, labs, batch, hw, rng, zoom)
         xt, yt = torch.from_numpy(x), torch.from_numpy(y)
         loss, terms = suim_loss(net(xt), yt, torch.from_numpy(five_class_target(y)), w_ce, w_pos)
         if not torch.isfinite(loss):
@@ -228,7 +294,9 @@ def train_suim(
 
 # -- export ----------------------------------------------------------------------------------------
 
-MODEL_IDS = {"rsb": "suim-net-rsb", "vgg": "suim-net-vgg"}
+REFERENCES = ["Islam, Edge, Xiao, Luo, Mehtaz, Morse, Enan, Sattar: Semantic segmentation of underwater imagery: "
+              "dataset and benchmark, IROS 2020"]
+MODEL_IDS = {"rsb": "suim-net-rsb", "vgg": "suim-net-vgg", "mnv2": "suim-mobilenetv2"}
 DEVIATIONS = [
     "width multiplier {width} (every channel count x{width}) so that training fits a 1-thread CPU budget of "
     "<= 20 min; the published nets are width 1.0",
@@ -245,24 +313,23 @@ DEVIATIONS = [
 
 def ship(arch: str, weights: Path, models_dir: Path | None = None) -> Path:
     """Export a trained SUIM-Net (final.pt) to ``app/models/<id>/model.onnx`` (opset 17, fp32, fixed
-    published input size) and write ``suim.json``; returns the model folder."""
+    published input size) and write ``card.json`` (decoder ``suim``); returns the model folder."""
     import onnxruntime as ort
     import torch
 
     from training.export import to_fp16_storage
 
-    from .models.common import count_params
-    from .models.suim_net import INPUT_HW, SuimExport, SuimNet, param_count
+    from .models.suim_net import SuimExport
 
     ck = torch.load(weights, map_location="cpu", weights_only=False)
     cfg = ck["config"]
-    net = SuimNet(arch, float(cfg["width"]), heads=("c5", "c8"))
+    net = build_net(arch, float(cfg["width"]))
     net.load_state_dict(ck["model"])
     net.eval()
     mid = MODEL_IDS[arch]
     folder = (models_dir or Path(__file__).resolve().parents[1] / "app" / "models") / mid
     folder.mkdir(parents=True, exist_ok=True)
-    h, w = INPUT_HW[arch]
+    h, w = serve_hw(arch)
     path = folder / "model.onnx"
     wrapper = SuimExport(net).eval()  # export restores the wrapper's mode: it must be eval, not train
     with torch.no_grad():
@@ -284,9 +351,100 @@ def ship(arch: str, weights: Path, models_dir: Path | None = None) -> Path:
     for _ in range(3):
         s32.run(None, {"input": x})
     ms = (time.time() - t0) / 3 * 1000
+    from app.inference.card import ModelCard
+    from app.store.files import sha256_file
+
+    desc = describe(arch, net, cfg)
+    pretrained = desc.pop("pretrained", None)
+    licence = desc.pop("licence_note", None)
+    card_path = folder / "card.json"
+    old = json.loads(card_path.read_text()) if card_path.exists() else {}
+    card = {
+        "id": mid, "name": desc.pop("name"), "task": "segment",
+        "version": "0.2.0" if cfg.get("data_kind") == "real" else "0.1.0", "kind": "onnx", "decoder": "suim",
+        **desc,
+        "inputs": [{"name": "image", "value_range": [0.0, 1.0], "network_size": [w, h], "resize": "resize"}],
+        "outputs": [{"name": "mask", "kind": "mask", "shape": "(H, W, 3)", "dtype": "uint8", "value_range": [0.0, 255.0],
+                     "description": "SUIM RGB codes (BW 000, HD 001, PF 010, WR 011, RO 100, RI 101, FV 110, SR 111) "
+                                    "at the input size"},
+                    {"name": "classes", "kind": "json", "dtype": "json",
+                     "description": "[{code, name, rgb, share}] pixel share of each class the head outputs"}],
+        "params": {"classes": 8, "threshold": 0.5},
+        "weights": {"file": "model.onnx", "sha256": sha256_file(path), "bytes": path.stat().st_size,
+                    "precision": "fp32", "format": "onnx"},
+        "training": {**cfg, "weights": str(weights), **({"pretrained": pretrained} if pretrained else {})},
+        "metrics": {k: v for k, v in old.get("metrics", {}).items() if k != "validation"},
+        "license": licence or "MIT (code and weights; trained on the SUIM dataset, whose authors' research terms apply)",
+        "references": REFERENCES,
+        "dissertation": "Chapter 8, 'Semantic Segmentation of Underwater Imagery' (SUIM-Net and the segmenters it is "
+                        "benchmarked against)",
+        "notes": ("Metrics: `metrics.validation` is the held-out 10 % of the real SUIM training set "
+                  "(training.suim_real; `python -m training.validation segment ID`), `real_dev_*` the 4 real-dev SUIM "
+                  "test images (`seascope eval suim`)."),
+        "onnx": {"opset": 17, "input": f"input (1, 3, {h}, {w}) float32 RGB in [0, 1]",
+                 "outputs": ["probs5 (1, 5, H, W) sigmoid RO, FV, HD, RI, WR", "probs8 (1, 8, H, W) softmax SUIM order"],
+                 "max_abs_diff_vs_torch": float(max(np.abs(o - r.numpy()).max() for o, r in zip(o32, ref))),
+                 "fp16_storage_max_abs_diff": float(max(np.abs(a - b).max() for a, b in zip(o32, o16))),
+                 "fp16_bytes": fp16.stat().st_size, "fp32_bytes": path.stat().st_size,
+                 "ms_per_frame_cpu_1_thread": round(ms, 1)},
+    }
+    ModelCard.model_validate(card)  # the card is the contract: fail here, not when the app loads it
+    tmp = card_path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(card, indent=2, ensure_ascii=False) + "\n")
+    tmp.replace(card_path)
+    fp16.unlink(missing_ok=True)
+    return folder
+
+
+REAL_DEVIATIONS = [
+    "trained on the real SUIM train/val images of ../shared/data/train/suim (1,493, minus a held-out 10 % "
+    "validation split, training.suim_real) for {steps} steps of batch {batch} at {crop} crops, not 50 x 5,000",
+    "two heads on one trunk: the published 5-class sigmoid head (BCE, as the authors' code) and an 8-class softmax "
+    "head (cross-entropy; ours) - trained jointly with the summed loss",
+    "Adam lr {lr} with cosine decay (authors 1e-4) for the short schedule; frequency-balanced class weights (ours)",
+]
+
+
+def describe(arch: str, net, cfg: dict) -> dict:
+    """Name, architecture, parameter counts and deviations of a trained segmenter for its card."""
+    from .models.common import count_params
+    from .models.suim_net import param_count
+
+    h, w = serve_hw(arch)
+    real = cfg.get("data_kind") == "real"
+    fmt = {"width": cfg.get("width"), "steps": cfg.get("steps_done"), "batch": cfg.get("batch"),
+           "crop": "x".join(str(v) for v in cfg.get("train_hw", [])), "lr": cfg.get("lr")}
+    if arch == "mnv2":
+        return {
+            "name": "SUIM MobileNetV2 + Lite R-ASPP",
+            "architecture": ("ImageNet MobileNetV2 1.0 encoder (BN folded, conv+bias+ReLU6; blocks 1-17, stride 8/16/32 "
+                             "taps) + Lite R-ASPP decoder (MobileNetV3 paper 6.3) with the SUIM-Net 5-class sigmoid and "
+                             f"8-class softmax heads; input {w}x{h} RGB/255, ImageNet normalisation inside the graph"),
+            "parameters": count_params(net),
+            "pretrained": {"file": "mobilenet_v2_imagenet_int8.tflite", "sha256_16": "2778683128d56fe4",
+                           "what": "torchvision MobileNetV2 1.0, ImageNet-1k, int8 per-channel, BN folded",
+                           "source": "tensorflow/tflite-micro (third_party/xtensa/examples/pytorch_to_tflite)",
+                           "licence": "Apache-2.0", "dequantised": "(q - zero_point) x scale per output channel"},
+            "deviations": [
+                "not a dissertation model: a pretrained-encoder segmenter of the kind Ch. 8 benchmarks SUIM-Net "
+                "against (DeepLabV3 / PSPNet / FCN with ImageNet encoders), here MobileNetV2 + Lite R-ASPP for the CPU",
+                "encoder weights come from an int8 post-training-quantised file (dequantised; BN folded), fine-tuned "
+                "in fp32 at lr x{scale} of the decoder's".format(scale=cfg.get("encoder_lr_scale")),
+            ] + [d.format(**fmt) for d in REAL_DEVIATIONS[:1] + REAL_DEVIATIONS[1:]],
+            "licence_note": "weights derived from Apache-2.0 MobileNetV2 weights and trained on the SUIM dataset "
+                            "(its authors' research terms apply)",
+        }
     w_ = float(cfg["width"])
-    meta = {
-        "name": f"SUIM-Net {arch.upper()}", "version": "0.1.0",
+    deviations = ([d.format(**fmt) for d in REAL_DEVIATIONS] if real else
+                  [d.format(width=w_, steps=cfg.get("steps_done")) for d in DEVIATIONS])
+    deviations.insert(0, DEVIATIONS[0].format(width=w_))
+    if real and len(deviations) > 1 and deviations[1].startswith("width"):
+        deviations.pop(1)
+    if arch == "vgg":
+        deviations.append("VGG-16 encoder: no ImageNet VGG-16 offline" + (
+            f"; initialised from {cfg['init_note']}" if cfg.get("init_note") else "; randomly initialised"))
+    return {
+        "name": f"SUIM-Net {arch.upper()}",
         "architecture": (f"SUIM-Net_{arch.upper()} (architectures.md §5.{2 if arch == 'rsb' else 3}), width x{w_}, "
                          "shared trunk + 5-class sigmoid head (RO, FV, HD, RI, WR) + 8-class softmax head; "
                          f"input {w}x{h} RGB/255"),
@@ -295,30 +453,13 @@ def ship(arch: str, weights: Path, models_dir: Path | None = None) -> Path:
                                    "1": param_count(arch, 1, w_)},
         "parameters_published": {"5": param_count(arch, 5), "8": param_count(arch, 8), "1": param_count(arch, 1),
                                  "dissertation": "3.864 M" if arch == "rsb" else "12.219 M"},
-        "precision": "fp32",
-        "onnx": {"opset": 17, "input": f"input (1, 3, {h}, {w}) float32 RGB in [0, 1]",
-                 "outputs": ["probs5 (1, 5, H, W) sigmoid RO, FV, HD, RI, WR", "probs8 (1, 8, H, W) softmax SUIM order"],
-                 "max_abs_diff_vs_torch": float(max(np.abs(o - r.numpy()).max() for o, r in zip(o32, ref))),
-                 "fp16_storage_max_abs_diff": float(max(np.abs(a - b).max() for a, b in zip(o32, o16))),
-                 "fp16_bytes": fp16.stat().st_size, "fp32_bytes": path.stat().st_size,
-                 "ms_per_frame_cpu_1_thread": round(ms, 1)},
-        "training": {**cfg, "weights": str(weights)},
-        "deviations": [d.format(width=w_, steps=cfg.get("steps_done")) for d in DEVIATIONS]
-                      + (["VGG-16 encoder randomly initialised (no ImageNet weights offline)"] if arch == "vgg" else []),
-        "metrics": {},
-        "notes": "Metrics: `seascope eval suim --classes 5|8` on real-dev SUIM (4 images) - see `metrics`.",
+        "deviations": deviations,
     }
-    old = folder / "suim.json"
-    if old.exists():
-        meta["metrics"] = json.loads(old.read_text()).get("metrics", {})
-    old.write_text(json.dumps(meta, indent=2))
-    fp16.unlink(missing_ok=True)
-    return folder
 
 
 def record_metrics(model_id: str, key: str, result: dict, models_dir: Path | None = None) -> None:
-    """Store one `eval suim` result (a SuimEvalResult dump) under ``metrics[key]`` of suim.json."""
-    p = (models_dir or Path(__file__).resolve().parents[1] / "app" / "models") / model_id / "suim.json"
+    """Store one `eval suim` result (a SuimEvalResult dump) under ``metrics[key]`` of the card."""
+    p = (models_dir or Path(__file__).resolve().parents[1] / "app" / "models") / model_id / "card.json"
     meta = json.loads(p.read_text())
     meta.setdefault("metrics", {})[key] = result
     p.write_text(json.dumps(meta, indent=2))

@@ -65,13 +65,40 @@ def prelabel_models(svc: AnnotationService) -> list[dict]:
     return [{"id": c.id, "task": t} for t in ("saliency", "segment", "sesr") for c in svc.registry.cards(t)]
 
 
-def prelabel(svc: AnnotationService, item_id: str, model_id: str, threshold: float = 0.5,
+#: the model task whose output fits an annotation task's labels
+MODEL_TASK = {"suim": "segment", "suim5": "segment", "saliency": "saliency", "saliency-soft": "saliency"}
+
+
+def default_prelabel_model(svc: AnnotationService, task: str) -> str | None:
+    """The pre-label model for an annotation task: SUIM classes → a segmentation model (the registry's
+    best measured one, else the first registered), saliency → a saliency model. None when none is."""
+    reg = svc.registry
+    kind = MODEL_TASK.get(task)
+    if reg is None or kind is None:
+        return None
+    best = getattr(reg, "best", None)
+    card = best(kind) if best is not None else None
+    if card is None:
+        cards = reg.cards(kind)
+        card = cards[0] if cards else None
+    return card.id if card is not None else None
+
+
+def prelabel_defaults(svc: AnnotationService) -> dict[str, str | None]:
+    return {task: default_prelabel_model(svc, task) for task in MODEL_TASK}
+
+
+def prelabel(svc: AnnotationService, item_id: str, model_id: str | None = None, threshold: float = 0.5,
              class_value: int | None = None) -> np.ndarray:
-    """A model's proposal for an item, in the dataset's label space (not saved)."""
+    """A model's proposal for an item, in the dataset's label space (not saved). ``model_id`` None
+    takes :func:`default_prelabel_model` for the dataset's task."""
     it = svc.item(item_id)
     ds = svc.dataset(it.dataset_id)
     if svc.registry is None:
         raise NotFound("no model registry")
+    model_id = model_id or default_prelabel_model(svc, ds.task)
+    if model_id is None:
+        raise NotFound(f"no {MODEL_TASK.get(ds.task, ds.task)} model registered for a {ds.task} pre-label")
     out = svc.registry.get(model_id).predict(svc.image_rgb(it))
     seg = _labels_from_output(svc.registry.card(model_id), out)
     if seg is not None:
@@ -109,6 +136,8 @@ def _labels_from_output(card, out: dict) -> np.ndarray | None:
         return None
     arr = np.asarray(out[spec.name])
     codes = getattr(spec, "classes", None) or card.params.get("classes")
+    if not (isinstance(codes, (list, tuple)) and all(isinstance(c, str) for c in codes)):
+        codes = None  # a class *count* (SUIM-Net's `classes: 5|8` parameter) is no code list
     if arr.ndim == 3 and arr.shape[-1] == 3 and arr.dtype == np.uint8 and not codes:
         return rgb_to_suim(arr)
     if arr.ndim == 3:
@@ -121,6 +150,46 @@ def _labels_from_output(card, out: dict) -> np.ndarray | None:
         lut = np.array([SUIM_CODES.index(c) if c in SUIM_CODES else 0 for c in codes], np.uint8)
         return lut[np.clip(arr, 0, len(lut) - 1)]
     return np.clip(arr, 0, 7).astype(np.uint8)
+
+
+def merge_proposal(current: np.ndarray, proposal: np.ndarray, classes: list[int] | None = None,
+                   region: tuple[int, int, int, int] | None = None, only_unlabelled: bool = False) -> np.ndarray:
+    """``current`` with the accepted part of a pre-label ``proposal`` written over it.
+
+    Accepted pixels: all (``classes`` None) or those the proposal gives one of ``classes``; inside
+    ``region`` ``(x, y, w, h)`` when given; and only where ``current`` is background (0) with
+    ``only_unlabelled``. Everything else keeps its existing label.
+    """
+    if current.shape != proposal.shape:
+        raise ValueError(f"proposal is {proposal.shape[::-1]}, the mask is {current.shape[::-1]}")
+    sel = np.ones(current.shape, bool) if classes is None else np.isin(proposal, np.asarray(classes, np.int64))
+    if region is not None:
+        x, y, w, h = (int(v) for v in region)
+        if w <= 0 or h <= 0:
+            raise ValueError("region needs a positive width and height")
+        box = np.zeros_like(sel)
+        box[max(0, y):max(0, y + h), max(0, x):max(0, x + w)] = True
+        sel &= box
+    if only_unlabelled:
+        sel &= current == 0
+    out = current.copy()
+    out[sel] = proposal[sel]
+    return out
+
+
+def accept_prelabel(svc: AnnotationService, item_id: str, expected: int, model_id: str | None = None,
+                    threshold: float = 0.5, class_value: int | None = None, classes: list[int] | None = None,
+                    region: tuple[int, int, int, int] | None = None, only_unlabelled: bool = False,
+                    author: str = "anonymous"):
+    """Accept (all or part of) a pre-label: exactly one new version on top of head ``expected``
+    (a stale ``expected`` raises Conflict, so an accept never overwrites a newer save)."""
+    it = svc.item(item_id)
+    model_id = model_id or default_prelabel_model(svc, svc.dataset(it.dataset_id).task)
+    proposal = prelabel(svc, item_id, model_id, threshold, class_value)
+    merged = merge_proposal(svc.mask(item_id), proposal, classes, region, only_unlabelled)
+    part = "" if classes is None else ":classes=" + ",".join(str(int(c)) for c in classes)
+    part += "" if region is None else ":region=" + ",".join(str(int(v)) for v in region)
+    return svc.save_mask(item_id, merged, expected, author=author, tool=f"prelabel:{model_id}{part}")
 
 
 def superpixels(svc: AnnotationService, item_id: str, n_segments: int = 600, compactness: float = 10.0,

@@ -35,15 +35,35 @@ def import_cmd(folder: Path = typer.Argument(..., help="dataset folder"),
     """Import a folder; prints the new dataset id."""
     from app.annotation import interop
 
+    if not folder.is_dir():
+        hint = ""
+        if "shared" in folder.parts:
+            from app.core.real_dev import real_dev_root
+
+            hint = f" (the real-dev sets go in {real_dev_root()}; ../shared is absent or incomplete on this machine)"
+        _fail(f"cannot import {folder}: folder not found{hint}")
     svc = _service()
     try:
         if format == "images":
             ds_id = interop.dataset_from_folder(svc, folder, name, task or "suim")
         else:
             ds_id = interop.import_dataset(svc, folder, format, name, task)
-    except (ValueError, FileNotFoundError) as exc:
-        _fail(str(exc))
+    except (ValueError, OSError) as exc:
+        _fail(f"cannot import {folder} as {format}: {_reason(exc)}")
+    if not svc.items(ds_id):
+        svc.delete_dataset(ds_id)
+        _fail(f"cannot import {folder} as {format}: no images found in it (nothing was created)")
     typer.echo(ds_id)
+
+
+def _reason(exc: Exception) -> str:
+    """A readable reason: ``FileNotFoundError(path)`` alone prints just the path."""
+    if isinstance(exc, OSError) and exc.strerror is None and len(exc.args) == 1:
+        text = str(exc.args[0])
+        return text if " " in text else f"not found: {text}"
+    if isinstance(exc, OSError) and exc.strerror:
+        return f"{exc.strerror}: {exc.filename}" if exc.filename else exc.strerror
+    return str(exc) or type(exc).__name__
 
 
 @datasets_cli.command("export")

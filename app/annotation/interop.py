@@ -23,8 +23,10 @@ import cv2
 import numpy as np
 
 from app.annotation.labels import task_classes
-from app.annotation.masks import MaskError, read_image_rgb
+from app.annotation.masks import MaskError
 from app.annotation.service import IMAGE_EXT, AnnotationService, iso
+from app.media.images import check_pixels
+from app.media.sniff import image_size
 from app.metrics.segmentation import SUIM_CLASSES, rgb_to_suim, suim_to_rgb
 
 FORMATS = ("suim", "ufo120", "coco", "png", "manifest")
@@ -36,11 +38,88 @@ def _images(folder: Path) -> dict[str, Path]:
     return {p.stem: p for p in sorted(folder.iterdir()) if p.is_file() and p.suffix.lower() in IMAGE_EXT}
 
 
+def check_image_file(path: Path, what: str = "image") -> None:
+    """A clear error for a file that is no image (MaskError → 422) or too large to decode (MediaError 413),
+    from its header alone."""
+    size = image_size(path)
+    if size is None:
+        raise MaskError(f"{what} {path.name!r} is not a readable image")
+    check_pixels(*size, what=f"{what} {path.name!r}")
+
+
 def _read_gray(path: Path) -> np.ndarray:
+    check_image_file(path, "mask")
     arr = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if arr is None:
-        raise MaskError(f"cannot read mask {path}")
+        raise MaskError(f"cannot read mask {path.name!r}")
     return arr
+
+
+def _read_rgb(path: Path, what: str = "mask") -> np.ndarray:
+    check_image_file(path, what)
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise MaskError(f"cannot read {what} {path.name!r}")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+class ArchiveTooLarge(ValueError):
+    """A zip over the member-count or extracted-size limit (HTTP 413)."""
+
+
+RATIO_FLOOR = 64 * 1024 * 1024  # archives expanding to less than this are never refused for their ratio
+
+
+def extract_zip(path: Path, dest: Path, max_members: int, max_bytes: int, max_ratio: float | None = None,
+                chunk: int = 1 << 20) -> Path:
+    """Extract zip ``path`` into ``dest`` member by member, in ``chunk``-sized reads (never a whole
+    member in memory). Refused before writing anything when the archive declares more than
+    ``max_members`` members or ``max_bytes`` in total, or (above 64 MiB) expands more than
+    ``max_ratio`` times its compressed size — the signature of a zip bomb; image datasets are
+    mostly JPEG/PNG and barely compress. Stopped as soon as the bytes actually written pass ``max_bytes``.
+    Members that would land outside ``dest`` and encrypted members are a
+    ``ValueError``; a corrupt archive raises ``zipfile.BadZipFile``."""
+    import zipfile
+
+    root = Path(dest).resolve()
+    root.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(path) as zf:
+        infos = zf.infolist()
+        if len(infos) > max_members:
+            raise ArchiveTooLarge(f"zip has {len(infos)} members; the limit is {max_members} "
+                                  "(SEASCOPE_MAX_ZIP_MEMBERS)")
+        declared = sum(m.file_size for m in infos)
+        if declared > max_bytes:
+            raise ArchiveTooLarge(f"zip expands to {declared} bytes; the limit is {max_bytes} "
+                                  "(SEASCOPE_MAX_ZIP_EXTRACT_MB)")
+        packed = max(1, sum(m.compress_size for m in infos))
+        if max_ratio is not None and declared > RATIO_FLOOR and declared / packed > max_ratio:
+            raise ArchiveTooLarge(f"zip expands {declared / packed:.0f}x ({packed} → {declared} bytes), more than "
+                                  f"{max_ratio:g}x (SEASCOPE_MAX_ZIP_RATIO): refused as a zip bomb")
+        for m in infos:
+            try:
+                target = (root / m.filename).resolve()
+            except (ValueError, OSError):
+                raise ValueError(f"zip member {m.filename!r} has an invalid name") from None
+            if not target.is_relative_to(root):
+                raise ValueError(f"zip member {m.filename!r} escapes the archive")
+        written = 0
+        for m in infos:
+            target = (root / m.filename).resolve()
+            if m.is_dir() or target == root:
+                target.mkdir(parents=True, exist_ok=True)
+                continue
+            if m.flag_bits & 0x1:
+                raise ValueError(f"zip member {m.filename!r} is encrypted")
+            target.parent.mkdir(parents=True, exist_ok=True)
+            with zf.open(m) as src, open(target, "wb") as dst:
+                while block := src.read(chunk):
+                    written += len(block)
+                    if written > max_bytes:
+                        raise ArchiveTooLarge(f"zip expands past the limit of {max_bytes} bytes "
+                                              "(SEASCOPE_MAX_ZIP_EXTRACT_MB)")
+                    dst.write(block)
+    return root
 
 
 def _first_dir(root: Path, names: tuple[str, ...]) -> Path | None:
@@ -69,8 +148,7 @@ def import_dataset(svc: AnnotationService, folder: Path, fmt: str, name: str, ta
         class_dirs = {c.code: _images(mdir / c.code) for c in SUIM_CLASSES if (mdir / c.code).is_dir()}
         for stem, img in imgs.items():
             if stem in rgb_masks:
-                bgr = cv2.imread(str(rgb_masks[stem]), cv2.IMREAD_COLOR)
-                mask = rgb_to_suim(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+                mask = rgb_to_suim(_read_rgb(rgb_masks[stem]))
             elif class_dirs:
                 mask = None
                 for i, c in enumerate(SUIM_CLASSES):
@@ -92,12 +170,12 @@ def import_dataset(svc: AnnotationService, folder: Path, fmt: str, name: str, ta
             img = None
             for d in cands:
                 p = _images(d).get(stem)
-                if p is not None and (m is None or cv2.imread(str(p), cv2.IMREAD_GRAYSCALE).shape == m.shape):
+                if p is not None and (m is None or _read_gray(p).shape == m.shape):
                     img = p
                     break
             if img is None:  # no image of the mask's size: take the first and resize the mask
                 img = next(_images(d)[stem] for d in cands if stem in _images(d))
-                h, w = read_image_rgb(img).shape[:2]
+                h, w = _read_rgb(img, "image").shape[:2]
                 m = cv2.resize(m, (w, h), interpolation=cv2.INTER_LINEAR)
             if m is not None and task == "saliency":
                 m = np.where(m >= 128, 255, 0).astype(np.uint8)
@@ -142,9 +220,15 @@ def import_dataset(svc: AnnotationService, folder: Path, fmt: str, name: str, ta
         masks = _images(_first_dir(folder, ("masks", "mask")) or folder / "masks")
         for stem, img in imgs.items():
             pairs.append((img, _read_gray(masks[stem]) if stem in masks else None, stem))
+    for img, _, _ in pairs:
+        check_image_file(Path(img))
     ds = svc.create_dataset(name, task, source={"import": fmt, "path": str(folder)})
-    for img, mask, stem in pairs:
-        svc.add_item(ds.id, img, stem, mask=mask, author=author, tool=f"import:{fmt}")
+    try:
+        for img, mask, stem in pairs:
+            svc.add_item(ds.id, img, stem, mask=mask, author=author, tool=f"import:{fmt}")
+    except BaseException:  # all or nothing: no half-imported dataset stays behind
+        svc.delete_dataset(ds.id)
+        raise
     return ds.id
 
 

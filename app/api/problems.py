@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import re
 from http import HTTPStatus
 
 from fastapi import FastAPI, Request
@@ -17,6 +19,30 @@ from app.pipeline.registry import UnknownPipeline
 from app.store.files import UploadTooLarge
 
 PROBLEM = "application/problem+json"
+_ABS_PATH = re.compile(r"(?<![\w.:/])/(?:[^\s'\"/:;,()\[\]]+/)+([^\s'\"/:;,()\[\]]*)")
+
+
+def _root_dirs() -> frozenset[str]:
+    try:
+        return frozenset(os.listdir("/"))
+    except OSError:
+        return frozenset()
+
+
+_ROOTS = _root_dirs()
+
+
+def scrub_paths(text: str) -> str:
+    """Absolute server paths in an error message → their last component (`/srv/data/tmp/x/a.png` → `a.png`).
+
+    Only paths whose first directory exists at the filesystem root are touched, so API paths such
+    as `/v1/items/…` stay as they are.
+    """
+    def repl(m: re.Match) -> str:
+        first = m.group(0).split("/")[1]
+        return m.group(1) or "…" if first in _ROOTS else m.group(0)
+
+    return _ABS_PATH.sub(repl, text)
 
 
 def problem(status: int, detail: str, title: str | None = None, **extra) -> JSONResponse:
@@ -24,7 +50,7 @@ def problem(status: int, detail: str, title: str | None = None, **extra) -> JSON
         "type": f"https://seascope.dev/problems/{status}",
         "title": title or HTTPStatus(status).phrase,
         "status": status,
-        "detail": detail,
+        "detail": scrub_paths(str(detail)),
         **extra,
     }
     return JSONResponse(body, status_code=status, media_type=PROBLEM)
@@ -33,7 +59,8 @@ def problem(status: int, detail: str, title: str | None = None, **extra) -> JSON
 def install(app: FastAPI) -> None:
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException):
-        resp = problem(exc.status_code, str(exc.detail))
+        limit = getattr(exc, "limit", None)  # BodyTooLarge
+        resp = problem(exc.status_code, str(exc.detail), **({"limit_bytes": limit} if limit is not None else {}))
         for k, v in (exc.headers or {}).items():
             resp.headers[k] = v
         return resp
@@ -67,6 +94,14 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(JobError)
     async def _job(request: Request, exc: JobError):
         return problem(exc.status, str(exc))
+
+    from app.api.heavy import PoolFull
+
+    @app.exception_handler(PoolFull)
+    async def _busy(request: Request, exc: PoolFull):
+        resp = problem(503, str(exc), retry_after_s=exc.retry_after)
+        resp.headers["Retry-After"] = str(exc.retry_after)
+        return resp
 
     @app.exception_handler(ModelLoadError)
     async def _load(request: Request, exc: ModelLoadError):

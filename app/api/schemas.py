@@ -3,9 +3,20 @@
 from __future__ import annotations
 
 import datetime as dt
-from typing import Any
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PlainSerializer
+
+
+def as_utc(t: dt.datetime | None) -> dt.datetime | None:
+    """The store keeps naive UTC datetimes; at the API boundary they carry their timezone (`…+00:00`)."""
+    if t is None:
+        return None
+    return t.replace(tzinfo=dt.timezone.utc) if t.tzinfo is None else t.astimezone(dt.timezone.utc)
+
+
+UtcDatetime = Annotated[dt.datetime, AfterValidator(as_utc),
+                        PlainSerializer(lambda t: t.isoformat(), return_type=str, when_used="json")]
 
 
 class MediaPublic(BaseModel):
@@ -23,7 +34,7 @@ class MediaPublic(BaseModel):
     duration_s: float
     size_bytes: int
     sha256: str
-    created_at: dt.datetime
+    created_at: UtcDatetime
 
 
 class MediaList(BaseModel):
@@ -41,6 +52,18 @@ class JobCreate(BaseModel):
     stop: int | None = Field(default=None, ge=1, description="stop before this frame index")
     step: int = Field(default=1, ge=1, description="process every n-th frame")
     overlay: bool = Field(default=False, description="burn frame/time/scores/boxes into the result videos")
+    executor: Literal["local", "ray"] = Field(default="local", description='"ray": an archive job on the '
+                                              "server's Ray (SEASCOPE_RAY_ADDRESS) over media_id + media_ids")
+    media_ids: list[str] = Field(default_factory=list, description='more media for an `"executor": "ray"` job')
+
+
+class JobInputPublic(BaseModel):
+    media_id: str | None
+    label: str
+    status: str | None = Field(description="pending | done | failed")
+    frames_done: int
+    frames_total: int
+    error: str | None = None
 
 
 class JobPublic(BaseModel):
@@ -53,11 +76,18 @@ class JobPublic(BaseModel):
     frames_done: int
     frames_total: int
     eta_s: float | None
+    phase: str | None = Field(default=None, description='while running: "processing frames" or '
+                              '"assembling video"; null otherwise')
+    phase_progress: float | None = Field(default=None, ge=0, le=1, description="progress of the current phase "
+                                         "(set while assembling videos)")
     error: str | None
-    created_at: dt.datetime
-    started_at: dt.datetime | None
-    finished_at: dt.datetime | None
+    created_at: UtcDatetime
+    started_at: UtcDatetime | None
+    finished_at: UtcDatetime | None
     links: dict[str, str] = Field(default_factory=dict)
+    executor: str = "local"
+    inputs: list[JobInputPublic] = Field(default_factory=list, description="archive jobs: progress and failure "
+                                         "reason per input")
 
 
 class JobList(BaseModel):

@@ -8,11 +8,13 @@ be checked afterwards; here the limit is enforced while bytes arrive (and up fro
 from __future__ import annotations
 
 import asyncio
-from collections.abc import AsyncIterator
+import tempfile
+from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
 
-from fastapi import HTTPException, Request
+from fastapi import HTTPException, Request, UploadFile
 from python_multipart.multipart import MultipartParser, parse_options_header
+from starlette.datastructures import FormData, Headers
 
 from app.store.files import UploadTooLarge
 
@@ -24,6 +26,41 @@ class _Part:
     name: str = ""
     filename: str | None = None
     headers: dict[str, bytes] = field(default_factory=dict)
+
+
+class _Headers:
+    """python-multipart's header callbacks, shared by both parsers: collects each part's headers,
+    reads its name / filename from Content-Disposition and hands the part to ``on_headers``."""
+
+    def __init__(self, on_headers: Callable[[_Part], None]) -> None:
+        self.part = _Part()
+        self._name, self._value = bytearray(), bytearray()
+        self._on_headers = on_headers
+
+    def callbacks(self) -> dict[str, Callable]:
+        return {"on_part_begin": self._begin, "on_header_field": self._field, "on_header_value": self._val,
+                "on_header_end": self._end, "on_headers_finished": self._finished}
+
+    def _begin(self) -> None:
+        self.part = _Part()
+
+    def _field(self, data: bytes, start: int, end: int) -> None:
+        self._name.extend(data[start:end])
+
+    def _val(self, data: bytes, start: int, end: int) -> None:
+        self._value.extend(data[start:end])
+
+    def _end(self) -> None:
+        self.part.headers[bytes(self._name).lower().decode("latin-1")] = bytes(self._value)
+        self._name.clear()
+        self._value.clear()
+
+    def _finished(self) -> None:
+        _, opts = parse_options_header(self.part.headers.get("content-disposition", b""))
+        self.part.name = opts.get(b"name", b"").decode("utf-8", "replace")
+        fn = opts.get(b"filename")
+        self.part.filename = fn.decode("utf-8", "replace") if fn is not None else None
+        self._on_headers(self.part)
 
 
 class MultipartFile:
@@ -46,36 +83,16 @@ class MultipartFile:
 
     async def chunks(self) -> AsyncIterator[bytes]:
         out: list[bytes] = []
-        part = _Part()
-        hdr_name = bytearray()
-        hdr_value = bytearray()
         state = {"in_file": False, "size": 0, "field_buf": bytearray()}
 
-        def on_part_begin() -> None:
-            nonlocal part
-            part = _Part()
-
-        def on_header_field(data: bytes, start: int, end: int) -> None:
-            hdr_name.extend(data[start:end])
-
-        def on_header_value(data: bytes, start: int, end: int) -> None:
-            hdr_value.extend(data[start:end])
-
-        def on_header_end() -> None:
-            part.headers[bytes(hdr_name).lower().decode("latin-1")] = bytes(hdr_value)
-            hdr_name.clear()
-            hdr_value.clear()
-
-        def on_headers_finished() -> None:
-            _, opts = parse_options_header(part.headers.get("content-disposition", b""))
-            part.name = opts.get(b"name", b"").decode("utf-8", "replace")
-            fn = opts.get(b"filename")
-            part.filename = fn.decode("utf-8", "replace") if fn is not None else None
+        def on_headers(part: _Part) -> None:
             state["in_file"] = part.name == self.field_name and not self.found
             if state["in_file"]:
                 self.found = True
                 self.filename = part.filename
             state["field_buf"] = bytearray()
+
+        hp = _Headers(on_headers)
 
         def on_part_data(data: bytes, start: int, end: int) -> None:
             chunk = data[start:end]
@@ -87,25 +104,15 @@ class MultipartFile:
             else:
                 state["field_buf"].extend(chunk)
                 if len(state["field_buf"]) > FORM_FIELD_LIMIT:
-                    raise HTTPException(413, f"form field {part.name!r} too large")
+                    raise HTTPException(413, f"form field {hp.part.name!r} too large")
 
         def on_part_end() -> None:
-            if not state["in_file"] and part.name:
-                self.fields[part.name] = state["field_buf"].decode("utf-8", "replace")
+            if not state["in_file"] and hp.part.name:
+                self.fields[hp.part.name] = state["field_buf"].decode("utf-8", "replace")
             state["in_file"] = False
 
-        parser = MultipartParser(
-            self.boundary,
-            callbacks={
-                "on_part_begin": on_part_begin,
-                "on_header_field": on_header_field,
-                "on_header_value": on_header_value,
-                "on_header_end": on_header_end,
-                "on_headers_finished": on_headers_finished,
-                "on_part_data": on_part_data,
-                "on_part_end": on_part_end,
-            },
-        )
+        parser = MultipartParser(self.boundary, callbacks={**hp.callbacks(), "on_part_data": on_part_data,
+                                                           "on_part_end": on_part_end})
         async for body in self.request.stream():
             try:
                 parser.write(body)
@@ -130,3 +137,69 @@ async def read_file_field(request: Request, field_name: str = "file", max_bytes:
     async for chunk in mp.chunks():
         buf.extend(chunk)
     return bytes(buf), mp.filename, mp.fields
+
+
+async def read_form(request: Request, max_bytes: int, spool_dir, max_files: int = 32,
+                    max_fields: int = 64) -> FormData:
+    """A whole multipart form, streamed: text fields as strings, files as `UploadFile`s spooled to
+    `spool_dir` (inside the data dir, never the system temp dir) past 1 MiB. The files together may
+    hold `max_bytes`. Close the result (`await form.close()`) when done."""
+    ctype, opts = parse_options_header(request.headers.get("content-type", ""))
+    if ctype != b"multipart/form-data" or b"boundary" not in opts:
+        raise HTTPException(415, "expected multipart/form-data")
+    items: list[tuple[str, str | UploadFile]] = []
+    field_buf = bytearray()
+    state: dict = {"file": None, "size": 0}
+
+    def on_headers(part: _Part) -> None:
+        field_buf.clear()
+        if part.filename is not None:
+            if sum(isinstance(v, UploadFile) for _, v in items) >= max_files:
+                raise HTTPException(413, f"more than {max_files} files in the form")
+            spooled = tempfile.SpooledTemporaryFile(max_size=1 << 20, dir=spool_dir)
+            upload = UploadFile(spooled, filename=part.filename,
+                                headers=Headers({k: v.decode("latin-1") for k, v in part.headers.items()}))
+            state["file"] = upload
+            items.append((part.name, upload))
+        else:
+            state["file"] = None
+            if len(items) >= max_fields + max_files:
+                raise HTTPException(413, f"more than {max_fields} fields in the form")
+
+    def on_part_data(data: bytes, start: int, end: int) -> None:
+        chunk = data[start:end]
+        if state["file"] is not None:
+            state["size"] += len(chunk)
+            if state["size"] > max_bytes:
+                raise UploadTooLarge(max_bytes)
+            state["file"].file.write(chunk)
+        else:
+            field_buf.extend(chunk)
+            if len(field_buf) > FORM_FIELD_LIMIT:
+                raise HTTPException(413, f"form field {hp.part.name!r} too large")
+
+    def on_part_end() -> None:
+        if state["file"] is not None:
+            state["file"].file.seek(0)
+        elif hp.part.name:
+            items.append((hp.part.name, field_buf.decode("utf-8", "replace")))
+        state["file"] = None
+
+    hp = _Headers(on_headers)
+    parser = MultipartParser(opts[b"boundary"], callbacks={**hp.callbacks(), "on_part_data": on_part_data,
+                                                           "on_part_end": on_part_end})
+    try:
+        async for body in request.stream():
+            try:
+                parser.write(body)
+            except (UploadTooLarge, HTTPException):
+                raise
+            except Exception as exc:  # malformed multipart
+                raise HTTPException(400, f"malformed multipart body: {exc}") from exc
+        parser.finalize()
+    except BaseException:
+        for _, v in items:
+            if isinstance(v, UploadFile):
+                v.file.close()
+        raise
+    return FormData(items)

@@ -292,7 +292,7 @@ def budget_measurement(runners: list, x: np.ndarray, frames: int, threads: int) 
 # -- the command -------------------------------------------------------------------------------
 def _slim(row: dict[str, Any]) -> dict[str, Any]:
     out = {k: row.get(k) for k in ("backend", "precision", "ms", "ms_min", "repeats", "compile_s", "ok", "int8_via",
-                                   "error") if row.get(k) is not None}
+                                   "error", "skipped") if row.get(k) is not None}
     fid = row.get("fidelity") or {}
     out["fidelity"] = {n: {k: v for k, v in o.items() if k != "floor"} for n, o in (fid.get("outputs") or {}).items()}
     return out
@@ -327,7 +327,9 @@ def bench_model(selector, card: ModelCard, path: Path, threads: int, repeats: in
 
 def run_bench(models: list[str] | None = None, repeats: int = 20, reference: bool | None = None,
               deep_sesr_ref: bool = False, sesr_repeats: int = 5, budget_frames: int = 10,
-              threads: int | None = None) -> dict[str, Any]:
+              threads: int | None = None, deadline_s: float = 15.0) -> dict[str, Any]:
+    """`deadline_s` bounds each model's measurement (the selection's own bound, `Selector.deadline_s`):
+    candidates that would not fit are reported as skipped, so the whole run stays within minutes."""
     from app.core.config import get_settings, physical_cores
     from app.inference import backends as bk
     from app.inference.registry import SHIPPED_MODELS_DIR, Registry
@@ -335,10 +337,12 @@ def run_bench(models: list[str] | None = None, repeats: int = 20, reference: boo
 
     threads = threads or get_settings().intra_op_threads
     tmp = Path(tempfile.mkdtemp(prefix="seascope-bench-"))
-    selector = Selector(data_dir=tmp / "engine", repeats=repeats, time_budget_s=None)
+    selector = Selector(data_dir=tmp / "engine", repeats=repeats, time_budget_s=None, deadline_s=deadline_s)
+    t_bench = time.perf_counter()
     out: dict[str, Any] = {
         "machine": {**bk.cpu_info(), "physical_cores": physical_cores(), "intra_op_threads": threads},
-        "versions": bk.versions(), "repeats": repeats, "warmup": selector.warmup, "models": [],
+        "versions": bk.versions(), "repeats": repeats, "warmup": selector.warmup, "deadline_s_per_model": deadline_s,
+        "models": [],
     }
     try:
         import nncf  # noqa: F401
@@ -388,6 +392,10 @@ def run_bench(models: list[str] | None = None, repeats: int = 20, reference: boo
                                  threads)}
     elif budget_frames > 0:
         out["thread_budget"] = {"status": "measured on the reference FUnIE-GAN graph (--reference)"}
+    out["total_s"] = round(time.perf_counter() - t_bench, 1)
+    import os
+
+    out["load_average"] = [round(v, 2) for v in os.getloadavg()]
     return out
 
 
@@ -403,9 +411,10 @@ def register(bench_cli: typer.Typer) -> None:
         sesr_repeats: int = typer.Option(5, "--sesr-repeats", min=1),
         budget_frames: int = typer.Option(10, "--budget-frames", min=0, help="frames per model for the budget test"),
         threads: Optional[int] = typer.Option(None, "--threads", min=1),
+        deadline: float = typer.Option(15.0, "--deadline", min=1.0, help="seconds per model (bounded selection)"),
     ) -> None:
         """ms/frame and fidelity of every backend × precision, the automatic choice, the thread budget."""
-        res = run_bench(models, repeats, reference, deep_sesr_ref, sesr_repeats, budget_frames, threads)
+        res = run_bench(models, repeats, reference, deep_sesr_ref, sesr_repeats, budget_frames, threads, deadline)
         if json_out:
             typer.echo(json.dumps(res, indent=2))
             return

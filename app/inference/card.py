@@ -3,13 +3,17 @@
 A card is what `GET /v1/models/{id}` and `seascope models --json` return. It also drives
 pre/post-processing (input size, colour order, value range), so a model and its transform cannot
 drift apart (the timm `PretrainedCfg` idea).
+
+The card is the contract: every key that behaviour reads is a declared field, and unknown keys
+are refused (`extra="forbid"`, so a typo in a `card.json` fails loudly instead of being ignored).
+Optional fields that are unset (None) are left out of the JSON, so a card serialises as written.
 """
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, SerializerFunctionWrapHandler, model_serializer
 
 TASKS = (
     "enhance",
@@ -41,10 +45,20 @@ Task = Literal[
 OutputKind = Literal["image", "mask", "score_map", "boxes", "keypoints", "tokens", "pose", "scalar", "json"]
 
 
-class TensorSpec(BaseModel):
-    """One input of a model as the caller gives it (after decoding, before pre-processing)."""
+class _Spec(BaseModel):
+    """Refuses unknown keys; leaves the optional fields named in `OMIT_IF_NONE` out of the JSON when None."""
 
-    model_config = ConfigDict(extra="allow")
+    model_config = ConfigDict(extra="forbid")
+    OMIT_IF_NONE: ClassVar[frozenset[str]] = frozenset()
+
+    @model_serializer(mode="wrap")
+    def _omit_unset_optionals(self, handler: SerializerFunctionWrapHandler):  # no return type: keeps the schema
+        data = handler(self)
+        return {k: v for k, v in data.items() if not (v is None and k in self.OMIT_IF_NONE)}
+
+
+class TensorSpec(_Spec):
+    """One input of a model as the caller gives it (after decoding, before pre-processing)."""
 
     name: str = "image"
     kind: Literal["image"] = "image"
@@ -58,10 +72,10 @@ class TensorSpec(BaseModel):
     resize: Literal["none", "resize", "letterbox", "tile"] = "none"
 
 
-class OutputSpec(BaseModel):
+class OutputSpec(_Spec):
     """One named output of a model."""
 
-    model_config = ConfigDict(extra="allow")
+    OMIT_IF_NONE: ClassVar[frozenset[str]] = frozenset({"onnx_output", "post"})
 
     name: str
     kind: OutputKind
@@ -69,6 +83,23 @@ class OutputSpec(BaseModel):
     dtype: str = "uint8"
     value_range: tuple[float, float] | None = None
     description: str = ""
+    onnx_output: int | None = Field(default=None, ge=0, description="index of the ONNX output; None = its position")
+    post: Literal["sigmoid", "argmax"] | None = Field(default=None, description="applied to the raw tensor first")
+
+    def onnx_index(self, position: int) -> int:
+        """The ONNX output this spec reads (`onnx_output`, else its position in `outputs`)."""
+        return position if self.onnx_output is None else self.onnx_output
+
+
+class OperatingThreshold(_Spec):
+    """A quality model's measured decision threshold (read by the on-demand enhancement gate)."""
+
+    youden_j_real_dev_euvp: float | None = Field(
+        default=None, description="Youden-J optimal threshold on the real-dev EUVP distorted vs reference images")
+    dissertation_range: tuple[float, float] | None = None
+    note: str | None = None
+
+    OMIT_IF_NONE: ClassVar[frozenset[str]] = frozenset({"youden_j_real_dev_euvp", "dissertation_range", "note"})
 
 
 class WeightsInfo(BaseModel):
@@ -79,10 +110,18 @@ class WeightsInfo(BaseModel):
     format: str = "onnx"
 
 
-class ModelCard(BaseModel):
+#: ModelCard fields that are left out of the JSON while unset (None).
+_CARD_OPTIONALS = frozenset({
+    "deviations", "scale", "tile_overlap", "selection_size", "fidelity_floor_db", "max_abs_diff", "mask_agreement_floor",
+    "operating_threshold", "decoder", "precision_choice", "precision_comparison", "onnx", "reproduce", "speed",
+    "parameters_published", "parameters_published_architecture", "parameters_single_head",
+})
+
+
+class ModelCard(_Spec):
     """Everything a user needs to know about one model, learned or classical."""
 
-    model_config = ConfigDict(extra="allow")
+    OMIT_IF_NONE: ClassVar[frozenset[str]] = _CARD_OPTIONALS
 
     id: str
     name: str
@@ -102,6 +141,30 @@ class ModelCard(BaseModel):
     dissertation: str = Field(default="", description="section of Islam (2021) the model comes from")
     notes: str = ""
     source: Literal["builtin", "user"] = "builtin"
+    deviations: list[str] | None = Field(default=None, description="where the model departs from the paper, and why")
+
+    # -- read by behaviour (inference, backend selection, stages, views) -------------------------
+    scale: int | None = Field(default=None, ge=1, description="super-resolution factor: outputs are scale × the input")
+    tile_overlap: int | None = Field(default=None, ge=0, description="pixels of overlap for resize='tile' (None = 32)")
+    selection_size: tuple[int, int] | None = Field(
+        default=None, description="(width, height) the backend selection times and compares at (None = network size)")
+    fidelity_floor_db: float | None = Field(
+        default=None, description="least PSNR (dB) vs fp32 a reduced-precision / other backend must keep")
+    max_abs_diff: float | None = Field(default=None, description="largest |difference| vs fp32 of score maps and raw masks")
+    mask_agreement_floor: float | None = Field(default=None, description="least pixel agreement of a mask vs fp32")
+    operating_threshold: OperatingThreshold | None = None
+    decoder: str | None = Field(
+        default=None, description="named decoder (app.inference.decoders) that turns the raw ONNX outputs into outputs")
+
+    # -- provenance (descriptive; written by training/export, shown to users) ---------------------
+    precision_choice: str | None = None
+    precision_comparison: dict[str, Any] | None = None
+    onnx: dict[str, Any] | None = Field(default=None, description="export facts: opset, input / output layout")
+    reproduce: list[str] | None = Field(default=None, description="commands that rebuild the weights")
+    speed: dict[str, Any] | None = None
+    parameters_published: dict[str, Any] | None = None
+    parameters_published_architecture: int | None = None
+    parameters_single_head: dict[str, int] | None = None
 
     def output(self, name: str) -> OutputSpec:
         for spec in self.outputs:

@@ -13,7 +13,9 @@ from __future__ import annotations
 import importlib
 import json
 import logging
+import os
 import threading
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,11 +37,11 @@ BUILTIN_PROVIDERS = (
     "app.systems.superres.bicubic:models",
     "app.systems.saliency.spectral_residual:models",
     "app.systems.gestures.models:models",
-    "app.systems.diver_following.models:models",
     "app.systems.relative_pose.models:models",
-    "app.systems.segmentation.models:models",
 )
 SHIPPED_MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
+#: the learned models of the default live pipelines: `seascope serve` starts their backend selection
+LIVE_DEFAULT_MODELS = ("funie-gan", "svam-net-light")
 
 
 class UnknownModel(KeyError):
@@ -65,13 +67,23 @@ class Entry:
 
 class Registry:
     def __init__(self, intra_op_threads: int = 1, user_dir: Path | None = None, builtin: bool = True,
-                 selector=None) -> None:
+                 selector=None, memory_budget_mb: float | None = None) -> None:
         """`selector` chooses the backend × precision of ONNX models (`app.inference.selection.Selector`);
-        None = the process-wide one built from the settings."""
+        None = the process-wide one built from the settings. `memory_budget_mb` (default
+        ``SEASCOPE_MODEL_MEMORY_MB``, 2048; 0 = unlimited): the sessions of the least recently used ONNX
+        models are closed while the loaded ones' estimated memory exceeds it (they reload on next use)."""
         self.intra_op_threads = intra_op_threads
         self.selector = selector
+        if memory_budget_mb is None:
+            try:
+                memory_budget_mb = float(os.environ.get("SEASCOPE_MODEL_MEMORY_MB", "2048"))
+            except ValueError:
+                raise ValueError("SEASCOPE_MODEL_MEMORY_MB must be a number of megabytes") from None
+        self.memory_budget_mb = memory_budget_mb
         self._entries: dict[str, Entry] = {}
         self._loaded: dict[str, Predictor] = {}
+        self._last_used: dict[str, float] = {}
+        self.evictions = 0
         self._lock = threading.Lock()
         self.problems: list[str] = []
         if builtin:
@@ -133,7 +145,14 @@ class Registry:
         if not weights.get("sha256"):
             weights = {**weights, "file": file, "sha256": sha256_file(path), "bytes": path.stat().st_size}
         raw["weights"] = {**weights, "file": file, "bytes": weights.get("bytes") or path.stat().st_size}
-        card = ModelCard.model_validate(raw)
+        from app.inference.onnx_model import with_full_res_param
+
+        card = with_full_res_param(ModelCard.model_validate(raw))
+        if card.decoder is not None:
+            from app.inference.decoders import UnknownDecoder, decoders
+
+            if card.decoder not in decoders():
+                raise ValueError(str(UnknownDecoder(card.decoder, list(decoders()))))
         return card, path
 
     def _onnx_loader(self, card: ModelCard, path: Path) -> Loader:
@@ -148,6 +167,65 @@ class Registry:
             return OnnxModel(card, path, self.intra_op_threads, selector=self.selector)
 
         return load
+
+    # -- memory ----------------------------------------------------------------------------
+    def selection_state(self, model_id: str) -> str | None:
+        """Backend selection of an ONNX model: ``"pending"`` | ``"measuring"`` | ``"done"`` | ``"failed"``;
+        None for models never used (or not ONNX). The dashboard shows "preparing model" meanwhile."""
+        from app.inference.selection import default_selector
+
+        if model_id not in self._entries:
+            raise UnknownModel(model_id, self._entries)
+        selector = self.selector or default_selector()
+        return selector.selection_state(model_id)
+
+    def prepare(self, model_ids: Iterable[str]) -> list[str]:
+        """Start the backend selection of these ONNX models in the background (loading each now, on
+        onnxruntime fp32 until its choice is made); returns the ids it started."""
+        started = []
+        for mid in model_ids:
+            if mid in self._entries and self._entries[mid].card.kind == "onnx":
+                try:
+                    model = self.get(mid)
+                    runner = getattr(model, "runner", None)
+                    if callable(runner):
+                        runner()
+                    started.append(mid)
+                except Exception as exc:  # noqa: BLE001 - a broken model must not stop the server
+                    log.warning("could not prepare model %s: %s", mid, exc)
+        return started
+
+    def prepare_in_background(self, model_ids: Iterable[str] = ()) -> threading.Thread:
+        """`prepare` in a daemon thread (`seascope serve` does this for `LIVE_DEFAULT_MODELS`)."""
+        ids = [m for m in (model_ids or LIVE_DEFAULT_MODELS) if m in self._entries]
+        th = threading.Thread(target=self.prepare, args=(ids,), name="prepare-models", daemon=True)
+        th.start()
+        return th
+
+    def memory_mb(self) -> dict[str, float]:
+        """Estimated memory per ONNX model whose session is open (`OnnxModel.memory_mb`)."""
+        out = {}
+        for mid, m in list(self._loaded.items()):
+            if getattr(m, "loaded", False) and callable(getattr(m, "memory_mb", None)):
+                out[mid] = float(m.memory_mb())
+        return out
+
+    def _evict(self, keep: str) -> None:
+        """Close the least recently used sessions while the estimate exceeds the budget."""
+        if not self.memory_budget_mb or self.memory_budget_mb <= 0:
+            return
+        sizes = self.memory_mb()
+        total = sum(sizes.values())
+        for mid in sorted(sizes, key=lambda k: self._last_used.get(k, 0.0)):
+            if total <= self.memory_budget_mb:
+                break
+            if mid == keep:
+                continue
+            log.info("closing the session of %s (%.0f MB; model memory %.0f MB > budget %.0f MB)", mid,
+                     sizes[mid], total, self.memory_budget_mb)
+            self._loaded[mid].close()
+            total -= sizes[mid]
+            self.evictions += 1
 
     # -- queries ---------------------------------------------------------------------------
     def ids(self) -> list[str]:
@@ -165,20 +243,41 @@ class Registry:
     def __contains__(self, model_id: str) -> bool:
         return model_id in self._entries
 
+    def best(self, task: str, output: str | None = None) -> ModelCard | None:
+        """The registered model of ``task`` with the highest measured validation score, read from the
+        cards (``metrics.validation.score``: one number per card, higher is better, on the split the
+        card's ``metrics.validation.split`` names). Models without that score are never picked; with
+        ``output`` only models that produce an output of that name count. ``None`` when none qualifies."""
+        scored = []
+        for card in self.cards(task):
+            if output is not None and output not in {o.name for o in card.outputs}:
+                continue
+            val = card.metrics.get("validation") if isinstance(card.metrics, dict) else None
+            score = val.get("score") if isinstance(val, dict) else None
+            if isinstance(score, (int, float)):
+                scored.append((float(score), card.id, card))
+        if not scored:
+            return None
+        return max(scored, key=lambda t: (t[0], t[1]))[2]
+
     def is_loaded(self, model_id: str) -> bool:
         return model_id in self._loaded
 
     def get(self, model_id: str) -> Predictor:
         """The model, loaded on first use (one instance per id, shared by all threads)."""
-        if model_id in self._loaded:
-            return self._loaded[model_id]
-        entry = self._entries.get(model_id)
-        if entry is None:
-            raise UnknownModel(model_id, self._entries)
-        with self._lock:
-            if model_id not in self._loaded:
-                self._loaded[model_id] = entry.loader()
-            return self._loaded[model_id]
+        self._last_used[model_id] = time.monotonic()
+        model = self._loaded.get(model_id)
+        if model is None:
+            entry = self._entries.get(model_id)
+            if entry is None:
+                raise UnknownModel(model_id, self._entries)
+            with self._lock:
+                if model_id not in self._loaded:
+                    self._loaded[model_id] = entry.loader()
+                model = self._loaded[model_id]
+        if self.memory_budget_mb and len(self._loaded) > 1:
+            self._evict(keep=model_id)
+        return model
 
 
 def weights_info(path: Path, precision: str = "fp32") -> WeightsInfo:

@@ -117,11 +117,20 @@ def calibration_images(size: tuple[int, int], n: int = 12, sample_dir: Path | No
 
 
 def model_size(card: ModelCard) -> tuple[int, int]:
+    """The size a model is measured and calibrated at: its network size; for any-size models the
+    card's ``selection_size``, else half the input tile it runs on (`onnx_model.bounded_tile`: 48² for
+    an 8× SR model — a 384² output; the full 768² tile already needs ~150 MB per 64-channel
+    activation and seconds per run on two cores), else 256²."""
     spec = card.inputs[0]
     if spec.network_size:
         return tuple(int(v) for v in spec.network_size)  # type: ignore[return-value]
     size = getattr(card, "selection_size", None)
-    return tuple(size) if size else DEFAULT_SIZE  # type: ignore[return-value]
+    if size:
+        return tuple(size)  # type: ignore[return-value]
+    from app.inference.onnx_model import bounded_tile
+
+    tile = bounded_tile(card)
+    return (max(32, tile // 2),) * 2 if tile else DEFAULT_SIZE  # type: ignore[return-value]
 
 
 def to_tensors(card: ModelCard, images: Sequence[np.ndarray]) -> list[np.ndarray]:
@@ -162,10 +171,10 @@ def fidelity(card: ModelCard, refs: Sequence[list[np.ndarray]], outs: Sequence[l
     fl = floors(card)
     per: dict[str, dict[str, Any]] = {}
     ok = True
-    specs = list(card.outputs) or []
+    specs = [] if card.decoder else list(card.outputs)  # a decoder's outputs are not the raw tensors
     n_out = len(refs[0]) if refs else 0
     for idx in range(n_out):
-        spec = next((s for pos, s in enumerate(specs) if int(getattr(s, "onnx_output", pos)) == idx), None)
+        spec = next((s for pos, s in enumerate(specs) if s.onnx_index(pos) == idx), None)
         name = spec.name if spec else f"output{idx}"
         kind = spec.kind if spec else "tensor"
         post = getattr(spec, "post", None) if spec else None
@@ -221,6 +230,20 @@ def time_runner(runner: Runner, x: np.ndarray, repeats: int = 10, warmup: int = 
         if budget_s is not None and len(ts) >= 3 and time.perf_counter() - start > budget_s:
             break
     return {"ms": round(statistics.median(ts), 3), "ms_min": round(min(ts), 3), "repeats": len(ts)}
+
+
+def measured_on() -> str:
+    """Where a measurement was taken: CPU model, speed flags, cores and the load average (shared
+    machines: a timing under load is not an idle figure)."""
+    import os
+
+    cpu = bk.cpu_info()
+    try:
+        load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    except OSError:  # pragma: no cover - not on Linux/macOS
+        load = "n/a"
+    return (f"measured on {cpu.get('model') or 'unknown CPU'} ({' '.join(cpu.get('flags') or []) or 'no speed flags'}, "
+            f"{cpu.get('cpus')} CPUs), load average {load}")
 
 
 # -- results ---------------------------------------------------------------------------------
@@ -279,15 +302,25 @@ class Selector:
     """Runs and caches the selection; one per process is enough (`default_selector()`)."""
 
     def __init__(self, data_dir: Path | None = None, backend: str = "auto", pins: dict[str, str] | None = None,
-                 repeats: int = 10, warmup: int = 2, n_calib: int = 8, n_eval: int = 4,
-                 time_budget_s: float | None = 2.0,
+                 repeats: int = 10, warmup: int = 2, n_calib: int = 4, n_eval: int = 2,
+                 time_budget_s: float | None = 2.0, deadline_s: float | None = 20.0, background: bool = False,
                  sample_dir: Path | None = None, extra_backends: Sequence[bk.Backend] = ()) -> None:
+        """`time_budget_s`: timing per candidate; `deadline_s`: the whole measurement of one model —
+        candidates not started by then are reported as skipped (the reference always runs).
+        `background`: `OnnxModel` answers with onnxruntime fp32 at once and the measurement runs in
+        the background worker (`submit`, `selection_state`)."""
         self.data_dir = Path(data_dir) if data_dir is not None else Path(tempfile.gettempdir()) / "seascope-engine"
         self.backend = (backend or "auto").lower()
         self.pins = dict(pins or {})
         self.repeats, self.warmup = repeats, warmup
         self.n_calib, self.n_eval = n_calib, n_eval
         self.time_budget_s = time_budget_s
+        self.deadline_s = deadline_s
+        self.background = background
+        self._states: dict[str, str] = {}
+        self._queue: list[tuple] = []
+        self._qcond = threading.Condition()
+        self._worker: threading.Thread | None = None
         self.sample_dir = sample_dir
         self.extra_backends = list(extra_backends)  # tests inject fakes here
         if self.backend != "auto":
@@ -300,7 +333,7 @@ class Selector:
 
             settings = get_settings()
         return cls(data_dir=Path(settings.data_dir) / "engine", backend=getattr(settings, "backend", "auto"),
-                   pins=getattr(settings, "backend_pins", {}) or {},
+                   pins=getattr(settings, "backend_pins", {}) or {}, background=True,
                    sample_dir=Path(settings.sample_media).parent if getattr(settings, "sample_media", None) else None)
 
     # -- paths ---------------------------------------------------------------------------
@@ -361,30 +394,69 @@ class Selector:
     def measure(self, card: ModelCard, path: Path, threads: int, cands: Sequence[bk.Backend],
                 sha: str = "", repeats: int | None = None) -> list[dict[str, Any]]:
         """Compile, time and check every candidate; rows in candidate order (reference first)."""
+        """Bounded: tensors at `model_size` (never the full frame), `n_calib` + `n_eval` images, each
+        timed run holds a slot of the shared thread budget (a background selection queues behind live
+        inference instead of oversubscribing the cores), every candidate's session is closed as soon as
+        it has been measured, and candidates not started within `deadline_s` are skipped."""
+        from app.inference.backends.base import BudgetedRunner, close_runner
+
+        t_start = time.perf_counter()
         calib_t, eval_t = self._images(card)
         calibration = _Lazy(lambda: calib_t)
-        ref_backend = bk.make("onnxruntime", "fp32")
-        ref = ref_backend.compile(path, threads)
-        refs = [ref.run(x) for x in eval_t]
+        ref = bk.make("onnxruntime", "fp32").compile(path, threads)
+        ref_b = BudgetedRunner(ref)
+        refs, t_runs = [], []
+        for x in eval_t:
+            t0 = time.perf_counter()
+            refs.append(ref_b.run(x))
+            t_runs.append(time.perf_counter() - t0)
+        t_run = min(t_runs)  # one forward pass at the measurement size, seconds
         rows: list[dict[str, Any]] = []
         repeats = repeats or self.repeats
-        for b in cands:
+        warmup = self.warmup if t_run < 0.25 else 1  # a slow model is warm after one run
+        # what each candidate costs at least: eval + warm-up + 3 timed runs (+ int8 calibration passes)
+        needs = [t_run * (3 if bk.spec(b) == bk.REFERENCE else len(eval_t) + warmup + 3)
+                 + (2 * t_run * len(calib_t) if b.precision == "int8" else 0) for b in cands]
+        for n_done, b in enumerate(cands):
             row: dict[str, Any] = {"backend": b.name, "precision": b.precision, "version": b.version()}
             if getattr(b, "int8_via", None) and b.precision == "int8":
                 row["int8_via"] = b.int8_via
+            is_ref = bk.spec(b) == bk.REFERENCE and b.__class__.__name__ == "OrtBackend"
+            budget_s = self.time_budget_s
+            if self.deadline_s is not None:
+                left = self.deadline_s - (time.perf_counter() - t_start)
+                need = needs[n_done]
+                if not is_ref and rows and need > left:
+                    row.update(ok=False, skipped=f"selection deadline of {self.deadline_s:g} s: needs ≈ {need:.1f} s, "
+                               f"{max(0.0, left):.1f} s left")
+                    rows.append(row)
+                    continue
+                # time beyond the 3 timed runs: an equal share of what the remaining candidates leave
+                share = max(0.0, left - sum(needs[n_done:])) / max(1, len(cands) - n_done)
+                budget_s = share if budget_s is None else min(budget_s, share)
+            runner = None
             try:
                 t0 = time.perf_counter()
-                runner = b.compile(path, threads, calibration=calibration, cache_dir=self.quant_dir, tag=sha)
+                runner = ref if is_ref else b.compile(path, threads, calibration=calibration,
+                                                      cache_dir=self.quant_dir, tag=sha)
                 row["compile_s"] = round(time.perf_counter() - t0, 3)
-                outs = [runner.run(x) for x in eval_t]
+                budgeted = BudgetedRunner(runner)
+                outs = [budgeted.run(x) for x in eval_t]
                 row["fidelity"] = fidelity(card, refs, outs)
-                row.update(time_runner(runner, eval_t[0], repeats, self.warmup, self.time_budget_s))
+                del outs
+                row.update(time_runner(budgeted, eval_t[0], repeats, 0 if is_ref else warmup, budget_s))
                 row["ok"] = bool(row["fidelity"]["ok"])
             except Exception as exc:  # noqa: BLE001 - a failing candidate is reported, not fatal
                 log.warning("backend %s failed for %s: %s", bk.spec(b), card.id, exc)
                 row["error"] = f"{type(exc).__name__}: {exc}"
                 row["ok"] = False
+            finally:
+                if runner is not None and runner is not ref:
+                    close_runner(runner)  # released as soon as it has been measured
+                runner = None
             rows.append(row)
+        del refs
+        close_runner(ref)
         return rows
 
     @staticmethod
@@ -400,9 +472,10 @@ class Selector:
         rank = {"fp32": 0, "fp16": 1, "bf16": 1, "int8": 2}
         return min(near, key=lambda r: (rank.get(r["precision"], 3), good.index(r)))
 
-    def select(self, card: ModelCard, path: Path, threads: int = 1, force: bool = False,
-               sha: str | None = None) -> Selection:
-        """The choice for this model on this machine (cached unless `force`); no runner is built."""
+    def lookup(self, card: ModelCard, path: Path, threads: int = 1, sha: str | None = None,
+               force: bool = False) -> Selection | None:
+        """The choice without measuring: a pin, the cached entry, or the reference when it is the only
+        candidate. None when a measurement is needed."""
         path = Path(path)
         sha = sha or file_sha256(path)
         family, precision, by = self._restriction(card)
@@ -424,9 +497,26 @@ class Selector:
                 elif entry.get("key") == key:
                     return Selection(**{**entry, "cached": True})
         if len(cands) == 1 and bk.spec(cands[0]) == bk.REFERENCE:
-            sel = Selection(card.id, "onnxruntime", "fp32", "default" if by == "auto" else by, sha, key=key,
-                            note="only onnxruntime fp32 is available here")
+            return Selection(card.id, "onnxruntime", "fp32", "default" if by == "auto" else by, sha, key=key,
+                             note="only onnxruntime fp32 is available here")
+        return None
+
+    def select(self, card: ModelCard, path: Path, threads: int = 1, force: bool = False,
+               sha: str | None = None) -> Selection:
+        """The choice for this model on this machine (cached unless `force`); no runner is built."""
+        path = Path(path)
+        sha = sha or file_sha256(path)
+        found = self.lookup(card, path, threads, sha, force)
+        if found is not None:
+            if found.selected_by == "pin" and not found.key:
+                return found
+            if found.cached:
+                return found
+            sel = found
         else:
+            family, _precision, by = self._restriction(card)
+            cands = self.candidates(family)
+            key = self.key(card, sha, threads, family, cands)
             with _MEASURE_LOCK:
                 rows = self.measure(card, path, threads, cands, sha)
             best = self.choose(rows)
@@ -436,9 +526,11 @@ class Selector:
             else:
                 sel = Selection(card.id, best["backend"], best["precision"], by, sha, ms=best["ms"],
                                 fidelity=best.get("fidelity"), table=rows, key=key)
+            sel.note = (sel.note + "; " if sel.note else "") + measured_on()
         with _CACHE_LOCK:
             raw = self._load()
             raw["models"][card.id] = {k: v for k, v in asdict(sel).items() if k != "cached"}
+            # the tables stay small: rows keep timing and fidelity, never tensors
             try:
                 self._save(raw)
             except OSError as exc:  # read-only data dir: the choice still holds for this process
@@ -465,6 +557,79 @@ class Selector:
         runner = b.compile(Path(path), threads, calibration=calib, cache_dir=self.quant_dir, tag=sel.sha256)
         return Resolved(sel, runner)
 
+    # -- background selection ----------------------------------------------------------------
+    def selection_state(self, model_id: str) -> str | None:
+        """``"pending"`` (queued), ``"measuring"``, ``"done"``, ``"failed"``, or None (never asked)."""
+        return self._states.get(model_id)
+
+    def resolve_now(self, card: ModelCard, path: Path, threads: int = 1, sha: str | None = None,
+                    on_done=None) -> Resolved:
+        """A runner without waiting: the pinned / cached choice compiled now, or onnxruntime fp32 now
+        (``selected_by = "interim"``) with the measurement queued in the background; `on_done(Resolved)`
+        receives the chosen runner then (``runner = None`` when fp32 stays the choice)."""
+        path = Path(path)
+        sha = sha or file_sha256(path)
+        found = self.lookup(card, path, threads, sha)
+        if found is not None:
+            self._states[card.id] = "done"
+            return self.resolve(card, path, threads, sha=sha)
+        interim = Selection(card.id, "onnxruntime", "fp32", "interim", sha,
+                            note="backend selection running in the background; onnxruntime fp32 until it is done")
+        runner = bk.make("onnxruntime", "fp32").compile(path, threads)
+        self.submit(card, path, threads, sha, on_done)
+        return Resolved(interim, runner)
+
+    def submit(self, card: ModelCard, path: Path, threads: int = 1, sha: str | None = None, on_done=None) -> str:
+        """Queue one model's selection for the background worker (one model at a time); returns its state."""
+        with self._qcond:
+            state = self._states.get(card.id)
+            if state in ("pending", "measuring"):
+                if on_done is not None:  # a second model object for the same id: tell it too
+                    self._queue.append((card, Path(path), threads, sha, on_done, True))
+                    self._qcond.notify()
+                return state
+            self._states[card.id] = "pending"
+            self._queue.append((card, Path(path), threads, sha, on_done, False))
+            if self._worker is None or not self._worker.is_alive():
+                self._worker = threading.Thread(target=self._work, name="backend-selection", daemon=True)
+                self._worker.start()
+            self._qcond.notify()
+        return "pending"
+
+    def _work(self) -> None:
+        while True:
+            with self._qcond:
+                if not self._queue:
+                    self._qcond.wait(timeout=30)
+                    if not self._queue:
+                        self._worker = None
+                        return
+                card, path, threads, sha, on_done, follower = self._queue.pop(0)
+            try:
+                if not follower:
+                    self._states[card.id] = "measuring"
+                    sel = self.select(card, path, threads, sha=sha)
+                else:
+                    sel = self.select(card, path, threads, sha=sha)  # cached by now
+                self._states[card.id] = "done"
+                if on_done is not None:
+                    runner = None
+                    if sel.spec != bk.REFERENCE or sel.selected_by == "pin":
+                        runner = self.resolve(card, path, threads, sha=sha).runner
+                    on_done(Resolved(sel, runner))
+            except Exception:  # noqa: BLE001 - the interim fp32 runner keeps serving
+                log.exception("background backend selection failed for %s", card.id)
+                self._states[card.id] = "failed"
+            finally:
+                bk.release_memory()
+
+    def wait(self, model_id: str, timeout: float = 60.0) -> str | None:
+        """Block until `model_id`'s selection is no longer pending or measuring (tests, CLI)."""
+        t_end = time.monotonic() + timeout
+        while self._states.get(model_id) in ("pending", "measuring") and time.monotonic() < t_end:
+            time.sleep(0.05)
+        return self._states.get(model_id)
+
 
 _default: Selector | None = None
 _default_lock = threading.Lock()
@@ -484,6 +649,11 @@ def set_default_selector(selector: Selector | None) -> None:
         _default = selector
 
 
+def selection_state(model_id: str) -> str | None:
+    """The process-wide selector's state for `model_id` (see `Selector.selection_state`)."""
+    return default_selector().selection_state(model_id)
+
+
 __all__ = ["MissingBackend", "Resolved", "Selection", "Selector", "UnknownBackend", "calibration_images",
-           "default_selector", "fidelity", "floors", "model_size", "psnr", "set_default_selector", "time_runner",
+           "default_selector", "fidelity", "selection_state", "floors", "model_size", "psnr", "set_default_selector", "time_runner",
            "to_tensors"]

@@ -22,7 +22,7 @@ from PIL import Image, ImageFile, ImageOps
 
 from app.frames import check_rgb
 from app.media.errors import BAD_PARAMETER, UNSUPPORTED, MediaError
-from app.media.sniff import IMAGE_FORMATS, sniff
+from app.media.sniff import IMAGE_FORMATS, image_size, sniff
 
 _PIL_FORMATS = {"jpeg": "JPEG", "png": "PNG", "bmp": "BMP", "tiff": "TIFF", "webp": "WEBP"}
 _EXT_FORMATS = {
@@ -31,9 +31,30 @@ _EXT_FORMATS = {
 }
 # JPEGs may carry trailing data after EOI (maker-note trailers, padding); search this far back.
 _JPEG_EOI_WINDOW = 1 << 20
+TOO_LARGE = 413
+# largest image decoded (width x height); the API sets it from SEASCOPE_MAX_IMAGE_PIXELS
+_max_pixels = 40_000_000
 # process umask, read once at import (os.umask can only be read by setting it, which is racy)
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
+
+
+def set_max_pixels(n: int) -> None:
+    """Set the largest image (width × height) :func:`decode_image` accepts."""
+    global _max_pixels
+    _max_pixels = int(n)
+
+
+def max_pixels() -> int:
+    return _max_pixels
+
+
+def check_pixels(width: int, height: int, what: str = "image") -> None:
+    """``MediaError(413)`` when a ``width`` × ``height`` image or frame is above the pixel limit."""
+    if int(width) * int(height) > _max_pixels:
+        raise MediaError(
+            f"{what} of {width}x{height} = {width * height / 1e6:.1f} MP is above the limit of "
+            f"{_max_pixels / 1e6:g} MP (SEASCOPE_MAX_IMAGE_PIXELS)", TOO_LARGE)
 
 
 def _check_complete(data: bytes, fmt: str) -> None:
@@ -110,6 +131,7 @@ def decode_image(data: bytes) -> np.ndarray:
 
     Raises:
         MediaError(415): empty, unrecognised (by magic bytes), undecodable or truncated data.
+        MediaError(413): more pixels than :func:`max_pixels`, read from the header before decoding.
     """
     if isinstance(data, (bytearray, memoryview)):
         data = bytes(data)
@@ -129,6 +151,7 @@ def decode_image(data: bytes) -> np.ndarray:
         with warnings.catch_warnings():
             warnings.simplefilter("error", Image.DecompressionBombWarning)
             with Image.open(io.BytesIO(data), formats=[_PIL_FORMATS[fmt]]) as im:
+                check_pixels(*im.size)
                 if ImageFile.LOAD_TRUNCATED_IMAGES:
                     # Someone enabled lenient loading globally; our end-of-data checks still apply.
                     pass
@@ -136,7 +159,7 @@ def decode_image(data: bytes) -> np.ndarray:
                 im = ImageOps.exif_transpose(im) or im
                 return _pil_to_rgb(im)
     except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
-        raise MediaError(f"image too large: {exc}", UNSUPPORTED) from exc
+        raise MediaError(f"image too large: {exc}", TOO_LARGE) from exc
     except MediaError:
         raise
     except Exception as exc:  # noqa: BLE001 - Pillow raises OSError/SyntaxError/ValueError/...
@@ -145,6 +168,9 @@ def decode_image(data: bytes) -> np.ndarray:
     # TIFFs make Pillow raise "truncated"/"broken" errors, which we do not second-guess.
     msg = str(pil_error).lower()
     if fmt == "tiff" and "truncat" not in msg and "broken" not in msg:
+        size = image_size(data)
+        if size is not None:
+            check_pixels(*size)
         arr = _decode_cv2(data)
         if arr is not None:
             return arr
@@ -246,10 +272,13 @@ def write_image(path: str | os.PathLike[str], img: np.ndarray, quality: int = 90
 
 __all__ = [
     "atomic_write_bytes",
+    "check_pixels",
     "decode_image",
     "encode_image",
     "encode_jpeg",
     "encode_png",
+    "max_pixels",
     "read_image",
+    "set_max_pixels",
     "write_image",
 ]

@@ -4,7 +4,9 @@ V4L2 webcams and a file played as live.
 A `LiveSource` owns one reader thread that decodes continuously and keeps only the **newest**
 frame (a slot of size one: older frames are dropped, never queued), so a slow pipeline always
 works on the present. When the stream stalls or ends it reconnects with exponential backoff and
-reports its state (`connecting` → `running` → `reconnecting` … → `stopped`).
+reports its state (`connecting` → `running` → `reconnecting` … → `stopped`). A file that fails to
+give a frame `max_failures` times in a row (not a video) ends `failed` instead of retrying forever;
+network sources and devices keep retrying (a sender may come up later).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from app.media.errors import MediaError
 
 log = logging.getLogger(__name__)
 
-State = Literal["connecting", "running", "reconnecting", "stopped"]
+State = Literal["connecting", "running", "reconnecting", "stopped", "failed"]
 
 
 @dataclass(frozen=True)
@@ -156,8 +158,10 @@ class LiveSource:
     """Newest-frame-wins reader with reconnect. Thread-safe; `latest()` never blocks."""
 
     def __init__(self, url: str, source_id: str = "", stall_s: float = 2.0, loop_file: bool = True,
-                 backoff: Backoff | None = None, on_state: Callable[[State, str], None] | None = None) -> None:
+                 backoff: Backoff | None = None, on_state: Callable[[State, str], None] | None = None,
+                 max_failures: int | None = None) -> None:
         self.url = url
+        self.max_failures = max_failures
         self.kind = classify_url(url)
         self.source_id = source_id or url
         self.stall_s = stall_s
@@ -221,7 +225,9 @@ class LiveSource:
     def _run(self) -> None:
         seq = 0
         t_start = None
+        failures = 0  # attempts in a row that gave no frame
         while not self._stop.is_set():
+            before = self.frames_received
             try:
                 arrivals: list[float] = []
                 for img in self._frames():
@@ -245,6 +251,10 @@ class LiveSource:
                 err = f"{type(exc).__name__}: {exc}"
             if self._stop.is_set():
                 break
+            failures = 0 if self.frames_received > before else failures + 1
+            if self.kind == "file" and self.max_failures and failures >= self.max_failures:
+                self._set_state("failed", f"gave up after {failures} failed tries: {err}")
+                return
             self.reconnects += 1
             self._set_state("reconnecting", err)
             self._stop.wait(self.backoff.next())

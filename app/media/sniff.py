@@ -53,6 +53,25 @@ def sniff(path_or_bytes_head: str | os.PathLike[str] | bytes | bytearray | memor
     return _sniff_head(head)
 
 
+def image_size(path_or_bytes: str | os.PathLike[str] | bytes | bytearray | memoryview) -> tuple[int, int] | None:
+    """``(width, height)`` of an image read from its header only (no pixel is decoded), or ``None``
+    when the data is not an image Pillow can parse the header of."""
+    import io
+
+    from PIL import Image
+
+    try:
+        src = io.BytesIO(bytes(path_or_bytes)) if isinstance(path_or_bytes, (bytes, bytearray, memoryview)) \
+            else open(path_or_bytes, "rb")
+    except OSError:
+        return None
+    try:
+        with src, Image.open(src) as im:
+            return int(im.size[0]), int(im.size[1])
+    except Exception:  # noqa: BLE001 - not an image / corrupt header
+        return None
+
+
 def _sniff_head(h: bytes) -> str | None:
     if len(h) < 4:
         return None
@@ -86,4 +105,4 @@ def _sniff_head(h: bytes) -> str | None:
     return None
 
 
-__all__ = ["HEAD_SIZE", "IMAGE_FORMATS", "VIDEO_FORMATS", "read_head", "sniff"]
+__all__ = ["HEAD_SIZE", "IMAGE_FORMATS", "VIDEO_FORMATS", "image_size", "read_head", "sniff"]

@@ -46,8 +46,30 @@ from app.media.sniff import IMAGE_FORMATS, VIDEO_FORMATS, read_head, sniff
 
 #: Default frame rate given to image sequences (directories / zips) when none is passed.
 DEFAULT_SEQUENCE_FPS = 15.0
-#: Largest zip member we will inflate (guards against zip bombs).
+#: Hard ceiling on one zip member we will inflate (guards against zip bombs); the working limit is
+#: :func:`zip_member_limit`, tied to the pixel limit.
 MAX_ZIP_MEMBER_BYTES = 512 * 1024 * 1024
+
+
+def zip_member_limit() -> int:
+    """Bytes one zip member may inflate to: 4 bytes per allowed pixel (an uncompressed RGBA frame at the
+    pixel limit) plus 1 MiB of headers, never above :data:`MAX_ZIP_MEMBER_BYTES`. A member is read into
+    memory only up to this bound (a lying size field cannot make it read more)."""
+    from app.media.images import max_pixels
+
+    return min(MAX_ZIP_MEMBER_BYTES, 4 * max_pixels() + (1 << 20))
+
+
+def _bounded_member_reader(zf: zipfile.ZipFile) -> Callable[[str], bytes]:
+    def load(name: str) -> bytes:
+        limit = zip_member_limit()
+        with zf.open(name) as fh:
+            data = fh.read(limit + 1)
+        if len(data) > limit:
+            raise MediaError(f"{name}: zip member inflates past {limit >> 20} MiB", 413)
+        return data
+
+    return load
 # FFmpeg demuxers that "succeed" on arbitrary text/image data; never accept them as video.
 _REJECTED_DEMUXERS = {"tty", "image2", "image2pipe", "lavfi", "txt", "data", "bin", "ansi"}
 # Decode forward instead of seeking when the target is at most this many frames ahead and no
@@ -347,7 +369,7 @@ def _open_zip(path: Path, fps: float, source_id: str) -> SequenceSource:
             parts = PurePosixPath(n).parts
             if zi.is_dir() or not parts or "__MACOSX" in parts or parts[-1].startswith("."):
                 continue
-            if zi.file_size > MAX_ZIP_MEMBER_BYTES or zi.flag_bits & 0x1:  # too big / encrypted
+            if zi.file_size > zip_member_limit() or zi.flag_bits & 0x1:  # too big / encrypted
                 continue
             try:
                 with zf.open(zi) as fh:
@@ -357,7 +379,7 @@ def _open_zip(path: Path, fps: float, source_id: str) -> SequenceSource:
             if sniff(head) in IMAGE_FORMATS:
                 names.append(n)
         names.sort(key=natural_key)
-        return SequenceSource(names, zf.read, "zip", fps, source_id, closer=zf.close)
+        return SequenceSource(names, _bounded_member_reader(zf), "zip", fps, source_id, closer=zf.close)
     except BaseException:
         zf.close()
         raise

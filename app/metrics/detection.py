@@ -9,6 +9,9 @@ Input structures for AP (one entry per image, the two lists aligned by index)::
     dets = [{"boxes": (N, 4) xywh, "scores": (N,), "labels": (N,) int}, ...]
     gts  = [{"boxes": (M, 4) xywh, "labels": (M,) int, "difficult": (M,) bool (optional)}, ...]
 
+Either list may also hold :class:`app.core.values.Boxes` (``class_id`` as labels, ``confidence``
+as scores, ``data["difficult"]`` for gts).
+
 Matching (PASCAL VOC devkit): for each class, all detections over all images are sorted by score
 (descending, stable); each is compared with the gt box of the same image and class with the
 highest IoU (taken or not, as in the devkit); it is a TP if that IoU ``>= iou_thr`` (default 0.5;
@@ -23,39 +26,21 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from app.core.values import Boxes, as_boxes, box_iou, xywh_to_xyxy
+
 __all__ = ["iou_xywh", "iou_matrix", "ap_from_pr", "class_pr", "average_precision", "mean_average_precision"]
 
 
 def _boxes(a, name: str) -> np.ndarray:
-    b = np.asarray(a, dtype=np.float64)
-    if b.size == 0:
-        return b.reshape(0, 4)
-    if b.ndim == 1:
-        b = b[None, :]
-    if b.ndim != 2 or b.shape[1] != 4:
-        raise ValueError(f"{name} must be [x, y, w, h] or an (N, 4) array, got shape {b.shape}")
-    return b
+    return as_boxes(a, f"{name} ([x, y, w, h] boxes)")
 
 
 def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Pairwise IoU of boxes ``a (N, 4)`` and ``b (M, 4)`` in xywh; returns float64 ``(N, M)`` in [0, 1].
 
-    Pairs whose union is 0 (two empty boxes) get IoU 0.
+    Pairs whose union is 0 (two empty boxes) get IoU 0 (:func:`app.core.values.box_iou` on xyxy).
     """
-    A = _boxes(a, "a")
-    B = _boxes(b, "b")
-    ax1, ay1 = A[:, 0:1], A[:, 1:2]
-    ax2, ay2 = ax1 + np.maximum(A[:, 2:3], 0), ay1 + np.maximum(A[:, 3:4], 0)
-    bx1, by1 = B[:, 0], B[:, 1]
-    bx2, by2 = bx1 + np.maximum(B[:, 2], 0), by1 + np.maximum(B[:, 3], 0)
-    iw = np.clip(np.minimum(ax2, bx2) - np.maximum(ax1, bx1), 0, None)
-    ih = np.clip(np.minimum(ay2, by2) - np.maximum(ay1, by1), 0, None)
-    inter = iw * ih
-    area_a = (ax2 - ax1) * (ay2 - ay1)
-    area_b = (bx2 - bx1) * (by2 - by1)
-    union = area_a + area_b - inter
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(union > 0, inter / union, 0.0)
+    return box_iou(xywh_to_xyxy(_boxes(a, "a")), xywh_to_xyxy(_boxes(b, "b")))
 
 
 def iou_xywh(a: Sequence[float], b: Sequence[float]) -> float:
@@ -70,6 +55,16 @@ def ap_from_pr(recall: np.ndarray, precision: np.ndarray) -> float:
     p = np.maximum.accumulate(p[::-1])[::-1]
     idx = np.nonzero(r[1:] != r[:-1])[0]
     return float(np.sum((r[idx + 1] - r[idx]) * p[idx + 1]))
+
+
+def _as_record(d: Mapping | Boxes) -> Mapping:
+    """A :class:`~app.core.values.Boxes` as the per-image dict of the module docstring."""
+    if isinstance(d, Boxes):
+        if d.class_id is None:
+            raise ValueError("detections as Boxes need class_id (the labels AP is computed over)")
+        scores = d.confidence if d.confidence is not None else np.ones(len(d))
+        return {"boxes": d.xywh, "scores": scores, "labels": d.class_id, **d.data}
+    return d
 
 
 def _get(d: Mapping, key: str, n_default: int | None = None, dtype=None) -> np.ndarray:
@@ -94,6 +89,7 @@ def class_pr(
     gt_boxes, gt_diff, taken = [], [], []
     n_pos = 0
     for i, (d, g) in enumerate(zip(dets, gts)):
+        d, g = _as_record(d), _as_record(g)
         gb = _boxes(_get(g, "boxes"), "gt boxes")
         gl = _get(g, "labels").astype(np.int64).reshape(-1)
         gd = _get(g, "difficult", len(gl), bool).reshape(-1)
@@ -151,7 +147,7 @@ def average_precision(
     Classes that only occur in detections are left out (they have no defined recall).
     """
     labels = set()
-    for g in gts:
+    for g in map(_as_record, gts):
         gl = _get(g, "labels").astype(np.int64).reshape(-1)
         gd = _get(g, "difficult", len(gl), bool).reshape(-1)
         labels.update(int(v) for v in gl[~gd])

@@ -64,6 +64,8 @@ class SuimEvalResult(BaseModel):
     saliency_f: float | None = None
     saliency_iou: float | None = None
     images: list[str] = Field(default_factory=list)
+    confusion: list[list[int]] | None = Field(default=None, description="8×8 pixel counts, rows = ground truth, "
+                                              "columns = prediction, SUIM order (5-class runs: PF/SR folded into BW)")
     dissertation: dict | None = Field(default=None, description="published full-test-set numbers (percent), 5-class")
 
 
@@ -110,7 +112,36 @@ def score_label_maps(preds: list[np.ndarray], gts: list[np.ndarray], classes: in
     return {"per_class": per, "mean_f": float(np.mean(fs)) if fs else None,
             "miou": float(np.mean(ious)) if ious else None,
             "pixel_accuracy": float(np.trace(cm) / max(1, cm.sum())),
-            "saliency_f": _nan_none(ss["f_score"][1]), "saliency_iou": _nan_none(ss["iou"][1])}
+            "saliency_f": _nan_none(ss["f_score"][1]), "saliency_iou": _nan_none(ss["iou"][1]),
+            "confusion": cm.astype(int).tolist()}
+
+
+def confusion_plot(results: list[SuimEvalResult], path: Path) -> Path:
+    """Row-normalised confusion matrices (recall per ground-truth class) of each model, one PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = max(1, len(results))
+    fig, axes = plt.subplots(1, n, figsize=(4.6 * n, 4.2), dpi=110, squeeze=False)
+    for ax, r in zip(axes[0], results):
+        cm = np.asarray(r.confusion or np.zeros((8, 8)), np.float64)
+        keep = [i for i in range(8) if cm[i].sum() > 0 or cm[:, i].sum() > 0]
+        m = cm[np.ix_(keep, keep)]
+        m = m / np.maximum(m.sum(1, keepdims=True), 1)
+        ax.imshow(m, vmin=0, vmax=1, cmap="Blues")
+        codes = [SUIM_CODES[i] for i in keep]
+        ax.set_xticks(range(len(keep)), codes, fontsize=7)
+        ax.set_yticks(range(len(keep)), codes, fontsize=7)
+        for (i, j), v in np.ndenumerate(m):
+            ax.text(j, i, f"{100 * v:.0f}", ha="center", va="center", fontsize=6, color="white" if v > 0.5 else "black")
+        ax.set(xlabel="predicted", ylabel="ground truth", title=f"{r.model} ({r.classes}-class, n={r.n})")
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)
 
 
 def evaluate_predictor(predict: Callable[[np.ndarray], np.ndarray], pairs: list[tuple[str, Path, Path]],

@@ -3,8 +3,10 @@
 States: queued → running → done | failed | cancelled. Per-frame non-image results go to the
 `job_results` table as soon as a frame is processed (readable while the job runs); image outputs
 go to `jobs/<id>/frames/<index>/<output>.png` (atomic), and when the job ends one MP4 per image
-output is assembled. After a restart, queued jobs run and interrupted ones resume after their last
-stored frame (stateless pipelines) or from the start (stateful ones); a job interrupted
+output is assembled (atomically) from the stored frames, reporting `phase: "assembling video"` with
+its own progress. After a restart, queued jobs run and interrupted ones resume after their last
+stored frame (stateless pipelines) or from the start (stateful ones), then rebuild their videos from
+the stored per-frame results: a crash during assembly loses nothing. A job interrupted
 `MAX_ATTEMPTS` times is marked failed with the reason — never silently lost.
 """
 
@@ -31,6 +33,7 @@ log = logging.getLogger(__name__)
 ACTIVE = ("queued", "running")
 TERMINAL = ("done", "failed", "cancelled")
 MAX_ATTEMPTS = 3
+PROCESSING, ASSEMBLING = "processing frames", "assembling video"
 
 
 class JobError(ValueError):
@@ -73,8 +76,13 @@ class JobService:
 
     # -- API ---------------------------------------------------------------------------------
     def create(self, media_id: str, pipeline: str, params: dict[str, Any] | None = None,
-               start: int = 0, stop: int | None = None, step: int = 1, overlay: bool = False) -> JobRow:
+               start: int = 0, stop: int | None = None, step: int = 1, overlay: bool = False,
+               executor: str = "local", media_ids: list[str] | None = None) -> JobRow:
         params = params or {}
+        if executor == "ray":  # an archive job over media_id + media_ids (app/batch/jobs_bridge.py)
+            from app.batch.jobs_bridge import create_archive_job
+
+            return create_archive_job(self, [media_id, *(media_ids or [])], pipeline, params, step)
         with self.db.session() as s:
             media = s.get(MediaRow, media_id)
             if media is None:
@@ -149,6 +157,25 @@ class JobService:
         return p if p.is_file() else None
 
     @staticmethod
+    def phase(row: JobRow) -> tuple[str | None, float | None]:
+        """(phase, progress of that phase in [0, 1]) of a running job; (None, None) otherwise."""
+        if row.status != "running":
+            return None, None
+        opts = row.options or {}
+        return opts.get("phase") or PROCESSING, opts.get("phase_progress")
+
+    def _set_phase(self, job_id: str, phase: str | None, progress: float | None = None) -> None:
+        with self.db.session() as s:
+            row = s.get(JobRow, job_id)
+            if row is not None:  # a new dict: SQLAlchemy only sees a reassigned JSON value
+                row.options = {**(row.options or {}), "phase": phase,
+                               "phase_progress": None if progress is None else round(min(1.0, progress), 4)}
+
+    def stored_image_outputs(self, job_id: str) -> list[str]:
+        """The image outputs stored for this job's frames (what its videos are built from)."""
+        return sorted({p.stem for p in (self.root / job_id / "frames").glob("*/*.png")})
+
+    @staticmethod
     def eta_s(row: JobRow) -> float | None:
         if row.status != "running" or not row.started_at or row.frames_done <= 0:
             return None
@@ -170,11 +197,17 @@ class JobService:
                 return
             media = s.get(MediaRow, row.media_id)
             row.status = "running"
+            row.options = {**(row.options or {}), "phase": PROCESSING, "phase_progress": None}
             row.attempts += 1
             row.started_at = row.started_at or utcnow()
             pipeline, params = row.pipeline, dict(row.params or {})
             start, stop, step = row.start_frame, row.stop_frame, row.step
+            on_ray = (row.options or {}).get("executor") == "ray"
         try:
+            if on_ray:
+                from app.batch.jobs_bridge import run_archive_job
+
+                return run_archive_job(self, job_id, cancel)
             self._process(job_id, media, pipeline, params, start, stop, step, cancel)
         except Exception as exc:  # noqa: BLE001 - every failure is recorded on the job
             log.exception("job %s failed", job_id)
@@ -216,8 +249,16 @@ class JobService:
             return self._stop(job_id, done)
         self._set(job_id, frames_done=done)
         overlay = bool((self.get(job_id).options or {}).get("overlay"))
-        for name in sorted(image_outputs):
-            self._assemble_video(job_id, name, fps / step, overlay)
+        # from the stored frames, not only this run's: a resumed job (even one whose frames were all
+        # done before a crash during assembly) rebuilds every video
+        names = sorted(image_outputs | set(self.stored_image_outputs(job_id)))
+        counts = {n: len(self._frame_files(job_id, n)) for n in names}
+        total, written = max(1, sum(counts.values())), 0
+        for name in names:
+            self._set_phase(job_id, ASSEMBLING, written / total)
+            self._assemble_video(job_id, name, fps / step, overlay, progress=(written, total))
+            written += counts[name]
+        self._set_phase(job_id, None)
         self._set(job_id, status="done", frames_done=done, finished_at=utcnow())
 
     def _stop(self, job_id: str, done: int) -> None:
@@ -229,18 +270,27 @@ class JobService:
         else:  # server shutting down: stay resumable
             self._set(job_id, status="queued", frames_done=done)
 
-    def _assemble_video(self, job_id: str, output: str, fps: float, overlay: bool = False) -> None:
-        """One H.264 MP4 per image output, from the stored frames (overlays burned in on request)."""
+    def _frame_files(self, job_id: str, output: str) -> list[Path]:
+        return sorted((self.root / job_id / "frames").glob(f"*/{output}.png"))
+
+    def _assemble_video(self, job_id: str, output: str, fps: float, overlay: bool = False,
+                        progress: tuple[int, int] | None = None) -> None:
+        """One H.264 MP4 per image output, from the stored frames (overlays burned in on request).
+        The writer is atomic: until it finishes, no (partial) MP4 exists at the final path."""
         import cv2
 
         from app.render.overlay import burn
 
-        frames = sorted((self.root / job_id / "frames").glob(f"*/{output}.png"))
+        frames = self._frame_files(job_id, output)
         if len(frames) < 2:
             return
         rows = {r.frame_index: r for r in self.results(job_id, limit=10**9)} if overlay else {}
+        done0, total = progress or (0, len(frames))
+        every = max(1, total // 50)  # ~2 % steps: cheap on the database
         with VideoWriter(self.root / job_id / f"{output}.mp4", fps=fps) as vw:
-            for p in frames:
+            for i, p in enumerate(frames):
+                if i and i % every == 0:
+                    self._set_phase(job_id, ASSEMBLING, (done0 + i) / total)
                 img = np.ascontiguousarray(cv2.imread(str(p), cv2.IMREAD_COLOR)[..., ::-1])
                 r = rows.get(int(p.parent.name))
                 if r is not None:

@@ -21,22 +21,12 @@ BUILTIN_PIPELINES: list[PipelineSpec] = [
         ],
     ),
 ]
-from app.systems.saliency.guided import PIPELINES as _GUIDED_PIPELINES  # noqa: E402 (registers stage types)
+# every system's stage types and pipelines, registered explicitly (an import error fails loudly)
+from app.systems import pipelines as _system_pipelines  # noqa: E402
+from app.systems import stage_types as _system_stage_types  # noqa: E402
 
-BUILTIN_PIPELINES.extend(_GUIDED_PIPELINES)
-
-try:  # the gesture system's pipelines (its stage module registers the `gesture-fsm` stage type)
-    from app.systems.gestures.pipelines import PIPELINES as _GESTURE_PIPELINES
-
-    BUILTIN_PIPELINES.extend(_GESTURE_PIPELINES)
-except ImportError:  # pragma: no cover
-    pass
-try:  # the diver-following pipelines (mdpm, follow, follow-mdpm; registers their stage types)
-    from app.systems.diver_following.pipelines import PIPELINES as _FOLLOW_PIPELINES
-
-    BUILTIN_PIPELINES.extend(_FOLLOW_PIPELINES)
-except ImportError:  # pragma: no cover
-    pass
+STAGE_TYPES.update(_system_stage_types())
+BUILTIN_PIPELINES.extend(_system_pipelines())
 
 
 class UnknownPipeline(KeyError):
@@ -52,6 +42,10 @@ class Pipelines:
     def __init__(self, registry: Registry, specs: list[PipelineSpec] | None = None) -> None:
         self.registry = registry
         self._specs = {p.id: p for p in (BUILTIN_PIPELINES if specs is None else specs)}
+        if specs is None:  # the task pipelines (suim, saliency, divers) follow the cards' validation scores
+            from app.pipeline.best import task_pipeline_specs
+
+            self._specs.update({p.id: p for p in task_pipeline_specs(registry)})
 
     def add(self, spec: PipelineSpec) -> None:
         self._specs[spec.id] = spec

@@ -20,14 +20,34 @@ from typing import Any
 import numpy as np
 from sqlalchemy import select
 
+from app.media.errors import MediaError
 from app.media.live import LiveSource, classify_url
 from app.pipeline.core import FrameResult
 from app.pipeline.outputs import split_outputs
 from app.pipeline.registry import Pipelines
+from app.pipeline.sources import check_source
 from app.store.db import Database, StreamRow, utcnow
 from app.store.files import new_id
 
 log = logging.getLogger(__name__)
+
+
+def run_stages(stages: list, specs: dict, frame, ctx: dict | None = None,
+               timings: dict | None = None) -> tuple[dict, dict]:
+    """Run `stages` on `frame` continuing from `ctx` / `timings` (what `PipelineRun.process` does,
+    split so consecutive stage groups can run in different threads)."""
+    ctx = dict(ctx or {})
+    timings = dict(timings or {})
+    for st in stages:
+        t0 = time.perf_counter()
+        out = st(frame, ctx)
+        timings[st.name] = (time.perf_counter() - t0) * 1000.0
+        ctx.update(out)
+        for key, value in out.items():
+            spec = specs.get(key)
+            if spec is not None and spec.kind == "image" and isinstance(value, np.ndarray):
+                ctx["__last_image__"] = key
+    return ctx, timings
 
 
 @dataclass(frozen=True)
@@ -78,6 +98,7 @@ class Stream:
     _stop: threading.Event = field(default_factory=threading.Event)
     _subscribers: list[Callable[[Processed], None]] = field(default_factory=list)
     _thread: threading.Thread | None = None
+    overlap: bool = True  #: overlap the stages of multi-stage, stateless pipelines across frames
 
     def start(self) -> Stream:
         self._run = self.pipelines.build(self.pipeline, self.params)
@@ -109,37 +130,96 @@ class Stream:
         return p if p is not None and p.seq > seq else None
 
     def _loop(self) -> None:
+        if (self.overlap and len(getattr(self._run, "stages", ())) >= 2 and hasattr(self._run, "specs")
+                and not getattr(getattr(self._run, "spec", None), "stateful", True)):
+            return self._loop_overlapped()
         seq = 0
         while not self._stop.is_set():
             lf = self.source.wait_newer(seq, timeout=0.5)
             if lf is None:
+                if self.source.state == "failed":
+                    return  # the source gave up (not a video): nothing will come
                 continue
             seq = lf.seq
             try:
                 res = self._run.process(lf.frame)
             except Exception as exc:  # noqa: BLE001 - keep the stream alive, report the error
-                self.errors += 1
-                self.last_error = f"{type(exc).__name__}: {exc}"
-                log.warning("stream %s: pipeline failed: %s", self.id, self.last_error)
-                time.sleep(0.05)
+                self._failed(exc)
                 continue
-            done = time.monotonic()
-            images, data = split_outputs(res.outputs, res.specs)
-            name = next((n for n in images if res.specs[n].kind == "image"), next(iter(images), None))
-            p = Processed(seq, lf.frame.image, images.get(name) if name else None, name, res, data, lf.received, done)
-            self.processed += 1
-            self._latencies.append(p.latency_ms)
-            for k, v in res.timings_ms.items():
-                self._stage_ms.setdefault(k, deque(maxlen=self.window)).append(v)
-            self._done_times.append(done)
-            with self._cond:
-                self.latest = p
-                self._cond.notify_all()
-            for fn in list(self._subscribers):
+            self._publish(lf, res)
+
+    def _failed(self, exc: Exception) -> None:
+        self.errors += 1
+        self.last_error = f"{type(exc).__name__}: {exc}"
+        log.warning("stream %s: pipeline failed: %s", self.id, self.last_error)
+        time.sleep(0.05)
+
+    def _loop_overlapped(self) -> None:
+        """Stages overlapped across frames: a front thread runs the first stage (the enhancer) on the
+        newest frame while this thread runs the later stages (saliency, …) on the previous one. The
+        hand-off holds one frame and the newest wins, so queues stay bounded and latency does not
+        build up; the networks still share the process's one thread budget, so the overlap buys the
+        non-network work (resize, colour transfer, decoding outputs) running beside a network."""
+        stages = list(self._run.stages)
+        handoff: list = []
+        cond = threading.Condition()
+
+        def front() -> None:
+            seq = 0
+            while not self._stop.is_set():
+                lf = self.source.wait_newer(seq, timeout=0.5)
+                if lf is None:
+                    if self.source.state == "failed":
+                        return
+                    continue
+                seq = lf.seq
                 try:
-                    fn(p)
-                except Exception:  # noqa: BLE001 - one bad subscriber must not stop the stream
-                    log.exception("stream %s subscriber failed", self.id)
+                    ctx, timings = run_stages(stages[:1], self._run.specs, lf.frame)
+                except Exception as exc:  # noqa: BLE001
+                    self._failed(exc)
+                    continue
+                with cond:
+                    handoff[:] = [(lf, ctx, timings)]  # newest wins
+                    cond.notify()
+
+        th = threading.Thread(target=front, name=f"stream-{self.id}-front", daemon=True)
+        th.start()
+        while not self._stop.is_set():
+            with cond:
+                cond.wait_for(lambda: handoff or self._stop.is_set() or not th.is_alive(), timeout=0.5)
+                if not handoff:
+                    if not th.is_alive():
+                        return
+                    continue
+                lf, ctx, timings = handoff.pop()
+            try:
+                ctx, timings = run_stages(stages[1:], self._run.specs, lf.frame, ctx, timings)
+            except Exception as exc:  # noqa: BLE001
+                self._failed(exc)
+                continue
+            outputs = {k: v for k, v in ctx.items() if not k.startswith("__")}
+            self._publish(lf, FrameResult(lf.frame.index, lf.frame.timestamp, outputs, self._run.specs, timings))
+        th.join(timeout=2)
+
+    def _publish(self, lf, res: FrameResult) -> None:
+        seq = lf.seq
+        done = time.monotonic()
+        images, data = split_outputs(res.outputs, res.specs)
+        name = next((n for n in images if res.specs[n].kind == "image"), next(iter(images), None))
+        p = Processed(seq, lf.frame.image, images.get(name) if name else None, name, res, data, lf.received, done)
+        self.processed += 1
+        self._latencies.append(p.latency_ms)
+        for k, v in res.timings_ms.items():
+            self._stage_ms.setdefault(k, deque(maxlen=self.window)).append(v)
+        self._done_times.append(done)
+        with self._cond:
+            self.latest = p
+            self._cond.notify_all()
+        for fn in list(self._subscribers):
+            try:
+                fn(p)
+            except Exception:  # noqa: BLE001 - one bad subscriber must not stop the stream
+                log.exception("stream %s subscriber failed", self.id)
 
     def fps_out(self) -> float:
         t = [x for x in self._done_times if time.monotonic() - x < 2.0]
@@ -162,12 +242,18 @@ class Stream:
 
 
 class StreamManager:
-    """Owns the running streams; their definitions are persisted and restarted on the next start."""
+    """Owns the running streams; their definitions are persisted and restarted on the next start.
 
-    def __init__(self, db: Database, pipelines: Pipelines, stall_s: float = 2.0) -> None:
+    `roots`: folders whose files may be streamed (None: any file; see `app.pipeline.sources`);
+    `max_failures`: a file source that fails this many times in a row ends `failed` and inactive."""
+
+    def __init__(self, db: Database, pipelines: Pipelines, stall_s: float = 2.0, roots: list | None = None,
+                 max_failures: int | None = None) -> None:
         self.db = db
         self.pipelines = pipelines
         self.stall_s = stall_s
+        self.roots = roots
+        self.max_failures = max_failures
         self._streams: dict[str, Stream] = {}
         self._lock = threading.Lock()
 
@@ -177,6 +263,12 @@ class StreamManager:
         ids = []
         for r in rows:
             try:
+                check_source(r.url, self.roots)
+            except MediaError as exc:  # saved before the allow-list existed, or a root was removed
+                log.warning("not restoring stream %s: %s", r.id, exc)
+                self._deactivate(r.id)
+                continue
+            try:
                 self._start(r.id, r.url, r.pipeline, r.params or {})
                 ids.append(r.id)
             except Exception:  # noqa: BLE001
@@ -184,6 +276,7 @@ class StreamManager:
         return ids
 
     def create(self, url: str, pipeline: str, params: dict[str, Any] | None = None) -> Stream:
+        url = check_source(url, self.roots)  # 422 with the reason for sources that are not allowed
         classify_url(url)  # 422 for unsupported URLs before anything starts
         self.pipelines.build(pipeline, params or {})  # 404/422 for bad pipeline or params
         sid = new_id()
@@ -192,11 +285,22 @@ class StreamManager:
         return self._start(sid, url, pipeline, params or {})
 
     def _start(self, sid: str, url: str, pipeline: str, params: dict[str, Any]) -> Stream:
-        src = LiveSource(url, source_id=sid, stall_s=self.stall_s)
+        def on_state(state: str, _error: str) -> None:
+            if state == "failed":
+                self._deactivate(sid)  # not restarted with the server either
+
+        src = LiveSource(url, source_id=sid, stall_s=self.stall_s, on_state=on_state, max_failures=self.max_failures)
         st = Stream(sid, url, pipeline, params, src, self.pipelines)
         with self._lock:
             self._streams[sid] = st
         return st.start()
+
+    def _deactivate(self, sid: str) -> None:
+        with self.db.session() as s:
+            row = s.get(StreamRow, sid)
+            if row is not None and row.active:
+                row.active = False
+                row.stopped_at = utcnow()
 
     def get(self, sid: str) -> Stream | None:
         return self._streams.get(sid)

@@ -20,6 +20,7 @@ from collections.abc import Iterable, Sequence
 import cv2
 import numpy as np
 
+from app.core.values import normalize_saliency
 from app.metrics.segmentation import SUIM_CLASSES, SUIM_CODES, rgb_to_suim
 
 Box = tuple[int, int, int, int]  #: (x, y, w, h) in pixels
@@ -29,12 +30,7 @@ ROI_COLOR = (255, 220, 0)
 
 def saliency_map(sal: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Any saliency output (float [0, 1] or 8-bit, any size) → `(H, W) float32` in [0, 1] at `shape`."""
-    raw = np.asarray(sal)
-    s = raw.astype(np.float32)
-    if s.ndim == 3:
-        s = s[..., 0]
-    if raw.dtype == np.uint8 or (s.size and float(s.max()) > 1.0):  # 8-bit maps
-        s = s / 255.0
+    s = normalize_saliency(sal)
     h, w = shape
     if s.shape != (h, w):
         s = cv2.resize(s, (w, h), interpolation=cv2.INTER_LINEAR)

@@ -18,6 +18,7 @@ plugs into the player through `player.gates` (before the pipeline runs) and `pla
 from __future__ import annotations
 
 import threading
+from contextlib import nullcontext
 from typing import Literal
 
 import cv2
@@ -253,8 +254,9 @@ def _label(mid: str) -> str:
 class AttentionView:
     """The 'Attention (where to look)' folder of one client's Player tab."""
 
-    def __init__(self, client, services, player, zoom=None) -> None:
+    def __init__(self, client, services, player, zoom=None, results=None) -> None:
         self.client, self.svc, self.player, self.zoom = client, services, player, zoom
+        self.results = results  # the results dock: the SUIM legend sits next to the frame
         self.engine = eng = AttentionEngine(services.registry)
         m = eng.models
         gui = client.gui
@@ -326,7 +328,8 @@ class AttentionView:
             self.gui_suim = gui.add_dropdown("SUIM model", list(self._suim), initial_value=next(iter(self._suim)))
             self.gui_head = gui.add_dropdown("Classes", ("8", "5"), initial_value="8",
                                              hint="SUIM-Net head: 8 classes, or the 5-class (HD RO FV WR RI) one")
-            self.gui_legend = gui.add_html(A.legend_html({}, SUIM_CODES))
+            with self.results.container() if self.results is not None else nullcontext():
+                self.gui_legend = gui.add_html(A.legend_html({}, SUIM_CODES))
             self.gui_classes = {c.code: gui.add_checkbox(c.code, True, hint=f"show {c.name}") for c in SUIM_CLASSES}
 
     def apply(self) -> None:
@@ -343,6 +346,10 @@ class AttentionView:
         self.gui_thr.visible = self.gui_rois.visible = self.gui_sal.visible
         if self.gui_suim_folder is not None:
             self.gui_suim_folder.visible = eng.settings.mode in ("SUIM", "class-aware")
+            if self.results is not None:  # the legend lives in the dock: shown with the SUIM modes only
+                self.gui_legend.visible = self.gui_suim_folder.visible
+                if self.gui_legend.visible:
+                    self.results.show()
         self.player.state.dirty = True
 
     def overlay(self, idx: int, image, processed, pname):

@@ -8,9 +8,11 @@ import threading
 
 import viser
 
+from app.views import access
 from app.views.jobs_panel import JobsPanel
 from app.views.media_browser import MediaBrowser
 from app.views.player import Player
+from app.views.results_dock import ResultsDock, dock_controls
 from app.views.zoom import RoiZoom
 
 log = logging.getLogger(__name__)
@@ -28,30 +30,37 @@ class Dashboard:
         self.restorations: dict[int, object] = {}
         self.pose_views: dict[int, object] = {}
         self._stop = threading.Event()
-        api = f"http://{services.settings.host}:{services.settings.api_port}"
 
         @server.on_client_connect
         def _(client: viser.ClientHandle) -> None:
-            client.gui.configure_theme(control_width="large", dark_mode=True)
+            # links and the editor iframe use the host the browser connected with, never 0.0.0.0
+            api = f"http://{access.public_host(access.client_host(server, client.client_id), services.settings.host)}" \
+                  f":{services.settings.api_port}"
+            # picture first: a narrower, collapsible panel docked right; the frame fits the rest
+            client.gui.configure_theme(control_width="medium", dark_mode=True)
+            dock_controls(client)
+            results = ResultsDock(client)
             tabs = client.gui.add_tab_group()
             with tabs.add_tab("Player", icon="player-play"):
                 player = Player(client, self.svc, self.default_media)
-                self.zooms[client.client_id] = RoiZoom(client, self.svc, player)
+                self.zooms[client.client_id] = RoiZoom(client, self.svc, player, results=results)
                 from app.views.attention_view import AttentionView
 
-                AttentionView(client, self.svc, player, self.zooms[client.client_id])
+                AttentionView(client, self.svc, player, self.zooms[client.client_id], results=results)
                 from app.views.restoration_view import RestorationPanel
 
-                self.restorations[client.client_id] = RestorationPanel(client, self.svc, player)
+                self.restorations[client.client_id] = RestorationPanel(client, self.svc, player, results=results)
                 with client.gui.add_folder("Robot (gesture commands)", expand_by_default=False):
                     from app.views import robot_panel
 
                     panel = robot_panel.build(client, self.svc, player)
                     player.on_result.append(panel.update)
+                    player.on_reset.append(panel.reset)
                 from app.views import follow_view
 
                 fpanel = follow_view.build(client, self.svc, player)
                 player.on_result.append(fpanel.update)
+                player.on_reset.append(fpanel.reset)
             with tabs.add_tab("Media", icon="movie"):
                 MediaBrowser(client, self.svc, api, on_change=player.refresh_media)
             with tabs.add_tab("Jobs", icon="list-check"):
@@ -103,7 +112,8 @@ class Dashboard:
     @classmethod
     def start(cls, services, host: str, port: int) -> Dashboard:
         default = services.ensure_sample_media()
-        server = viser.ViserServer(host=host, port=port, label="SeaScope", verbose=False)
+        policy = access.AccessPolicy.from_settings(services.settings)
+        server = access.start_viser(policy, host=host, port=port, label="SeaScope", verbose=False)
         return cls(server, services, default)
 
     def stop(self) -> None:

@@ -27,6 +27,7 @@ import cv2
 import numpy as np
 
 BG = (24, 26, 30)
+NO_DETECTOR = "_No detections (the selected pipeline has no detector)._"
 Z_STEP = 0.05
 
 
@@ -210,8 +211,8 @@ class FollowPanel:
         with self._lock:
             self.frame += 1
             boxes = outputs.get("boxes")
-            if isinstance(boxes, list):
-                self.gui_boxes.content = describe_boxes(boxes)
+            # a pipeline without a detector must not leave another pipeline's detections in the table
+            self.gui_boxes.content = describe_boxes(boxes) if isinstance(boxes, list) else NO_DETECTOR
             if "spectrum" in outputs:
                 self.gui_spectrum.image = draw_spectrum(outputs.get("spectrum"))
                 traj = outputs.get("trajectory") or []
@@ -238,6 +239,15 @@ class FollowPanel:
         seg = trajectory_segments(traj, self.size)
         if len(seg):
             scene.add_line_segments("/follow/winner", seg, (255, 160, 0), thickness=0.02)
+
+    def reset(self) -> None:
+        """The player's pipeline or source changed: drop every result shown for the previous one."""
+        with self._lock:
+            self.gui_boxes.content = NO_DETECTOR
+            self.gui_spectrum.image = draw_spectrum(None)
+            self.gui_gauges.image = draw_gauges(None)
+            self.gui_plot.image = draw_command_plot([])
+        self.clear()
 
     def clear(self) -> None:
         with self._lock:

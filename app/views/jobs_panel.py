@@ -5,6 +5,36 @@ from __future__ import annotations
 from app.pipeline.jobs import JobError
 
 
+def describe_job(j, jobs) -> tuple[str, float]:
+    """(markdown line, bar progress in [0, 1]) of one job: while running, its phase ('processing
+    frames', 'assembling video') with that phase's own progress, so a job whose frames are all done
+    but whose MP4 is still being written does not read as finished."""
+    phase, phase_p = jobs.phase(j) if hasattr(jobs, "phase") else (None, None)
+    frames = j.frames_done / j.frames_total if j.frames_total else 0.0
+    eta = jobs.eta_s(j)
+    text = f"`{j.id}` **{j.pipeline}** — {j.status}"
+    if phase and phase != "processing frames":
+        text += f" · **{phase}**" + (f" {100 * phase_p:.0f}%" if phase_p is not None else "")
+        text += f" (frames {j.frames_done}/{j.frames_total} done)"
+        p = phase_p if phase_p is not None else frames
+    else:
+        text += f" · frames {j.frames_done}/{j.frames_total}" + (f" · ETA {eta:.0f} s" if eta is not None else "")
+        p = 1.0 if j.status == "done" else frames
+    return text + (f" · ⚠️ {j.error}" if j.error else ""), p
+
+
+def describe_inputs(j, limit: int = 8) -> str:
+    """Archive jobs (`"executor": "ray"`): one markdown line per input with its frames and, when
+    it failed, the reason; '' for ordinary jobs."""
+    inputs = (j.options or {}).get("inputs") or []
+    icon = {"done": "✅", "failed": "❌"}
+    lines = [f"- {icon.get(i.get('status'), '⏳')} `{i.get('label')}` {i.get('frames_done', 0)}/{i.get('frames_total', 0)}"
+             + (f" — {i['error']}" if i.get("error") else "") for i in inputs[:limit]]
+    if len(inputs) > limit:
+        lines.append(f"- … {len(inputs) - limit} more inputs")
+    return ("\n" + "\n".join(lines)) if lines else ""
+
+
 class JobsPanel:
     MAX_BARS = 6
 
@@ -38,11 +68,8 @@ class JobsPanel:
                 md.visible = bar.visible = False
                 continue
             j = jobs[i]
-            p = 1.0 if j.status == "done" else (j.frames_done / j.frames_total if j.frames_total else 0.0)
-            eta = self.svc.jobs.eta_s(j)
-            md.content = (f"`{j.id}` **{j.pipeline}** — {j.status} {j.frames_done}/{j.frames_total}"
-                          + (f" · ETA {eta:.0f} s" if eta is not None else "")
-                          + (f" · ⚠️ {j.error}" if j.error else ""))
+            md.content, p = describe_job(j, self.svc.jobs)
+            md.content += describe_inputs(j)
             bar.value = round(100.0 * p, 1)
             bar.animated = j.status == "running"
             bar.color = {"done": "green", "failed": "red", "cancelled": "gray"}.get(j.status, "blue")

@@ -3,7 +3,11 @@ seek slider, speed, fps readout, original / processed / side-by-side / split-sli
 per-stage timings and the UIQM of original vs processed.
 
 The frame is shown as the viewport background; all work runs in this client's player thread,
-callbacks only change state (viser-examples style).
+callbacks only change state (viser-examples style). Every result type of the pipeline is drawn on
+the frame through `app.render.overlay.annotate_results` (boxes, masks with a legend, saliency,
+gesture tokens, servo commands); results belong to the frame and pipeline they came from, so a
+pipeline change clears the stage table and the panels that follow results (`on_reset`). A model's
+first use (backend selection) is shown as its own state with the elapsed time, never as inference.
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -19,12 +24,16 @@ from app.frames import Frame
 from app.media import open_media
 from app.pipeline.outputs import IMAGE_KINDS
 from app.render.compare import as_rgb, fit_to_aspect, label, side_by_side, split_view
+from app.views import model_prep
+from app.views.frame_view import banner, processed_view, short_source, timing_table
 from app.views.timeline import Timeline
 
 VIEWS = ("split", "side-by-side", "processed", "original")
 LIVE = "● live"
 SPEEDS = ("0.25", "0.5", "1", "2", "4")
 NONE = "(none)"
+#: processing slower than this shows a 'running…' state with the elapsed time
+BUSY_AFTER_S = 0.4
 
 
 @dataclass
@@ -117,6 +126,13 @@ class Player:
         self.roi_box: tuple[int, int, int, int] | None = None
         self.current: tuple[int, np.ndarray] | None = None
         self.on_result: list = []  # callbacks(outputs) for panels that follow per-frame results
+        self.on_reset: list = []  # callbacks() when the pipeline or source changes: drop shown results
+        self.prep_times: dict[str, float] = {}  # model id → seconds its first-use preparation took
+        self.preparing: dict[str, Any] | None = None  # {"models", "since", "pipeline"} while preparing
+        self._cancel = threading.Event()
+        self._previous = NONE  # the pipeline before the current one (where Cancel goes back to)
+        self._aspect: float | None = None
+        self._show_lock = threading.Lock()  # the player thread and a pipeline switch both send frames
         self.gates: list = []  # callables(idx, image) -> bool; False skips the pipeline on this frame
         self.overlays: list = []  # callables(idx, image, processed, pname) -> same, drawn before composing
         self.max_display_fps = 10.0
@@ -137,7 +153,7 @@ class Player:
 
         with gui.add_folder("Player"):
             self.gui_media = gui.add_dropdown("Source", media_opts, initial_value=initial,
-                                              hint="recorded media, or a live stream (● live)")
+                                              hint=self._source_hint(initial))
             self.gui_pipeline = gui.add_dropdown("Pipeline", pipelines, initial_value=st.pipeline,
                                                  hint="model or pipeline applied to each frame")
             self.gui_output = gui.add_dropdown("Output", ["(auto)"], initial_value="(auto)")
@@ -150,6 +166,9 @@ class Player:
             self.gui_speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1")
             self.gui_uiqm = gui.add_checkbox("UIQM readout", st.uiqm)
             self.gui_status = gui.add_markdown("…")
+            self.gui_cancel = gui.add_button("Cancel model preparation", icon="x", color="gray", visible=False,
+                                             hint="go back to the previous pipeline; the preparation finishes "
+                                                  "in the background and the model is ready next time")
             self.gui_timings = gui.add_markdown("")
 
         with gui.add_folder("Live", expand_by_default=False):
@@ -166,6 +185,9 @@ class Player:
         @self.gui_media.on_update
         def _(_e) -> None:
             self._select(self.gui_media.value)
+            self.gui_media.hint = self._source_hint(self.gui_media.value)
+            self.roi_box = None  # the zoomed RoI belongs to the previous source's frame
+            self.reset_results()
             self.gui_frame.max = max(1, self._frame_count() - 1)
             self.gui_frame.value = 0
             for h in (self.gui_frame, self.gui_play, self.gui_steps, self.gui_speed):
@@ -218,7 +240,31 @@ class Player:
         @self.gui_pipeline.on_update
         def _(_e) -> None:
             with st.lock:
+                self._previous = st.pipeline
                 st.pipeline, st.output, st.dirty = self.gui_pipeline.value, None, True
+            self.reset_results()
+            self._announce_preparation(st.pipeline)
+            cur = self.current
+            if cur is not None and st.live_id is None:  # at once: no picture of the previous pipeline's results
+                self._show(cur[0], banner(cur[1], f"switching to {st.pipeline}..."), None, None,
+                           overlays=False, raw=cur[1])
+
+        @self.gui_cancel.on_click
+        def _(_e) -> None:
+            self._cancel.set()
+            prev = self._previous
+            back = prev if prev != self.state.pipeline and prev in self.gui_pipeline.options else NONE
+            self.gui_pipeline.value = back
+
+        try:
+            @self.client.camera.on_update
+            def _(cam) -> None:  # the panel was collapsed / resized: refit the frame to the new viewport
+                a = float(cam.aspect)
+                if self._aspect is None or abs(a - self._aspect) > 0.01:
+                    with st.lock:
+                        st.dirty = True
+        except AttributeError:  # a test double without a camera
+            pass
 
         @self.gui_output.on_update
         def _(_e) -> None:
@@ -271,10 +317,47 @@ class Player:
             with st.lock:
                 st.uiqm, st.dirty = bool(self.gui_uiqm.value), True
 
+    def _announce_preparation(self, pid: str) -> None:
+        """Say 'preparing' the moment a pipeline whose models need it is chosen (the player thread
+        then takes over with the elapsed time)."""
+        if pid == NONE:
+            return
+        reg = self.svc.registry
+        try:
+            todo = model_prep.unprepared(reg, model_prep.run_models(
+                SimpleNamespace(spec=self.svc.pipelines.spec(pid), stages=[]), reg))
+        except Exception:  # noqa: BLE001 - an unknown pipeline is reported by the player thread
+            return
+        if todo:
+            self.gui_status.content = (f"⏳ **Preparing model** `{'`, `'.join(todo)}` (measuring backends…) · "
+                                       "**0.0 s**")
+
+    def reset_results(self) -> None:
+        """The pipeline or source changed: nothing shown may belong to the previous one."""
+        self.last_shown = {}
+        self.prep_times = {}
+        what = self.state.pipeline
+        self.gui_timings.content = f"_waiting for the first frame of `{what}`…_" if what != NONE else ""
+        for fn in list(self.on_reset):
+            try:
+                fn()
+            except Exception:  # a panel must not stop the player
+                pass
+
     def _source_options(self) -> list[str]:
-        live = [f"{LIVE} · {s.id} · {s.url[-40:]}" for s in self.svc.streams.list()]
-        media = [f"{m.id} · {m.filename}" for m in self.svc.media.list()]
+        live = [f"{LIVE} · {s.id} · {short_source(s.url)}" for s in self.svc.streams.list()]
+        media = [f"{m.id} · {short_source(m.filename)}" for m in self.svc.media.list()]
         return live + media or [NONE]
+
+    def _source_hint(self, option: str) -> str:
+        """The full name of a source option (its label may be shortened)."""
+        if option.startswith(LIVE):
+            sid = option.split(" · ")[1]
+            s = self.svc.streams.get(sid)
+            return f"live stream {sid}: {s.url}" if s is not None else option
+        m = self.svc.media.get(option.split(" · ")[0]) if option != NONE else None
+        return (f"{m.filename} ({m.id}, {m.kind}, {m.frame_count} frames)" if m is not None
+                else "recorded media, or a live stream (● live)")
 
     def _select(self, option: str) -> None:
         st = self.state
@@ -343,35 +426,133 @@ class Player:
         t0 = time.perf_counter()
         image = src.read(idx)
         decode_ms = (time.perf_counter() - t0) * 1000
+        pipeline = st.pipeline
         run = self._pipeline_run()
+        if run is not None and not self._prepare_models(run, idx, image, len(src), src):
+            return {}  # cancelled or the pipeline changed while its models were being prepared
         if not all([g(idx, image) for g in self.gates]):
             run = None  # 'enhance only when needed' (Attention panel): quality is good enough
-        processed, pname, timings, uiqm, scalars = None, "processed", {}, {}, {}
+        processed, pname, timings, uiqm, scalars, first_use = None, "processed", {}, {}, {}, []
+        is_image = False
         if run is not None:
-            res = run.process(Frame(image, idx, src.timestamp(idx), st.media_id or "", src.info.fps))
+            res, first_use = self._process(run, Frame(image, idx, src.timestamp(idx), st.media_id or "",
+                                                      src.info.fps), idx, pipeline)
+            if st.pipeline != pipeline:  # switched while this frame ran: its results are stale
+                return {}
             timings = res.timings_ms
-            images = {n: v for n, v in res.outputs.items() if n in res.specs and res.specs[n].kind in IMAGE_KINDS}
-            pname = st.output if st.output in images else next(iter(images), None)
-            processed = images.get(pname) if pname else None
+            processed, pname, is_image = processed_view(image, res.outputs, res.specs, st.output)
+            pname = pname or "processed"
             scalars = {k: float(v) for k, v in res.outputs.items()
                        if isinstance(v, (int, float)) and not isinstance(v, bool)}
             self._notify(res.outputs)
         if st.uiqm:
             q = self.svc.registry.get("uiqm")
-            uiqm["original"] = q.predict(image)["uiqm"]
-            if processed is not None and processed.ndim == 3:
+            if "uiqm_original" not in scalars:  # enhance-uiqm measures both itself: no second row
+                uiqm["original"] = q.predict(image)["uiqm"]
+            if is_image and processed is not None and processed.ndim == 3 and not any(
+                    k.startswith("uiqm_") and k != "uiqm_original" for k in scalars):
                 uiqm["processed"] = q.predict(as_rgb(processed))["uiqm"]
+        if st.pipeline != pipeline:  # switched meanwhile: never show this frame's results for the new one
+            return {}
         shown = self._show(idx, image, processed, pname)
-        self.last_shown = {"index": idx, "image": shown, "timings": timings, "uiqm": uiqm, "decode_ms": decode_ms}
-        self._hud(idx, len(src), src, timings, uiqm, decode_ms, scalars)
+        self.last_shown = {"index": idx, "image": shown, "timings": timings, "uiqm": uiqm, "decode_ms": decode_ms,
+                           "pipeline": pipeline, "processed_name": pname if processed is not None else None,
+                           "first_use": first_use}
+        self._hud(idx, len(src), src, timings, uiqm, decode_ms, scalars, first_use)
         self.timeline.set_playhead(idx)
+        if first_use and not st.playing:
+            with st.lock:
+                st.dirty = True  # run the frame again so the table shows inference time, not preparation
         return self.last_shown
 
-    def _show(self, idx: int, image: np.ndarray, processed: np.ndarray | None, pname: str | None) -> np.ndarray:
+    def _prepare_models(self, run, idx: int, image: np.ndarray, n: int, src) -> bool:
+        """Prepare (backend selection + compile) the run's ONNX models that are used for the first
+        time, in a worker thread, while the frame and the status show 'preparing model … (measuring
+        backends…)' with the elapsed time. False when cancelled or the pipeline changed meanwhile."""
+        reg = self.svc.registry
+        todo = model_prep.unprepared(reg, model_prep.run_models(run, reg))
+        if not todo:
+            return True
+        st, pipeline = self.state, self.state.pipeline
+        self._cancel.clear()
+        t0 = time.perf_counter()
+        errors: list[BaseException] = []
+
+        def work() -> None:
+            for mid in todo:
+                try:
+                    self.prep_times[mid] = model_prep.prepare(reg, mid)
+                except BaseException as exc:  # noqa: BLE001 - reported by the player thread
+                    errors.append(exc)
+                    return
+
+        worker = threading.Thread(target=work, name=f"prepare-{'-'.join(todo)}", daemon=True)
+        worker.start()
+        self.preparing = {"models": todo, "since": t0, "pipeline": pipeline}
+        self.gui_cancel.visible = True
+        self.gui_timings.content = ""
+        shown_at = -1.0
+        try:
+            while worker.is_alive():
+                el = time.perf_counter() - t0
+                text = f"preparing model {', '.join(todo)} (measuring backends…) {el:.1f} s"
+                self.gui_status.content = (f"⏳ **Preparing model** `{'`, `'.join(todo)}` (measuring backends…) · "
+                                           f"**{el:.1f} s** · frame {idx + 1}/{n} · first use of this model on "
+                                           "this machine; later uses start at once")
+                if el - shown_at >= 1.0:  # the frame itself says so too (the panel may be collapsed)
+                    self._show(idx, banner(image, text), None, None, raw=image)
+                    shown_at = el
+                worker.join(timeout=0.2)
+                if self._cancel.is_set() or st.pipeline != pipeline or st.stop:
+                    return False
+        finally:
+            self.preparing = None
+            self.gui_cancel.visible = False
+        if errors:
+            raise errors[0]
+        return True
+
+    def _process(self, run, frame: Frame, idx: int, pipeline: str):
+        """`run.process(frame)`; slow frames show 'running…' with the elapsed time, and a model that
+        a stage loads by itself for the first time shows as being prepared. Returns the result and
+        the models first prepared during this frame (its timings include that preparation)."""
+        reg = self.svc.registry
+        before = {m for m in reg.ids() if model_prep.is_onnx(reg, m) and not model_prep.is_ready(reg, m)}
+        done = threading.Event()
+        t0 = time.perf_counter()
+
+        def watch() -> None:
+            while not done.wait(0.25):
+                el = time.perf_counter() - t0
+                if el < BUSY_AFTER_S:
+                    continue
+                busy = model_prep.preparing_now(reg)
+                self.gui_status.content = (
+                    f"⏳ **Preparing model** `{'`, `'.join(busy)}` (measuring backends…) · **{el:.1f} s**" if busy
+                    else f"⏳ running `{pipeline}` on frame {idx + 1}… **{el:.1f} s**")
+
+        watcher = threading.Thread(target=watch, daemon=True)
+        watcher.start()
+        try:
+            res = run.process(frame)
+        finally:
+            done.set()
+            watcher.join(timeout=1.0)  # its last 'running…' line must not land after the real status
+        first = sorted(m for m in before if model_prep.is_ready(reg, m))
+        for m in first:
+            self.prep_times.setdefault(m, (time.perf_counter() - t0))
+        return res, first
+
+    def _show(self, idx: int, image: np.ndarray, processed: np.ndarray | None, pname: str | None,
+              overlays: bool = True, raw: np.ndarray | None = None) -> np.ndarray:
         """Compose, outline the zoomed RoI, letterbox to the viewport and send; remember the geometry."""
+        with self._show_lock:
+            return self._show_locked(idx, image, processed, pname, overlays, raw)
+
+    def _show_locked(self, idx, image, processed, pname, overlays, raw) -> np.ndarray:
         st = self.state
-        raw = image
-        for fn in self.overlays:  # attention overlays (saliency, SUIM, RoIs); zoom still reads the raw frame
+        raw = image if raw is None else raw
+        for fn in self.overlays if overlays else ():  # attention overlays (saliency, SUIM, RoIs)
             image, processed, pname = fn(idx, image, processed, pname)
         shown = compose(image, processed, st.view, st.split, ("original", pname or "processed"))
         if self.roi_box is not None:
@@ -380,6 +561,7 @@ class Player:
             aspect = float(self.client.camera.aspect)
         except Exception:  # camera state not received yet
             aspect = shown.shape[1] / shown.shape[0]
+        self._aspect = aspect
         framed, offset = fit_to_aspect(shown, aspect)
         self.geometry = ViewGeometry(framed.shape[1], framed.shape[0], offset[0], offset[1],
                                      st.view, image.shape[1], image.shape[0])
@@ -400,8 +582,11 @@ class Player:
         raw = p.raw
         if stream.state != "running":  # say so on the last good frame instead of a black screen
             raw = label(raw, f"{stream.state.upper()}...", org=(8, 28), scale=0.9)
-        shown = self._show(p.seq, raw, p.display, p.display_name)
-        self.last_shown = {"index": p.seq, "image": shown, "timings": p.result.timings_ms}
+        processed, pname, _ = processed_view(p.raw, p.result.outputs, p.result.specs, self.state.output)
+        if processed is None:
+            processed, pname = p.display, p.display_name
+        shown = self._show(p.seq, raw, processed, pname)
+        self.last_shown = {"index": p.seq, "image": shown, "timings": p.result.timings_ms, "live": True}
         s = stream.status()
         lat = s["latency_ms"]
         rec = self.svc.recorders.get(stream.id)
@@ -415,20 +600,15 @@ class Player:
         self.gui_live.content = f"`{s['url']}` · reconnects {s['reconnects']}" + (
             f" · last error: {s['last_error']}" if s["last_error"] else "")
 
-    def _hud(self, idx: int, n: int, src, timings: dict, uiqm: dict, decode_ms: float, scalars: dict) -> None:
+    def _hud(self, idx: int, n: int, src, timings: dict, uiqm: dict, decode_ms: float, scalars: dict,
+             first_use: list[str] | None = None) -> None:
         info = src.info
-        fps = getattr(self, "_measured_fps", 0.0)
-        self.gui_status.content = (
-            f"**Frame** {idx + 1}/{n} · t = {src.timestamp(idx):.2f} s · {info.width}×{info.height} "
-            f"· source {info.fps:.2f} fps · shown **{fps:.1f} fps**"
-        )
-        rows = [f"| decode | {decode_ms:.1f} ms |"] + [f"| {k} | {v:.1f} ms |" for k, v in timings.items()]
-        if uiqm:
-            rows += [f"| UIQM original | {uiqm.get('original', float('nan')):.3f} |"]
-            if "processed" in uiqm:
-                rows += [f"| UIQM processed | {uiqm['processed']:.3f} |"]
-        rows += [f"| {k} | {v:.4g} |" for k, v in scalars.items()]
-        self.gui_timings.content = "| stage | value |\n|---|---|\n" + "\n".join(rows)
+        status = (f"**Frame** {idx + 1}/{n} · t = {src.timestamp(idx):.2f} s · {info.width}×{info.height} "
+                  f"· source {info.fps:.2f} fps")
+        if self.state.playing:  # a rate only means something while frames are being played
+            status += f" · shown **{getattr(self, '_measured_fps', 0.0):.1f} fps**"
+        self.gui_status.content = status
+        self.gui_timings.content = timing_table(timings, uiqm, decode_ms, scalars, self.prep_times, first_use or [])
 
     def _loop(self) -> None:
         st = self.state

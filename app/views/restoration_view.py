@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import threading
 import time
+from contextlib import nullcontext
 
 import cv2
 import numpy as np
@@ -74,8 +75,9 @@ def sesr_outputs(pipelines, frame: np.ndarray, model_id: str, idx: int = 0) -> d
 class RestorationPanel:
     """GUI folder 'Restoration': enhancer comparison and the SESR view."""
 
-    def __init__(self, client, services, player) -> None:
+    def __init__(self, client, services, player, results=None) -> None:
         self.client, self.svc, self.player = client, services, player
+        self.results = results  # the results dock (images go next to the frame) or None
         self._lock = threading.Lock()
         self.last: dict = {}
         gui = client.gui
@@ -87,18 +89,27 @@ class RestorationPanel:
                                           initial_value=(classical or both or ["(none)"])[0])
             self.gui_cmp = gui.add_button("Compare on current frame", disabled=not both)
             self.gui_cmp_info = gui.add_markdown("")
-            self.gui_cmp_img = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="A | B", visible=False)
+            with self._dock():
+                self.gui_cmp_img = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="A | B", visible=False)
             sesr = sesr_models(self.svc.registry)
             self.gui_sesr_model = gui.add_dropdown("SESR model", sesr or ["(no Deep SESR installed)"],
                                                    initial_value=(sesr or ["(no Deep SESR installed)"])[0])
             self.gui_sesr = gui.add_button("SESR current frame", disabled=not sesr)
             self.gui_sesr_info = gui.add_markdown("" if sesr else "_No Deep SESR model is registered._")
-            self.gui_lr = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="LR-enhanced", visible=False)
-            self.gui_hr = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="SESR", visible=False)
-            self.gui_sal = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="saliency (AAN)", visible=False)
+            with self._dock():
+                self.gui_lr = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="LR-enhanced", visible=False)
+                self.gui_hr = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="SESR", visible=False)
+                self.gui_sal = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="saliency (AAN)", visible=False)
 
         self.gui_cmp.on_click(lambda _e: threading.Thread(target=self.compare, daemon=True).start())
         self.gui_sesr.on_click(lambda _e: threading.Thread(target=self.sesr, daemon=True).start())
+
+    def _dock(self):
+        return self.results.container() if self.results is not None else nullcontext()
+
+    def _reveal(self) -> None:
+        if getattr(self, "results", None) is not None:
+            self.results.show()
 
     def _run_on_current(self, info, compute) -> tuple[int, dict] | None:
         """`compute(frame, idx)` on the player's current frame under the panel lock; problems (no
@@ -123,6 +134,7 @@ class RestorationPanel:
             idx, r = got
             self.gui_cmp_img.image = r["image"]
             self.gui_cmp_img.visible = True
+            self._reveal()
             self.gui_cmp_info.content = (f"frame {idx} · input UIQM {r['input_uiqm']:.2f} · "
                                          + " · ".join(f"**{m}** UIQM {v['uiqm']:.2f} ({v['ms']:.0f} ms)"
                                                       for m, v in r["models"].items()))
@@ -139,6 +151,7 @@ class RestorationPanel:
             self.gui_lr.image, self.gui_hr.image, self.gui_sal.image = r["enhanced_lr"], r["sesr"], r["saliency"]
             for g in (self.gui_lr, self.gui_hr, self.gui_sal):
                 g.visible = True
+            self._reveal()
             h, w = r["sesr"].shape[:2]
             self.gui_sesr_info.content = f"frame {idx} · **{self.gui_sesr_model.value}** → {w}×{h} in {r['ms']:.0f} ms"
             self.last["sesr"] = r

@@ -107,6 +107,12 @@ class RobotPanel:
             self.gui_command.content = describe_instruction(None)
             self.gui_count.value = 0
 
+    def reset(self) -> None:
+        """The player's pipeline or source changed: the FSM state shown belonged to the previous one."""
+        self.clear()
+        with self._lock:
+            self.gui_state.content = describe_state(None)
+
 
 def build(client, services, player) -> RobotPanel:
     """Add the Robot panel to `client`'s GUI (inside whatever tab/folder is current)."""

@@ -1,9 +1,8 @@
 """A reusable timeline for the player: lanes of per-frame results, events as labelled spans, a
 playhead, and seeking (event marks on the frame slider + a jump-to-event list).
 
-Lanes come from per-frame result records (`{"frame_index", "timestamp", "outputs": {...}}`, the
-format of job results and recording sidecars) through `LANE_BUILDERS`; other systems append a
-builder (gesture tokens, servo commands, …). viser has no timeline widget and image panels take no
+The lane model (records → lanes, events) lives in `app.pipeline.lanes` and is re-exported here;
+this module draws lanes and binds the panel to the player. viser has no timeline widget and image panels take no
 clicks, so the lanes are drawn as an image (pure `render_lanes`) and seeking goes through GUI
 controls.
 """
@@ -12,92 +11,13 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import cv2
 import numpy as np
 
-
-@dataclass(frozen=True)
-class Segment:
-    start: int  # first frame index (inclusive)
-    end: int  # last frame index (inclusive)
-    label: str
-
-
-@dataclass
-class Lane:
-    name: str
-    segments: list[Segment] = field(default_factory=list)  # categorical lane
-    values: dict[int, float] | None = None  # numeric lane: frame index → value (sparkline)
-    is_events: bool = False  # events lane: labelled spans offered in the jump-to list
-
-
-LaneBuilder = Callable[[Sequence[dict[str, Any]]], list[Lane]]
-
-
-def runs(labels: Sequence[tuple[int, str | None]]) -> list[Segment]:
-    """Run-length segments of consecutive equal labels (None = gap)."""
-    segs: list[Segment] = []
-    cur: tuple[int, int, str] | None = None
-    for idx, lab in labels:
-        if lab is not None and cur is not None and lab == cur[2] and idx == cur[1] + 1:
-            cur = (cur[0], idx, lab)
-            continue
-        if cur is not None:
-            segs.append(Segment(*cur))
-        cur = (idx, idx, lab) if lab is not None else None
-    if cur is not None:
-        segs.append(Segment(*cur))
-    return segs
-
-
-def scalar_lanes(records: Sequence[dict[str, Any]]) -> list[Lane]:
-    """Default builder: numeric outputs → sparklines; short string outputs → categorical lanes."""
-    numeric: dict[str, dict[int, float]] = {}
-    cats: dict[str, list[tuple[int, str | None]]] = {}
-    for r in records:
-        i = int(r["frame_index"])
-        outs = dict(r.get("outputs", {}))
-        if "latency_ms" in r:
-            outs["latency_ms"] = r["latency_ms"]
-        for k, v in outs.items():
-            if isinstance(v, bool):
-                cats.setdefault(k, []).append((i, str(v)))
-            elif isinstance(v, (int, float)):
-                numeric.setdefault(k, {})[i] = float(v)
-            elif isinstance(v, str) and len(v) <= 24:
-                cats.setdefault(k, []).append((i, v))
-    lanes = [Lane(k, values=v) for k, v in numeric.items()]
-    lanes += [Lane(k, segments=runs(v)) for k, v in cats.items()]
-    return lanes
-
-
-def gesture_lanes(records: Sequence[dict[str, Any]]) -> list[Lane]:
-    """RoboChatGest lanes: left/right hand tokens, FSM state, decoded instructions as events."""
-    if not any("fsm_state" in r.get("outputs", {}) or "tokens" in r.get("outputs", {}) for r in records):
-        return []
-    from app.systems.gestures.timeline import timeline_lanes
-
-    lanes = timeline_lanes(list(records))
-
-    def segs(items):
-        return [Segment(int(d["start"]), int(d["end"]), str(d["label"])) for d in items if d.get("label")]
-
-    return [Lane("left hand", segs(lanes["left"])), Lane("right hand", segs(lanes["right"])),
-            Lane("FSM", segs(lanes["fsm"])), Lane("instructions", segs(lanes["instructions"]), is_events=True)]
-
-
-#: Builders that turn per-frame records into lanes; systems append theirs.
-LANE_BUILDERS: list[LaneBuilder] = [scalar_lanes, gesture_lanes]
-
-
-def build_lanes(records: Sequence[dict[str, Any]], builders: Sequence[LaneBuilder] | None = None) -> list[Lane]:
-    lanes: list[Lane] = []
-    for b in builders or LANE_BUILDERS:
-        lanes.extend(b(records))
-    return lanes
+from app.pipeline.lanes import (LANE_BUILDERS, Lane, LaneBuilder, Segment, build_lanes, events, runs,  # noqa: F401
+                                scalar_lanes)
 
 
 def color_for(label: str) -> tuple[int, int, int]:
@@ -148,17 +68,6 @@ def render_lanes(lanes: Sequence[Lane], n_frames: int, playhead: int | None = No
     return img
 
 
-def events(lanes: Sequence[Lane]) -> list[tuple[str, int]]:
-    """Jump targets: (text, frame) for every segment of an events lane (or of any categorical lane
-    when no lane is marked as events)."""
-    chosen = [ln for ln in lanes if ln.is_events] or [ln for ln in lanes if ln.segments]
-    out = []
-    for ln in chosen:
-        for s in ln.segments:
-            out.append((f"{s.start:>5} · {ln.name}: {s.label}", s.start))
-    return sorted(out, key=lambda e: e[1])[:200]
-
-
 class Timeline:
     """Timeline panel bound to a player: call `set_records(...)` on new data, `set_playhead(i)` per frame."""
 
@@ -197,11 +106,3 @@ class Timeline:
             return
         self._last_drawn = index
         self.gui_image.image = render_lanes(self.lanes, self.n_frames, index)
-
-
-try:  # diver following: servo state / command / MDPM detection lanes
-    from app.systems.diver_following.timeline import follow_lanes
-
-    LANE_BUILDERS.append(follow_lanes)
-except ImportError:  # pragma: no cover
-    pass

@@ -18,9 +18,12 @@ IMAGE_EXT = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
 
 
 def _progress(total: int, desc: str):
+    from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    return Progress(TextColumn(desc), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), transient=False)
+    # progress on stderr: stdout carries the JSON summary alone
+    return Progress(TextColumn(desc), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), transient=False,
+                    console=Console(stderr=True))
 
 
 def _write_image_result(res, stem: str, out_dir: Path, only: set[str] | None) -> dict[str, Any]:

@@ -30,6 +30,7 @@
     base: 0, dirty: null, undo: [], redo: [], toolsUsed: new Set(), pix: null, sp: null, spKey: "",
     poly: [], dragVertex: -1, down: false, last: null, rectStart: null, panning: false, spaceDown: false,
     saving: false, conflict: null, keyframe: null, view: "raw", op: null,
+    proposal: null, prelabelDefaults: {}, modelChosen: false,
   };
   const metrics = { stroke: [], frame: [], op: [], save: [], load: [] };
   const imgCv = $("img-layer"), maskCv = $("mask-layer"), uiCv = $("ui-layer");
@@ -410,7 +411,9 @@
     if (!r.ok) { status(`item ${id}: ${r.status}`); return; }
     const it = await r.json();
     S.item = it; S.W = it.width; S.H = it.height; S.task = it.task; S.classes = it.classes;
-    for (const c of [imgCv, maskCv, uiCv]) { c.width = S.W; c.height = S.H; }
+    for (const c of [imgCv, maskCv, uiCv, $("proposal-layer")]) { c.width = S.W; c.height = S.H; }
+    discardProposal(true);
+    selectDefaultModel();
     mimg = maskCtx.createImageData(S.W, S.H); m32 = new Uint32Array(mimg.data.buffer);
     buildLut(); buildLegend();
     if (!S.classes.some((c) => c.value === S.cls)) S.cls = S.classes[Math.min(1, S.classes.length - 1)].value;
@@ -546,6 +549,13 @@
   };
   $("conflict-mine").onclick = () => save(true);
   $("prelabel").onclick = () => prelabel();
+  // A pre-label is a proposal layer over the mask: nothing in S.labels changes (and so nothing is
+  // autosaved) until Accept, which writes the checked classes and saves exactly one version.
+  function selectDefaultModel() {
+    const want = S.prelabelDefaults[S.task];
+    if (!S.modelChosen && want && [...$("model").options].some((o) => o.value === want)) $("model").value = want;
+  }
+  $("model").onchange = () => { S.modelChosen = true; };
   async function prelabel() {
     const model = $("model").value;
     if (!model) { status("no pre-label model registered"); return false; }
@@ -553,12 +563,74 @@
     const r = await api(`/v1/items/${S.item.id}/prelabel`, { method: "POST", headers: { "Content-Type": "application/json" },
       body: JSON.stringify({ model, threshold: $("thr").value / 100, class_value: S.cls }) });
     if (!r.ok) { status(`pre-label failed: ${r.status}`); return false; }
-    const d = await decodePng(await r.blob()), L = new Uint8Array(S.W * S.H);
-    for (let i = 0; i < L.length; i++) L[i] = d[i * 4];
-    replaceAll(`prelabel:${model}`, L);
-    status(`pre-label ${model} applied — edit it, Ctrl+Z rejects, save accepts`);
+    const d = await decodePng(await r.blob()), P = new Uint8Array(S.W * S.H);
+    for (let i = 0; i < P.length; i++) P[i] = d[i * 4];
+    const counts = new Map();
+    for (const v of P) counts.set(v, (counts.get(v) || 0) + 1);
+    S.proposal = { model, labels: P, counts };
+    showProposal();
+    status(`proposal from ${model} — not saved: Accept writes it (one version), Discard drops it`);
     return true;
   }
+  function showProposal() {
+    const P = S.proposal, cv = $("proposal-layer"), ctx = cv.getContext("2d");
+    const img = ctx.createImageData(S.W, S.H), p32 = new Uint32Array(img.data.buffer);
+    for (let i = 0; i < P.labels.length; i++) p32[i] = lut[P.labels[i]];
+    ctx.putImageData(img, 0, 0);
+    cv.hidden = false;
+    $("proposal-title").textContent = `proposal: ${P.model} (not saved)`;
+    const ul = $("proposal-classes"); ul.innerHTML = "";
+    const soft = S.task === "saliency-soft";
+    for (const [v, n] of [...P.counts.entries()].sort((a, b) => a[0] - b[0])) {
+      if (soft) break;  // a soft map is accepted whole
+      const c = S.classes.find((x) => x.value === v);
+      const li = document.createElement("li");
+      const name = c ? `${c.code} · ${c.name}` : `value ${v}`;
+      li.innerHTML = `<input type="checkbox" checked data-value="${v}"><span class="sw" style="background:rgb(${(c ? c.rgb : [128, 128, 128]).join(",")})"></span>` +
+        `<span>${name} · ${(100 * n / P.labels.length).toFixed(1)}%</span>`;
+      ul.appendChild(li);
+    }
+    $("proposal").hidden = false;
+  }
+  function discardProposal(quiet) {
+    const had = !!S.proposal;
+    S.proposal = null;
+    $("proposal").hidden = true; $("proposal-layer").hidden = true;
+    if (had && !quiet) status("proposal discarded — the mask is unchanged");
+    return had;
+  }
+  function visibleRect() {
+    const w = vp.clientWidth, h = vp.clientHeight;
+    return rClip({ x0: Math.floor(-S.panX / S.zoom), y0: Math.floor(-S.panY / S.zoom),
+      x1: Math.ceil((w - S.panX) / S.zoom), y1: Math.ceil((h - S.panY) / S.zoom) });
+  }
+  async function acceptProposal(values, region) {
+    const P = S.proposal;
+    if (!P) return false;
+    const box = region || { x0: 0, y0: 0, x1: S.W, y1: S.H };
+    const boxes = [...document.querySelectorAll("#proposal-classes input")];
+    const checked = values || boxes.filter((b) => b.checked).map((b) => +b.dataset.value);
+    const all = !values && boxes.every((b) => b.checked);
+    const take = new Uint8Array(256);
+    for (const v of checked) take[v] = 1;
+    const onlyEmpty = $("proposal-unlabelled").checked;
+    const L = S.labels, Q = P.labels;
+    action(region ? `prelabel:${P.model}:region` : `prelabel:${P.model}`, () => {
+      for (let y = box.y0; y < box.y1; y++) {
+        for (let i = y * S.W + box.x0, e = y * S.W + box.x1; i < e; i++) {
+          if ((all || take[Q[i]]) && (!onlyEmpty || L[i] === 0)) L[i] = Q[i];
+        }
+      }
+      return box;
+    });
+    discardProposal(true);
+    const ok = await save(true);
+    status(ok ? `accepted ${P.model} → v${S.base}` : "accept: not saved (see above)");
+    return ok;
+  }
+  $("proposal-accept").onclick = () => acceptProposal();
+  $("proposal-accept-view").onclick = () => acceptProposal(null, visibleRect());
+  $("proposal-discard").onclick = () => discardProposal();
   $("propagate").onclick = async () => {
     if (!S.item.next) { status("last item"); return; }
     if (S.dirty && !(await save())) return;
@@ -622,7 +694,8 @@
     ready: false, metrics, state: S,
     count: (v) => { let n = 0; for (const x of S.labels) if (x === v) n++; return n; },
     hash: () => { let h = 2166136261; for (const x of S.labels) { h ^= x; h = Math.imul(h, 16777619); } return h >>> 0; },
-    save: () => save(), prelabel: () => prelabel(), openItem, undo, redo, selectTool, selectClass, setSize,
+    save: () => save(), prelabel: () => prelabel(), acceptProposal, discardProposal, visibleRect,
+    proposal: () => S.proposal && { model: S.proposal.model, counts: Object.fromEntries(S.proposal.counts) }, openItem, undo, redo, selectTool, selectClass, setSize,
     toScreen: (x, y) => { const b = vp.getBoundingClientRect(); return { x: b.left + S.panX + x * S.zoom, y: b.top + S.panY + y * S.zoom }; },
   };
 
@@ -632,6 +705,7 @@
       const t = await (await api("/v1/datasets/tasks")).json();
       for (const v of t.views) if (v.id !== "raw") $("view").add(new Option(v.name || v.id, v.id));
       for (const m of t.prelabel_models) $("model").add(new Option(`${m.id} (${m.task})`, m.id));
+      S.prelabelDefaults = t.prelabel_defaults || {};
     } catch (err) { status(`API unreachable: ${err}`); }
     let id = Q.get("item");
     if (!id && Q.get("dataset")) {

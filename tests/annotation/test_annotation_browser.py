@@ -190,8 +190,12 @@ def test_saliency_prelabel_accept_and_edit(env, browser):
     _open(page, env, item)
     page.select_option("#model", "spectral-residual")
     page.click("#prelabel")
-    page.wait_for_function("window.__ann.count(255) > 0", timeout=60_000)
+    page.wait_for_function("window.__ann.proposal() !== null", timeout=60_000)
+    assert _count(page, 255) == 0  # a proposal layer: the mask is untouched until accepted
+    page.click("#proposal-accept")
+    page.wait_for_function("window.__ann.state.base === 1", timeout=30_000)
     pre = _count(page, 255)
+    assert pre > 0
     page.focus("#viewport")
     page.keyboard.press("e")
     page.evaluate("window.__ann.setSize(60)")
@@ -214,11 +218,13 @@ def test_saliency_prelabel_accept_and_edit(env, browser):
     assert page.evaluate("window.__ann.state.outline") and page.evaluate("window.__ann.hash()") == h
     page.screenshot(path=str(ARTIFACTS / "annotate-saliency-enhanced-outline.png"))
     page.click("#save")
-    page.wait_for_function("window.__ann.state.base === 1", timeout=30_000)
+    page.wait_for_function("window.__ann.state.base === 2", timeout=30_000)
     page.close()
     m, headers = _server_mask(env, item)
     assert int((m == 255).sum()) == edited and set(np.unique(m)) <= {0, 255}
-    assert "prelabel:spectral-residual" in headers["x-tool"] and "eraser" in headers["x-tool"]
+    assert "eraser" in headers["x-tool"]
+    tools = [v["tool"] for v in env["c"].get(f"/v1/items/{item['id']}/annotations").json()["data"]]
+    assert tools[0].startswith("prelabel:spectral-residual") and len(tools) == 2
     assert not m[215:265, 300:630].any()
 
 
@@ -292,4 +298,70 @@ def test_rect_fill_holes_grow_shrink_wand_fill(env, browser):
     page.keyboard.press("f")
     page.mouse.click(*_xy(page, 150.5, 200.5))
     assert _count(page, 4) == 320 * 240 - disc - (42 * 42 - 4) and _count(page, 0) == 0
+    page.close()
+
+
+def test_suim_prelabel_is_a_proposal_until_accepted(env, browser):
+    """Imported labels survive a pre-label (even with autosave on) until Accept; Discard saves nothing;
+    Accept saves exactly one version; the default model of a SUIM task is a segmentation model."""
+    c = env["c"]
+    ds = c.post("/v1/datasets", json={"name": "b-prelabel", "task": "suim"}).json()
+    png = cv2.imencode(".png", _frame(320, 240))[1].tobytes()
+    item = c.post(f"/v1/datasets/{ds['id']}/items", files={"file": ("f.png", png, "image/png")}).json()
+    labels = np.zeros((240, 320), np.uint8)
+    labels[10:120, 10:150] = 1  # HD
+    labels[130:230, 170:310] = 4  # RO
+    labels[150:240, 0:100] = 5  # RI
+    assert c.put(f"/v1/items/{item['id']}/annotations", content=cv2.imencode(".png", labels)[1].tobytes(),
+                 headers={"If-Match": '"v0"', "Content-Type": "image/png"}).status_code == 200
+    default = c.get("/v1/datasets/tasks").json()["prelabel_defaults"]["suim"]
+
+    def n_versions():
+        return c.get(f"/v1/items/{item['id']}/annotations").json()["count"]
+
+    page = browser.new_page(viewport={"width": 1200, "height": 800})
+    page.goto(f"{env['srv'].base}/static/annotate/index.html?item={item['id']}&token={env['token']}")
+    page.wait_for_function("window.__ann && window.__ann.ready", timeout=60_000)
+    assert page.evaluate("document.getElementById('autosave').checked")  # autosave stays on in this test
+    assert page.input_value("#model") == default
+    h0 = page.evaluate("window.__ann.hash()")
+    page.click("#prelabel")
+    page.wait_for_function("window.__ann.proposal() !== null", timeout=120_000)
+    assert page.is_visible("#proposal") and page.is_visible("#proposal-accept")
+    page.screenshot(path=str(ARTIFACTS / "annotate-prelabel-proposal.png"))
+    page.wait_for_timeout(6500)  # longer than the 5 s autosave period
+    assert page.evaluate("window.__ann.hash()") == h0 and n_versions() == 1
+    page.click("#proposal-discard")
+    assert not page.is_visible("#proposal") and page.evaluate("window.__ann.proposal()") is None
+    page.wait_for_timeout(500)
+    assert page.evaluate("window.__ann.hash()") == h0 and n_versions() == 1
+    m, _ = _server_mask(env, item)
+    assert np.array_equal(m, labels)
+    # again, zoomed in on the top-left: "Accept in view" writes the proposal there only, one version
+    page.click("#prelabel")
+    page.wait_for_function("window.__ann.proposal() !== null", timeout=120_000)
+    page.evaluate("Object.assign(window.__ann.state, {zoom: 8, panX: 0, panY: 0})")
+    x0, y0, x1, y1 = (page.evaluate("window.__ann.visibleRect()")[k] for k in ("x0", "y0", "x1", "y1"))
+    assert (x0, y0) == (0, 0) and 0 < x1 < 320 and 0 < y1 < 240
+    page.click("#proposal-accept-view")
+    page.wait_for_function("window.__ann.state.base === 2", timeout=30_000)
+    page.wait_for_timeout(6000)  # autosave has nothing left to save
+    assert n_versions() == 2
+    m, headers = _server_mask(env, item)
+    assert headers["x-tool"].startswith(f"prelabel:{default}")
+    r = c.post(f"/v1/items/{item['id']}/prelabel", json={"model": default})
+    proposal = cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_UNCHANGED)
+    inside = np.zeros(labels.shape, bool)
+    inside[y0:y1, x0:x1] = True
+    assert np.array_equal(m[inside], proposal[inside]) and np.array_equal(m[~inside], labels[~inside])
+    # and accept all: exactly one more version, holding the whole proposal
+    page.click("#prelabel")
+    page.wait_for_function("window.__ann.proposal() !== null", timeout=120_000)
+    counts = page.evaluate("window.__ann.proposal().counts")
+    page.click("#proposal-accept")
+    page.wait_for_function("window.__ann.state.base === 3", timeout=30_000)
+    assert n_versions() == 3
+    m, _ = _server_mask(env, item)
+    assert np.array_equal(m, proposal)
+    assert {int(k): v for k, v in counts.items()} == {int(v): int((m == v).sum()) for v in np.unique(m)}
     page.close()

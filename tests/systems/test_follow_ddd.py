@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from app.systems.diver_following.ddd import ONNX_PATH, iou_xywh, nms, preprocess, propose
+from app.core.values import nms_indices, xywh_to_xyxy
+from app.metrics.detection import iou_matrix as iou_xywh
+from app.systems.diver_following.ddd import ONNX_PATH, preprocess, propose
+
+
+def nms(boxes, scores, iou=0.45):
+    return nms_indices(xywh_to_xyxy(boxes), scores, iou).tolist()
 
 
 def test_iou_xywh():

@@ -8,7 +8,8 @@ import pytest
 from app.inference.base import ParamError
 from app.metrics.segmentation import SUIM_CLASSES, rgb_to_suim, suim_to_rgb
 from app.systems.segmentation import suim
-from app.systems.segmentation.models import MODELS_DIR, SuimPredictor, models, suim_card
+from app.inference.registry import SHIPPED_MODELS_DIR as MODELS_DIR
+from app.inference.registry import Registry
 
 PALETTE = {c.rgb for c in SUIM_CLASSES}
 
@@ -70,7 +71,7 @@ SHIPPED = [m for m in ("suim-net-rsb", "suim-net-vgg") if (MODELS_DIR / m / "mod
 @pytest.mark.skipif(not SHIPPED, reason="no shipped SUIM-Net ONNX model")
 @pytest.mark.parametrize("model_id", SHIPPED)
 def test_shipped_model_mask_size_and_colours(model_id):
-    pred = SuimPredictor(suim_card(model_id), MODELS_DIR / model_id / "model.onnx")
+    pred = Registry(intra_op_threads=1).get(model_id)  # OnnxModel + the `suim` decoder
     img = (np.random.default_rng(1).random((97, 131, 3)) * 255).astype(np.uint8)
     for classes in (5, 8):
         out = pred.predict(img, classes=classes)
@@ -89,15 +90,37 @@ def test_shipped_model_mask_size_and_colours(model_id):
 
 
 @pytest.mark.skipif(not SHIPPED, reason="no shipped SUIM-Net ONNX model")
-def test_provider_registers_shipped_ids():
-    from app.inference.registry import Registry
-
-    ids = [card.id for card, _ in models()]
-    assert ids == SHIPPED
+def test_card_folders_register_shipped_ids():
     reg = Registry()
+    assert set(SHIPPED) <= {c.id for c in reg.cards("segment")}
     assert not [p for p in reg.problems if "suim" in p]
     for mid in SHIPPED:
         card = reg.card(mid)
         assert card.task == "segment" and card.params == {"classes": 8, "threshold": 0.5}
         assert [o.name for o in card.outputs] == ["mask", "classes"]
-        assert card.parameters > 0 and card.weights is not None
+        assert card.parameters > 0 and card.weights is not None and card.decoder == "suim"
+
+
+@pytest.mark.skipif(not SHIPPED, reason="no shipped SUIM-Net ONNX model")
+def test_a_new_suim_model_is_one_card_json_folder(tmp_path):
+    """What a new SUIM-Net variant needs: its ONNX file and this minimal card.json (no code)."""
+    import json
+    import shutil
+
+    folder = tmp_path / "suim-net-new"
+    folder.mkdir()
+    shutil.copy(MODELS_DIR / SHIPPED[0] / "model.onnx", folder / "model.onnx")
+    size = Registry(intra_op_threads=1).card(SHIPPED[0]).inputs[0].network_size
+    (folder / "card.json").write_text(json.dumps({
+        "id": "suim-net-new", "name": "SUIM-Net (new)", "task": "segment", "kind": "onnx", "decoder": "suim",
+        "inputs": [{"name": "image", "value_range": [0, 1], "network_size": list(size), "resize": "resize"}],
+        "outputs": [{"name": "mask", "kind": "mask", "shape": "(H, W, 3)", "value_range": [0, 255]},
+                    {"name": "classes", "kind": "json", "dtype": "json"}],
+        "params": {"classes": 8, "threshold": 0.5},
+        "weights": {"file": "model.onnx", "sha256": "", "bytes": 0}}))
+    reg = Registry(intra_op_threads=1, user_dir=tmp_path, builtin=False)
+    assert reg.problems == [] and reg.ids() == ["suim-net-new"]
+    img = (np.random.default_rng(1).random((50, 70, 3)) * 255).astype(np.uint8)
+    ref = Registry(intra_op_threads=1).get(SHIPPED[0]).predict(img, classes=5)
+    out = reg.get("suim-net-new").predict(img, classes=5)
+    assert np.array_equal(out["mask"], ref["mask"]) and out["classes"] == ref["classes"]

@@ -13,8 +13,9 @@ import tempfile
 import zipfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
+import numpy as np
 from fastapi import APIRouter, HTTPException, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse
@@ -22,8 +23,12 @@ from pydantic import BaseModel, Field
 from starlette.background import BackgroundTask
 
 from app.api.deps import ServicesDep, WriteGuard
+from app.api.heavy import HeavyDep
+from app.api.openapi_bodies import multipart_body, raw_body
 from app.api.problems import problem
 from app.api.upload import MultipartFile
+from app.media.images import check_pixels
+from app.media.sniff import image_size
 
 router = APIRouter(tags=["annotation"])
 
@@ -57,9 +62,17 @@ class AnnotatorCreate(BaseModel):
 
 
 class PrelabelRequest(BaseModel):
-    model: str
+    model: str | None = Field(None, description="default: the dataset task's model (SUIM → segmentation, "
+                                                "saliency → saliency; see /v1/datasets/tasks `prelabel_defaults`)")
     threshold: float = Field(0.5, ge=0.0, le=1.0)
     class_value: int | None = Field(None, ge=0, le=255)
+
+
+class PrelabelAccept(PrelabelRequest):
+    classes: list[Annotated[int, Field(ge=0, le=255)]] | None = Field(None, max_length=256, description="accept only the proposal's pixels of these label values "
+                                                        "(default: the whole proposal)")
+    region: tuple[int, int, int, int] | None = Field(None, description="accept only inside this x, y, w, h box")
+    only_unlabelled: bool = Field(False, description="write only where the mask is background (0)")
 
 
 class PropagateRequest(BaseModel):
@@ -85,15 +98,22 @@ def _ann(svc):
 
 @contextmanager
 def _errors():
+    from app.annotation.interop import ArchiveTooLarge
     from app.annotation.masks import MaskError
     from app.annotation.service import NotFound
+    from app.media import MediaError
 
     try:
         yield
     except NotFound as exc:
         raise HTTPException(404, str(exc)) from None
     except FileNotFoundError as exc:
-        raise HTTPException(422, f"not found: {exc}") from None
+        name = Path(str(exc.filename)).name if exc.filename else str(exc)
+        raise HTTPException(422, f"not found: {name}") from None
+    except ArchiveTooLarge as exc:
+        raise HTTPException(413, str(exc)) from None
+    except MediaError as exc:
+        raise HTTPException(exc.status, str(exc)) from None
     except (MaskError, ValueError) as exc:
         raise HTTPException(422, str(exc)) from None
 
@@ -120,8 +140,15 @@ def _iso(t):
     return iso(t)
 
 
+def _public_source(source):
+    """The dataset's `source` without server paths (a folder or extracted upload shows its name only)."""
+    if not isinstance(source, dict):
+        return source
+    return {k: Path(v).name if k in ("path", "folder") and isinstance(v, str) else v for k, v in source.items()}
+
+
 def _dataset_out(ds, stats: dict | None = None) -> dict:
-    out = {"id": ds.id, "name": ds.name, "task": ds.task, "classes": ds.classes, "source": ds.source,
+    out = {"id": ds.id, "name": ds.name, "task": ds.task, "classes": ds.classes, "source": _public_source(ds.source),
            "created_at": _iso(ds.created_at)}
     if stats is not None:
         out["stats"] = stats
@@ -197,11 +224,12 @@ def list_datasets(svc: ServicesDep):
 
 @router.get("/v1/datasets/tasks", summary="Annotation tasks, their legends, image views and pre-label models")
 def tasks(svc: ServicesDep):
-    from app.annotation.assist import prelabel_models, views
+    from app.annotation.assist import prelabel_defaults, prelabel_models, views
     from app.annotation.labels import TASKS, task_classes
 
     return {"tasks": [{"id": t, "description": d, "classes": task_classes(t)} for t, d in TASKS.items()],
-            "views": views(_ann(svc)), "prelabel_models": prelabel_models(_ann(svc))}
+            "views": views(_ann(svc)), "prelabel_models": prelabel_models(_ann(svc)),
+            "prelabel_defaults": prelabel_defaults(_ann(svc))}
 
 
 @router.post("/v1/datasets", status_code=201, dependencies=[WriteGuard],
@@ -225,8 +253,11 @@ def create_dataset(body: DatasetCreate, svc: ServicesDep):
 
 
 @router.post("/v1/datasets/import", status_code=201, dependencies=[WriteGuard],
-             summary="Import a zip (multipart `file`; fields `format`, `name`, optional `task`)")
-async def import_dataset(request: Request, svc: ServicesDep):
+             summary="Import a zip (multipart `file`; fields `format`, `name`, optional `task`)",
+             openapi_extra=multipart_body({"file": "zip of the dataset"},
+                                          {"format": "suim | ufo120 | coco | png | manifest", "name": "dataset name",
+                                           "task": "annotation task (optional)"}))
+async def import_dataset(request: Request, svc: ServicesDep, heavy: HeavyDep):
     from app.annotation import interop
 
     ann = _ann(svc)
@@ -239,21 +270,21 @@ async def import_dataset(request: Request, svc: ServicesDep):
         fmt, name, task = mp.fields.get("format", ""), mp.fields.get("name", ""), mp.fields.get("task") or None
         if fmt not in interop.FORMATS:
             raise HTTPException(422, f"format must be one of {list(interop.FORMATS)}")
-        try:
-            with zipfile.ZipFile(tmp / "upload.zip") as zf:
-                root = (tmp / "x").resolve()
-                for m in zf.infolist():
-                    if not (root / m.filename).resolve().is_relative_to(root):
-                        raise HTTPException(422, f"zip member {m.filename!r} escapes the archive")
-                zf.extractall(root)
-        except zipfile.BadZipFile:
-            raise HTTPException(415, "upload is not a zip archive") from None
-        top = tmp / "x"
-        kids = [p for p in top.iterdir() if not p.name.startswith(("__MACOSX", "."))]
-        if len(kids) == 1 and kids[0].is_dir():
-            top = kids[0]
+        st = svc.settings
+
+        def work():
+            try:
+                top = interop.extract_zip(tmp / "upload.zip", tmp / "x", st.max_zip_members, st.max_zip_extract_bytes,
+                                          st.max_zip_ratio)
+            except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, EOFError) as exc:
+                raise HTTPException(415, f"upload is not a readable zip archive: {exc}") from None
+            kids = [p for p in top.iterdir() if not p.name.startswith(("__MACOSX", "."))]
+            if len(kids) == 1 and kids[0].is_dir():
+                top = kids[0]
+            return interop.import_dataset(ann, top, fmt, name or "imported", task)
+
         with _errors():
-            ds_id = await run_in_threadpool(interop.import_dataset, ann, top, fmt, name or "imported", task)
+            ds_id = await heavy.run(work)
         return _dataset_out(ann.dataset(ds_id), ann.stats(ds_id))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -281,21 +312,28 @@ def list_items(dataset_id: str, svc: ServicesDep, state: str | None = None):
 
 
 @router.post("/v1/datasets/{dataset_id}/items", status_code=201, dependencies=[WriteGuard],
-             summary="Add one image (multipart `file`)")
-async def add_item(dataset_id: str, request: Request, svc: ServicesDep):
+             summary="Add one image (multipart `file`)", openapi_extra=multipart_body({"file": "the image"}))
+async def add_item(dataset_id: str, request: Request, svc: ServicesDep, heavy: HeavyDep):
     from app.store.files import safe_filename
 
     ann = _ann(svc)
     mp = MultipartFile(request, "file", svc.settings.max_upload_bytes)
     tmp = Path(tempfile.mkdtemp(dir=svc.settings.data_dir / "tmp", prefix="ann-item-"))
     try:
-        buf = bytearray()
-        async for chunk in mp.chunks():
-            buf.extend(chunk)
+        with open(tmp / "upload", "wb") as fh:
+            async for chunk in mp.chunks():
+                fh.write(chunk)
         name = safe_filename(mp.filename, "image.png")
-        (tmp / name).write_bytes(bytes(buf))
+        (tmp / "upload").rename(tmp / name)
+
+        def work():
+            from app.annotation.interop import check_image_file
+
+            check_image_file(tmp / name)
+            return ann.add_item(dataset_id, tmp / name, Path(name).stem)
+
         with _errors():
-            row = await run_in_threadpool(ann.add_item, dataset_id, tmp / name, Path(name).stem)
+            row = await heavy.run(work)
         return _item_out(row)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -389,11 +427,11 @@ def add_comment(item_id: str, body: CommentCreate, request: Request, svc: Servic
 
 @router.get("/v1/items/{item_id}/image", summary="The item's image: raw or through an enhancement model (?view=)",
             responses={200: {"content": {"image/jpeg": {}, "image/png": {}}}})
-def item_image(item_id: str, svc: ServicesDep, view: str = "raw"):
+async def item_image(item_id: str, svc: ServicesDep, heavy: HeavyDep, view: str = "raw"):
     from app.annotation.assist import view_image
 
     with _errors():
-        data, mt = view_image(_ann(svc), item_id, view)
+        data, mt = await heavy.run(view_image, _ann(svc), item_id, view)
     return Response(data, media_type=mt, headers={"Cache-Control": "private, max-age=3600"})
 
 
@@ -424,8 +462,12 @@ def get_version(item_id: str, version: str, svc: ServicesDep):
 @router.put("/v1/items/{item_id}/annotations", dependencies=[WriteGuard],
             summary="Save a new version (If-Match required). Body: image/png (full mask) or JSON "
                     "{png} | {rect, rle} | {rect, png} | {patches: [...]} deltas on the If-Match version",
-            responses={409: {"description": "the item moved on; the body names the current version"}})
-async def put_annotation(item_id: str, request: Request, svc: ServicesDep, tool: str = Query("", max_length=255)):
+            responses={409: {"description": "the item moved on; the body names the current version"}},
+            openapi_extra=raw_body({"image/png": {"schema": {"type": "string", "format": "binary"}},
+                                    "application/json": {"schema": {"type": "object"}}},
+                                   "the full mask as PNG, or a JSON delta on the If-Match version"))
+async def put_annotation(item_id: str, request: Request, svc: ServicesDep, heavy: HeavyDep,
+                         tool: str = Query("", max_length=255)):
     from app.annotation.masks import decode_payload, decode_png
     from app.annotation.service import Conflict
 
@@ -441,6 +483,9 @@ async def put_annotation(item_id: str, request: Request, svc: ServicesDep, tool:
         if expected != it.head_version:
             raise Conflict(item_id, expected, it.head_version, ann._author(item_id, it.head_version))
         if ctype == "image/png":
+            size = image_size(body)
+            if size is not None:
+                check_pixels(*size, what="mask")
             mask = decode_png(body)
         elif ctype in ("application/json", ""):
             try:
@@ -465,7 +510,7 @@ async def put_annotation(item_id: str, request: Request, svc: ServicesDep, tool:
 
     try:
         with _errors():
-            res = await run_in_threadpool(work)
+            res = await heavy.run(work)
     except Conflict as exc:
         url = f"/v1/items/{item_id}/annotations/{exc.current}"
         return _conflict(exc, url)
@@ -476,34 +521,64 @@ async def put_annotation(item_id: str, request: Request, svc: ServicesDep, tool:
 @router.get("/v1/items/{item_id}/superpixels",
             summary="SLIC superpixels as a PNG whose RGB holds the 24-bit label (R = low byte)",
             responses={200: {"content": {"image/png": {}}}})
-def item_superpixels(item_id: str, svc: ServicesDep, n: int = Query(600, ge=16, le=20000),
-                     compactness: float = Query(10.0, gt=0, le=100), view: str = "raw"):
+async def item_superpixels(item_id: str, svc: ServicesDep, heavy: HeavyDep, n: int = Query(600, ge=16, le=20000),
+                           compactness: float = Query(10.0, gt=0, le=100), view: str = "raw"):
     from app.annotation.assist import superpixels
 
     with _errors():
-        return _png(superpixels(_ann(svc), item_id, n, compactness, view))
+        return _png(await heavy.run(superpixels, _ann(svc), item_id, n, compactness, view))
 
 
-@router.post("/v1/items/{item_id}/prelabel", summary="A model's proposal as a PNG mask (not saved)",
-             responses={200: {"content": {"image/png": {}}}})
-def item_prelabel(item_id: str, body: PrelabelRequest, svc: ServicesDep):
-    from app.annotation.assist import prelabel
+@router.post("/v1/items/{item_id}/prelabel",
+             summary="A model's proposal as a PNG mask: a proposal layer, never saved (accept it with .../accept)",
+             responses={200: {"content": {"image/png": {}}}}, dependencies=[WriteGuard])
+async def item_prelabel(item_id: str, body: PrelabelRequest, svc: ServicesDep, heavy: HeavyDep):
+    from app.annotation.assist import default_prelabel_model, prelabel
     from app.annotation.masks import encode_png
 
+    ann = _ann(svc)
+
+    def work():
+        model = body.model or default_prelabel_model(ann, ann.dataset(ann.item(item_id).dataset_id).task)
+        m = prelabel(ann, item_id, model, body.threshold, body.class_value)
+        values, counts = np.unique(m, return_counts=True)
+        return model, encode_png(m), {int(v): int(c) for v, c in zip(values, counts)}
+
     with _errors():
-        m = prelabel(_ann(svc), item_id, body.model, body.threshold, body.class_value)
-    return _png(encode_png(m), {"X-Model": body.model})
+        model, data, pixels = await heavy.run(work)
+    return _png(data, {"X-Model": model or "", "X-Saved": "false", "X-Proposal-Pixels": json.dumps(pixels)})
 
 
-@router.post("/v1/items/{item_id}/propagate",
+@router.post("/v1/items/{item_id}/prelabel/accept", dependencies=[WriteGuard],
+             summary="Accept a pre-label (all, or per class / region): exactly one new version (If-Match required)")
+async def item_prelabel_accept(item_id: str, body: PrelabelAccept, request: Request, svc: ServicesDep,
+                               heavy: HeavyDep):
+    from app.annotation.assist import accept_prelabel
+    from app.annotation.service import Conflict
+
+    ann = _ann(svc)
+    with _errors():
+        expected = _parse_if_match(request.headers.get("if-match"), ann.item(item_id).head_version)
+        try:
+            res = await heavy.run(accept_prelabel, ann, item_id, expected, body.model, body.threshold,
+                                  body.class_value, body.classes, body.region, body.only_unlabelled,
+                                  _author(request, ann))
+        except Conflict as exc:
+            return _conflict(exc, f"/v1/items/{item_id}/annotations/{exc.current}")
+    out = {"item": _item_out(res.item), "version": _version_out(res.version)}
+    return Response(json.dumps(out), media_type="application/json", headers={"ETag": _etag(res.version.number)})
+
+
+@router.post("/v1/items/{item_id}/propagate", dependencies=[WriteGuard],
              summary="Warp the head mask onto the next frame (Farneback flow); PNG, or saved with save=true")
-def item_propagate(item_id: str, body: PropagateRequest, request: Request, svc: ServicesDep):
+async def item_propagate(item_id: str, body: PropagateRequest, request: Request, svc: ServicesDep, heavy: HeavyDep):
     from app.annotation.assist import propagate
     from app.annotation.masks import encode_png
     from app.annotation.service import Conflict
 
     ann = _ann(svc)
-    with _errors():
+
+    def work():
         target, m = propagate(ann, item_id, body.to_item)
         if not body.save:
             return _png(encode_png(m), {"X-Target-Item": target})
@@ -512,4 +587,7 @@ def item_propagate(item_id: str, body: PropagateRequest, request: Request, svc: 
                                 f"propagate:{item_id}")
         except Conflict as exc:
             raise HTTPException(409, str(exc)) from None
-    return {"item": _item_out(res.item), "version": _version_out(res.version)}
+        return {"item": _item_out(res.item), "version": _version_out(res.version)}
+
+    with _errors():
+        return await heavy.run(work)

@@ -21,13 +21,14 @@ from collections import OrderedDict
 from typing import Any, Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request
-from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, Field
 
 from app.api.deps import ServicesDep, WriteGuard
+from app.api.heavy import HeavyDep
+from app.api.input_images import decode_for_detection
+from app.api.openapi_bodies import multipart_body
 from app.api.upload import read_file_field
 from app.inference.base import ParamError
-from app.media import decode_image
 
 router = APIRouter(prefix="/v1/follow", tags=["follow"])
 MAX_SESSIONS = 16
@@ -85,6 +86,16 @@ def _json(raw: str | None, what: str) -> dict:
     return parse_params(raw, what)
 
 
+def _float(raw, what: str) -> float:
+    try:
+        v = float(raw)
+    except (TypeError, ValueError):
+        raise ParamError(f"{what} must be a number, got {raw!r}") from None
+    if v != v or v in (float("inf"), float("-inf")):
+        raise ParamError(f"{what} must be finite")
+    return v
+
+
 def _controller(params: dict[str, Any], state: dict[str, Any] | None):
     from app.systems.diver_following.servo import ServoConfig, ServoController, load_controller_state
 
@@ -103,10 +114,12 @@ def _command(ctrl, target: dict | None, width: int, height: int, ts: float | Non
 
 
 @router.post("/detect", summary="Diver / robot boxes of one uploaded image (multipart `file`)",
-             response_model=DetectPublic, dependencies=[WriteGuard])
+             response_model=DetectPublic, dependencies=[WriteGuard],
+             openapi_extra=multipart_body({"file": "the image"}))
 async def detect(
     request: Request,
     svc: ServicesDep,
+    heavy: HeavyDep,
     mode: Literal["single", "multi"] = Query("single"),
     score_threshold: float = Query(0.5, ge=0, le=1),
 ) -> DetectPublic:
@@ -115,15 +128,20 @@ async def detect(
     except RuntimeError as exc:
         raise HTTPException(503, str(exc)) from None
     data, _, _ = await read_file_field(request, "file", svc.settings.max_upload_bytes)
-    image = decode_image(data)
+
+    def work():
+        image = decode_for_detection(data, "diver detection")
+        return image.shape, model.predict(image, mode=mode, score_threshold=score_threshold)
+
     try:
-        out = await run_in_threadpool(model.predict, image, mode=mode, score_threshold=score_threshold)
+        shape, out = await heavy.run(work)
     except RuntimeError as exc:
         raise HTTPException(503, str(exc)) from None
-    return DetectPublic(width=image.shape[1], height=image.shape[0], boxes=out["boxes"])
+    return DetectPublic(width=shape[1], height=shape[0], boxes=out["boxes"])
 
 
-@router.post("/command", summary="Servo command for a given target box (stateless)", response_model=CommandPublic)
+@router.post("/command", summary="Servo command for a given target box (stateless)", response_model=CommandPublic,
+             dependencies=[WriteGuard])
 def command(body: CommandRequest) -> CommandPublic:
     ctrl = _controller(body.params, body.controller)
     target = body.target.model_dump() if body.target else None
@@ -131,10 +149,14 @@ def command(body: CommandRequest) -> CommandPublic:
 
 
 @router.post("/step", summary="DDD on one image → target → servo command (multipart `file`)",
-             response_model=CommandPublic, dependencies=[WriteGuard])
+             response_model=CommandPublic, dependencies=[WriteGuard],
+             openapi_extra=multipart_body({"file": "the image"},
+                                          {"controller": "JSON `controller` of the previous reply",
+                                           "params": "JSON servo params", "timestamp": "seconds"}))
 async def step(
     request: Request,
     svc: ServicesDep,
+    heavy: HeavyDep,
     controller: str | None = Query(None, description="JSON `controller` of the previous reply"),
     params: str | None = Query(None, description="JSON servo params"),
     timestamp: float | None = Query(None),
@@ -148,17 +170,21 @@ async def step(
     controller = controller or fields.get("controller")
     params = params or fields.get("params")
     if timestamp is None and fields.get("timestamp"):
-        timestamp = float(fields["timestamp"])
-    image = decode_image(data)
+        timestamp = _float(fields["timestamp"], "timestamp")
     ctrl = _controller(_json(params, "params"), _json(controller, "controller") or None)
+
+    def work():
+        image = decode_for_detection(data, "diver detection")
+        return image.shape, model.predict(image, mode=mode)["boxes"]
+
     try:
-        boxes = (await run_in_threadpool(model.predict, image, mode=mode))["boxes"]
+        shape, boxes = await heavy.run(work)
     except RuntimeError as exc:
         raise HTTPException(503, str(exc)) from None
     from app.systems.diver_following.servo import pick_target
 
     target = pick_target(boxes, ctrl.cfg.label)
-    out = _command(ctrl, target, image.shape[1], image.shape[0], timestamp)
+    out = _command(ctrl, target, shape[1], shape[0], timestamp)
     return CommandPublic(**out, boxes=boxes)
 
 
@@ -189,8 +215,9 @@ def create_session(body: SessionCreate, svc: ServicesDep) -> SessionPublic:
     return SessionPublic(id=sid, detector=body.detector)
 
 
-@router.post("/sessions/{sid}/step", summary="Next frame of a session (multipart `file`)", dependencies=[WriteGuard])
-async def session_step(sid: str, request: Request, svc: ServicesDep,
+@router.post("/sessions/{sid}/step", summary="Next frame of a session (multipart `file`)", dependencies=[WriteGuard],
+             openapi_extra=multipart_body({"file": "the frame"}, {"timestamp": "frame time (s)"}))
+async def session_step(sid: str, request: Request, svc: ServicesDep, heavy: HeavyDep,
                        timestamp: float | None = Query(None, description="frame time (s); default = arrival time"),
                        fps: float | None = Query(None, gt=0, description="footage frame rate")) -> dict[str, Any]:
     from app.frames import Frame
@@ -203,17 +230,18 @@ async def session_step(sid: str, request: Request, svc: ServicesDep,
     if sess is None:
         raise HTTPException(404, f"no follow session {sid!r}")
     data, _, fields = await read_file_field(request, "file", svc.settings.max_upload_bytes)
-    image = decode_image(data)
-    ts = timestamp if timestamp is not None else float(fields.get("timestamp") or (time.monotonic() - sess["t0"]))
+    ts = timestamp if timestamp is not None else \
+        _float(fields.get("timestamp") or (time.monotonic() - sess["t0"]), "timestamp")
 
     def run():
+        image = decode_for_detection(data, "diver detection")
         with sess["lock"]:
             frame = Frame(image, index=sess["n"], timestamp=ts, source_id=sid, fps=float(fps or 0.0))
             sess["n"] += 1
             return sess["run"].process(frame)
 
     try:
-        res = await run_in_threadpool(run)
+        res = await heavy.run(run)
     except RuntimeError as exc:
         raise HTTPException(503, str(exc)) from None
     return {"frame_index": res.index, "timestamp": res.timestamp, "outputs": jsonable(res.outputs),

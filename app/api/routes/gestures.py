@@ -9,13 +9,14 @@ from __future__ import annotations
 from typing import Any, Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request
-from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, Field
 
 from app.api.deps import ServicesDep, WriteGuard
+from app.api.heavy import HeavyDep
+from app.api.input_images import decode_for_detection
+from app.api.openapi_bodies import multipart_body
 from app.api.upload import read_file_field
 from app.inference.base import ParamError
-from app.media import decode_image
 
 router = APIRouter(prefix="/v1/gestures", tags=["gestures"])
 
@@ -43,23 +44,29 @@ class RecognizePublic(BaseModel):
     hands: list[dict[str, Any]]
 
 
-@router.post("/decode", summary="Decode a gesture-token sequence into instructions", response_model=DecodePublic)
-def decode(body: DecodeRequest) -> DecodePublic:
+@router.post("/decode", summary="Decode a gesture-token sequence into instructions", response_model=DecodePublic,
+             dependencies=[WriteGuard])
+async def decode(body: DecodeRequest, heavy: HeavyDep) -> DecodePublic:
     from app.systems.gestures.instructions import InstructionSetError
     from app.systems.gestures.service import TokenInputError, decode_pairs, parse_token_frames
 
-    try:
-        pairs, times = parse_token_frames({"frames": body.frames, "fps": body.fps})
-        return DecodePublic(**decode_pairs(pairs, times, body.consecutive, menu=body.menu))
-    except (TokenInputError, InstructionSetError) as exc:
-        raise ParamError(str(exc)) from None
+    def work():
+        try:
+            pairs, times = parse_token_frames({"frames": body.frames, "fps": body.fps})
+            return DecodePublic(**decode_pairs(pairs, times, body.consecutive, menu=body.menu))
+        except (TokenInputError, InstructionSetError) as exc:
+            raise ParamError(str(exc)) from None
+
+    return await heavy.run(work)
 
 
 @router.post("/recognize", summary="Gesture tokens of the hands in one uploaded image (multipart `file`)",
-             response_model=RecognizePublic, dependencies=[WriteGuard])
+             response_model=RecognizePublic, dependencies=[WriteGuard],
+             openapi_extra=multipart_body({"file": "the image"}, {"params": "JSON model parameters"}))
 async def recognize(
     request: Request,
     svc: ServicesDep,
+    heavy: HeavyDep,
     model: Literal["robochatgest", "robochatgest-classical"] = Query("robochatgest"),
     params: str | None = Query(None, description='JSON object of model parameters, e.g. {"pairing": "diver"}'),
 ) -> RecognizePublic:
@@ -73,9 +80,13 @@ async def recognize(
     data, _, fields = await read_file_field(request, "file", svc.settings.max_upload_bytes)
     if "params" in fields and not params:
         p = _params(fields["params"])
-    image = decode_image(data)
-    out = (await run_in_threadpool(predictor.predict, image, **p))["tokens"]
-    return RecognizePublic(model=model, width=image.shape[1], height=image.shape[0], **out)
+
+    def work():
+        image = decode_for_detection(data, "hand detection")
+        return image.shape, predictor.predict(image, **p)["tokens"]
+
+    shape, out = await heavy.run(work)
+    return RecognizePublic(model=model, width=shape[1], height=shape[0], **out)
 
 
 def _params(raw: str | None) -> dict:

@@ -11,7 +11,7 @@ router = APIRouter(prefix="/v1", tags=["health"])
 
 
 @router.get("/health", summary="Liveness: the process answers")
-def health() -> dict:
+async def health() -> dict:  # on the event loop itself: answers even when every worker thread is busy
     return {"status": "ok", "version": __version__}
 
 

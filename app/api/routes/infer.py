@@ -7,6 +7,8 @@ from typing import Literal
 from fastapi import APIRouter, HTTPException, Query, Request, Response
 
 from app.api.deps import ServicesDep, WriteGuard
+from app.api.heavy import HeavyDep
+from app.api.openapi_bodies import multipart_body
 from app.api.schemas import InferResult
 from app.api.upload import read_file_field
 from app.frames import Frame
@@ -51,11 +53,15 @@ def parse_params(raw: str | None, what: str = "params") -> dict:
     response_model=InferResult,
     dependencies=[WriteGuard],
     responses={200: {"content": {"image/png": {}, "image/jpeg": {}}}},
+    openapi_extra=multipart_body({"file": "the image (JPEG, PNG, BMP, TIFF or WebP)"},
+                                 {"params": "JSON object of parameters (when not in the query)",
+                                  "roi": "x,y,w,h (when not in the query)"}),
 )
 async def infer(
     model_or_pipeline: str,
     request: Request,
     svc: ServicesDep,
+    heavy: HeavyDep,
     output: str | None = Query(None, description="return only this image output"),
     format: Literal["png", "jpeg", "json"] = Query("json", description="png/jpeg with `output`"),
     params: str | None = Query(None, description='JSON object of parameters, e.g. {"clip_limit": 3}'),
@@ -66,8 +72,17 @@ async def infer(
     data, filename, fields = await read_file_field(request, "file", svc.settings.max_upload_bytes)
     if "params" in fields and not params:
         run = svc.pipelines.build(model_or_pipeline, parse_params(fields["params"]))
+    if output is None and format != "json":
+        raise HTTPException(422, "format=png/jpeg needs ?output=<image output name>")
+    return await heavy.run(_infer, run, data, filename, roi or fields.get("roi"), model_or_pipeline, output,
+                           format, images)
+
+
+def _infer(run, data: bytes, filename: str | None, roi: str | None, model: str, output: str | None,
+           format: str, images: bool):  # noqa: A002
+    """Decode → (crop) → run → encode; on a heavy worker."""
     image = decode_image(data)
-    box = parse_roi(roi or fields.get("roi"), image.shape[1], image.shape[0])
+    box = parse_roi(roi, image.shape[1], image.shape[0])
     if box:
         x, y, w, h = box
         image = image[y : y + h, x : x + w].copy()
@@ -86,13 +101,11 @@ async def infer(
                 "X-Timings-Ms": json.dumps({k: round(v, 2) for k, v in res.timings_ms.items()}),
                 "X-Roi": ",".join(map(str, box)) if box else ""})
         return {output: json_out[output]}
-    if format != "json":
-        raise HTTPException(422, "format=png/jpeg needs ?output=<image output name>")
     encoded = {}
     if images:
         for name, img in imgs.items():
             encoded[name] = "data:image/png;base64," + base64.b64encode(encode(img, res.specs[name].kind)).decode()
     if box:
         json_out["roi"] = list(box)
-    return InferResult(model=model_or_pipeline, width=image.shape[1], height=image.shape[0], outputs=json_out,
+    return InferResult(model=model, width=image.shape[1], height=image.shape[0], outputs=json_out,
                        images=encoded, timings_ms=res.timings_ms, total_ms=res.total_ms)

@@ -6,9 +6,13 @@ from fastapi import APIRouter, HTTPException, Query, Request, Response
 from sqlalchemy import func, select
 
 from app.api.deps import ServicesDep, WriteGuard
+from app.api.heavy import HeavyDep
+from app.api.ingest import ingest_upload
+from app.api.openapi_bodies import multipart_body
 from app.api.schemas import MediaList, MediaPublic
 from app.api.upload import MultipartFile
 from app.media import encode_jpeg, encode_png, open_media
+from app.media.images import check_pixels
 from app.store.db import JobRow
 
 router = APIRouter(prefix="/v1/media", tags=["media"])
@@ -22,11 +26,11 @@ def _get(svc, media_id: str):
 
 
 @router.post("", status_code=201, response_model=MediaPublic, dependencies=[WriteGuard],
-             summary="Upload a video, image or zip of images (multipart field `file`), streamed to disk")
-async def upload(request: Request, svc: ServicesDep):
+             summary="Upload a video, image or zip of images (multipart field `file`), streamed to disk",
+             openapi_extra=multipart_body({"file": "video (MP4/MOV, MKV, AVI), image or zip of images"}))
+async def upload(request: Request, svc: ServicesDep, heavy: HeavyDep):
     mp = MultipartFile(request, "file", svc.settings.max_upload_bytes)
-    row = await svc.media.ingest_stream(mp.chunks(), lambda: mp.filename)
-    return row
+    return await ingest_upload(svc.media, heavy, mp.chunks(), lambda: mp.filename)
 
 
 @router.get("", response_model=MediaList, summary="All media, newest first")
@@ -56,25 +60,41 @@ def _frame_response(img, fmt: str, index: int, ts: float) -> Response:
     return Response(body, media_type=f"image/{fmt}", headers={"X-Frame-Index": str(index), "X-Timestamp": f"{ts:.6f}"})
 
 
+def _check_size(row) -> None:
+    """413 before decoding when the stored media's frames are above the pixel limit."""
+    check_pixels(row.width, row.height, "frame")
+
+
 @router.get("/{media_id}/frames/{n}", summary="Frame n (0-based), frame-accurate",
             responses={200: {"content": {"image/jpeg": {}, "image/png": {}}}})
-def get_frame(media_id: str, n: int, svc: ServicesDep, format: Literal["jpeg", "png"] = Query("jpeg")):
+async def get_frame(media_id: str, n: int, svc: ServicesDep, heavy: HeavyDep,
+                    format: Literal["jpeg", "png"] = Query("jpeg")):
     row = _get(svc, media_id)
     if n < 0 or n >= row.frame_count:
         raise HTTPException(422, f"frame index {n} out of range [0, {row.frame_count - 1}]")
-    with open_media(row.path) as src:
-        return _frame_response(src.read(n), format, n, src.timestamp(n))
+    _check_size(row)
+
+    def work():
+        with open_media(row.path) as src:
+            return _frame_response(src.read(n), format, n, src.timestamp(n))
+
+    return await heavy.run(work)
 
 
 @router.get("/{media_id}/frame", summary="The frame shown at time t (seconds)",
             responses={200: {"content": {"image/jpeg": {}, "image/png": {}}}})
-def get_frame_at(media_id: str, svc: ServicesDep, t: float = Query(..., ge=0),
-                 format: Literal["jpeg", "png"] = Query("jpeg")):
+async def get_frame_at(media_id: str, svc: ServicesDep, heavy: HeavyDep, t: float = Query(..., ge=0),
+                       format: Literal["jpeg", "png"] = Query("jpeg")):
     row = _get(svc, media_id)
-    with open_media(row.path) as src:
-        img = src.read_at(t)
-        idx = _index_at(src, t)
-        return _frame_response(img, format, idx, src.timestamp(idx))
+    _check_size(row)
+
+    def work():
+        with open_media(row.path) as src:
+            img = src.read_at(t)
+            idx = _index_at(src, t)
+            return _frame_response(img, format, idx, src.timestamp(idx))
+
+    return await heavy.run(work)
 
 
 def _index_at(src, t: float) -> int:

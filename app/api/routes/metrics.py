@@ -10,7 +10,10 @@ import importlib
 
 from fastapi import APIRouter, HTTPException, Request
 
-from app.api.deps import ServicesDep
+from app.api.deps import ServicesDep, WriteGuard
+from app.api.heavy import HeavyDep
+from app.api.openapi_bodies import multipart_body
+from app.api.upload import read_form
 from app.api.schemas import MetricResult
 from app.media import decode_image
 
@@ -81,25 +84,33 @@ def list_metrics() -> dict:
     return {k: [f for f in v[:2] if f] for k, v in METRICS.items()}
 
 
-@router.post("/{name}", response_model=MetricResult, summary="Compute a metric on uploaded images")
-async def compute(name: str, request: Request, svc: ServicesDep):
+@router.post("/{name}", response_model=MetricResult, summary="Compute a metric on uploaded images",
+             dependencies=[WriteGuard],
+             openapi_extra=multipart_body({"pred": "prediction / processed image (full-reference, saliency, suim)",
+                                           "ref": "reference image (psnr, ssim, paired)",
+                                           "gt": "ground-truth mask (saliency, suim)",
+                                           "file": "the image (uiqm, uicm, uism, uiconm)"}, required=()))
+async def compute(name: str, request: Request, svc: ServicesDep, heavy: HeavyDep):
     if name not in METRICS:
         raise HTTPException(404, f"unknown metric {name!r}; available: {', '.join(METRICS)}")
     a, b, fn = METRICS[name]
-    length = request.headers.get("content-length")
-    if length and length.isdigit() and int(length) > svc.settings.max_upload_bytes:
-        from app.store.files import UploadTooLarge
+    form = await read_form(request, svc.settings.max_upload_bytes, svc.settings.data_dir / "tmp", max_files=4,
+                           max_fields=8)
+    try:
+        blobs = []
+        for field in (a, b):
+            if field is None:
+                continue
+            up = form.get(field)
+            if up is None or isinstance(up, str):
+                raise HTTPException(422, f"metric {name!r} needs multipart file field {field!r}")
+            blobs.append(await up.read())
+    finally:
+        await form.close()
 
-        raise UploadTooLarge(svc.settings.max_upload_bytes)
-    form = await request.form()
-    imgs = []
-    for field in (a, b):
-        if field is None:
-            continue
-        up = form.get(field)
-        if up is None or isinstance(up, str):
-            raise HTTPException(422, f"metric {name!r} needs multipart file field {field!r}")
-        imgs.append(decode_image(await up.read()))
-    from app.pipeline.outputs import jsonable
+    def work():
+        from app.pipeline.outputs import jsonable
 
-    return MetricResult(metric=name, values=jsonable(fn(*imgs)))
+        return jsonable(fn(*[decode_image(x) for x in blobs]))
+
+    return MetricResult(metric=name, values=await heavy.run(work))

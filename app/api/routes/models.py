@@ -10,13 +10,10 @@ router = APIRouter(prefix="/v1", tags=["models"])
 
 
 def _card(svc, card) -> dict:
-    d = card.model_dump(mode="json")
-    d["loaded"] = svc.registry.is_loaded(card.id)
-    d["runtime"] = None
-    if d["loaded"] and card.kind == "onnx":
-        runtime = getattr(svc.registry.get(card.id), "runtime", None)
-        d["runtime"] = runtime() if callable(runtime) else None
-    return d
+    """The card + `loaded`, `runtime` (null until loaded) and `precision` {card, served, same}."""
+    from app.inference.served import card_out
+
+    return card_out(svc.registry, card)
 
 
 @router.get("/models", summary="Cards of every registered model (learned and classical)")

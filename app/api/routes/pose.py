@@ -21,10 +21,12 @@ from typing import Any
 
 import numpy as np
 from fastapi import APIRouter, HTTPException, Request
-from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel
 
 from app.api.deps import ServicesDep, WriteGuard
+from app.api.heavy import HeavyDep
+from app.api.openapi_bodies import multipart_body
+from app.api.upload import read_form
 from app.inference.base import ParamError
 from app.media import decode_image
 
@@ -67,21 +69,24 @@ def _json_field(form, name: str, required: bool = False) -> Any:
         raise ParamError(f"form field {name!r} is not valid JSON: {exc}") from None
 
 
-async def _images(form, name: str, required: bool = True) -> list[np.ndarray]:
+async def _blobs(form, name: str, required: bool = True) -> list[bytes]:
     files = [f for f in form.getlist(name) if not isinstance(f, str)]
     if not files and required:
         raise ParamError(f"missing image file field {name!r}")
-    return [decode_image(await f.read()) for f in files]
+    return [await f.read() for f in files]
 
 
-async def _form(request: Request, svc):
-    length = request.headers.get("content-length")
-    if length and length.isdigit() and int(length) > svc.settings.max_upload_bytes:
-        raise HTTPException(413, f"upload larger than {svc.settings.max_upload_bytes} bytes")
-    ctype = request.headers.get("content-type", "")
-    if not ctype.startswith("multipart/form-data"):
-        raise HTTPException(415, "expected multipart/form-data")
-    return await request.form(max_files=MAX_FILES, max_fields=64)
+async def _form(request: Request, svc) -> dict[str, Any]:
+    """The form's JSON fields and file bytes (files spooled under the data dir while parsing)."""
+    form = await read_form(request, svc.settings.max_upload_bytes, svc.settings.data_dir / "tmp",
+                           max_files=MAX_FILES, max_fields=64)
+    try:
+        out: dict[str, Any] = {k: _json_field(form, k) for k in ("calibration", "keypoints", "params", "K")}
+        for k in ("leader_left", "leader_right", "leader_depth", "follower", "images"):
+            out[k] = await _blobs(form, k, required=False)
+        return out
+    finally:
+        await form.close()
 
 
 def _detector():
@@ -126,17 +131,33 @@ def _kp_list(value: Any, what: str) -> np.ndarray:
 
 
 @router.post("/relative", summary="Follower poses relative to a stereo (or RGB-D) leader from body-pose key-points",
-             response_model=RelativePosePublic, dependencies=[WriteGuard])
-async def relative(request: Request, svc: ServicesDep) -> RelativePosePublic:
+             response_model=RelativePosePublic, dependencies=[WriteGuard],
+             openapi_extra=multipart_body(
+                 {"leader_left": "leader's left image", "leader_right": "leader's right image (stereo)",
+                  "leader_depth": "16-bit depth PNG (RGB-D)", "follower": "one or more follower images"},
+                 {"calibration": "JSON calibration", "keypoints": "JSON key-points", "params": "JSON params"},
+                 required=("leader_left", "follower"), many=("follower",)))
+async def relative(request: Request, svc: ServicesDep, heavy: HeavyDep) -> RelativePosePublic:
+    form = await _form(request, svc)
+    return await heavy.run(_relative, form)
+
+
+def _relative(form: dict[str, Any]) -> RelativePosePublic:
+    """Decode, detect (when key-points are missing) and estimate; on a heavy worker."""
     from app.systems.relative_pose.pipeline import (CalibrationError, NoPersonError, RelativePoseEstimator,
                                                     StereoCalibration)
 
-    form = await _form(request, svc)
-    cal_raw = _json_field(form, "calibration", required=True)
-    left = await _images(form, "leader_left")
-    right = await _images(form, "leader_right", required=False)
-    depth_files = [f for f in form.getlist("leader_depth") if not isinstance(f, str)]
-    followers = await _images(form, "follower")
+    cal_raw = form["calibration"]
+    if cal_raw is None:
+        raise ParamError("missing form field 'calibration' (JSON)")
+    if not form["leader_left"]:
+        raise ParamError("missing image file field 'leader_left'")
+    if not form["follower"]:
+        raise ParamError("missing image file field 'follower'")
+    left = [decode_image(b) for b in form["leader_left"]]
+    right = [decode_image(b) for b in form["leader_right"]]
+    depth_files = form["leader_depth"]
+    followers = [decode_image(b) for b in form["follower"]]
     if not right and not depth_files:
         raise ParamError("give 'leader_right' (stereo) or 'leader_depth' (RGB-D)")
     try:
@@ -147,16 +168,22 @@ async def relative(request: Request, svc: ServicesDep) -> RelativePosePublic:
     if depth_files and not right:
         import cv2
 
-        buf = np.frombuffer(await depth_files[0].read(), np.uint8)
-        depth = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+        from app.media.images import check_pixels
+        from app.media.sniff import image_size
+
+        size = image_size(depth_files[0])
+        if size is None:
+            raise ParamError("leader_depth must be a single-channel (16-bit) PNG")
+        check_pixels(*size, what="leader_depth")
+        depth = cv2.imdecode(np.frombuffer(depth_files[0], np.uint8), cv2.IMREAD_UNCHANGED)
         if depth is None or depth.ndim != 2:
             raise ParamError("leader_depth must be a single-channel (16-bit) PNG")
-        if "depth_scale" not in (cal_raw or {}):
+        if "depth_scale" not in (cal_raw if isinstance(cal_raw, dict) else {}):
             cal.depth_scale = 0.001 if depth.dtype == np.uint16 else 1.0
     shapes = {im.shape[:2] for im in left + right}
     if len(shapes) > 1:
         raise ParamError("leader_left and leader_right must have the same size")
-    kp_raw = _json_field(form, "keypoints")
+    kp_raw = form["keypoints"]
     kps = None
     if kp_raw is not None:
         if not isinstance(kp_raw, dict):
@@ -176,26 +203,37 @@ async def relative(request: Request, svc: ServicesDep) -> RelativePosePublic:
         if right:
             kps.setdefault("leader_right", det(right[0]))
         kps.setdefault("followers", [det(f) for f in followers])
-    p = _params(_json_field(form, "params"))
+    p = _params(form["params"])
     est = RelativePoseEstimator(det, **p)
     try:
-        res = await run_in_threadpool(est.estimate, left[0], cal, followers, right[0] if right else None, depth, kps)
+        res = est.estimate(left[0], cal, followers, right[0] if right else None, depth, kps)
     except (NoPersonError, CalibrationError) as exc:
         raise ParamError(str(exc)) from None
     return RelativePosePublic(**res.as_dict(), detector="caller key-points" if det is None else "body-pose-18 (BlazePose)")
 
 
 @router.post("/sfm", summary="Structure from motion from body-pose key-points of an image set",
-             response_model=SfMPublic, dependencies=[WriteGuard])
-async def sfm(request: Request, svc: ServicesDep) -> SfMPublic:
+             response_model=SfMPublic, dependencies=[WriteGuard],
+             openapi_extra=multipart_body({"images": "two or more images"},
+                                          {"K": "JSON intrinsics", "keypoints": "JSON key-points per image"},
+                                          many=("images",)))
+async def sfm(request: Request, svc: ServicesDep, heavy: HeavyDep) -> SfMPublic:
+    form = await _form(request, svc)
+    return await heavy.run(_sfm, form)
+
+
+def _sfm(form: dict[str, Any]) -> SfMPublic:
     from app.systems.relative_pose.pipeline import CalibrationError, NoPersonError, sfm_from_images
 
-    form = await _form(request, svc)
-    K = _json_field(form, "K", required=True)
-    images = await _images(form, "images")
+    K = form["K"]
+    if K is None:
+        raise ParamError("missing form field 'K' (JSON)")
+    if not form["images"]:
+        raise ParamError("missing image file field 'images'")
+    images = [decode_image(b) for b in form["images"]]
     if len(images) < 2:
         raise ParamError(f"SfM needs at least 2 'images', got {len(images)}")
-    kp_raw = _json_field(form, "keypoints")
+    kp_raw = form["keypoints"]
     kps = None
     if kp_raw is not None:
         if not isinstance(kp_raw, list) or len(kp_raw) != len(images):
@@ -203,7 +241,7 @@ async def sfm(request: Request, svc: ServicesDep) -> SfMPublic:
         kps = [_kp_list(v, f"[{i}]") for i, v in enumerate(kp_raw)]
     det = None if kps is not None else _detector()
     try:
-        out = await run_in_threadpool(sfm_from_images, images, K, det, kps)
+        out = sfm_from_images(images, K, det, kps)
     except (NoPersonError, CalibrationError, ValueError) as exc:
         raise ParamError(str(exc)) from None
     return SfMPublic(**out)

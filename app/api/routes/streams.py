@@ -23,7 +23,8 @@ BOUNDARY = "seascopeframe"
 class StreamCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    url: str = Field(description="rtsp://…, udp://@:5600, rtp://…, http(s)://… (MJPEG), /dev/video0 or a file path")
+    url: str = Field(description="rtsp://…, udp://@:5600, rtp://…, http(s)://… (MJPEG), /dev/video0, a camera index "
+                     "or an absolute file path under the data dir or SEASCOPE_MEDIA_ROOTS (anything else: 422)")
     pipeline: str = Field(description="model or pipeline id applied to every processed frame")
     params: dict[str, Any] = Field(default_factory=dict)
 
@@ -129,10 +130,16 @@ def stop_recording(sid: str, svc: ServicesDep) -> dict:
     return out
 
 
+def _iso(t) -> str | None:
+    from app.api.schemas import as_utc
+
+    return None if t is None else as_utc(t).isoformat()
+
+
 def _rec_public(r: RecordingRow) -> dict:
     base = f"/v1/recordings/{r.id}"
     return {"id": r.id, "stream_id": r.stream_id, "media_id": r.media_id, "status": r.status, "frames": r.frames,
-            "fps": r.fps, "created_at": r.created_at, "finished_at": r.finished_at,
+            "fps": r.fps, "created_at": _iso(r.created_at), "finished_at": _iso(r.finished_at),
             "links": {"video": f"{base}/recording.mp4", "sidecar": f"{base}/sidecar.json", "csv": f"{base}/results.csv"}}
 
 

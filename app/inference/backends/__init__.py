@@ -13,7 +13,9 @@ from app.inference.backends.base import (
     Runner,
     ThreadBudget,
     UnknownBackend,
+    close_runner,
     cpu_info,
+    release_memory,
     reset_thread_budget,
     spec,
     thread_budget,
@@ -90,6 +92,6 @@ def versions() -> dict[str, str]:
 
 __all__ = [
     "EXTRAS", "FAMILIES", "PRECISIONS", "REFERENCE", "Backend", "BudgetedRunner", "MissingBackend",
-    "OpenVinoBackend", "OrtBackend", "Runner", "ThreadBudget", "UnknownBackend", "candidates", "cpu_info",
-    "make", "parse", "require", "reset_thread_budget", "spec", "thread_budget", "versions",
+    "OpenVinoBackend", "OrtBackend", "Runner", "ThreadBudget", "UnknownBackend", "candidates", "close_runner", "cpu_info",
+    "make", "parse", "release_memory", "require", "reset_thread_budget", "spec", "thread_budget", "versions",
 ]

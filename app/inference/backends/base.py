@@ -146,6 +146,38 @@ def reset_thread_budget(budget: ThreadBudget | None = None) -> None:
         _budget = budget
 
 
+def rss_mb() -> float:
+    """This process's resident memory now (Linux ``/proc/self/statm``; 0 elsewhere)."""
+    try:
+        with open("/proc/self/statm", encoding="ascii") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+def release_memory() -> None:
+    """Return freed heap pages to the OS (glibc ``malloc_trim``) after sessions or large buffers were
+    dropped; without it a process that once held a big activation keeps that RSS. No-op elsewhere."""
+    import gc
+
+    gc.collect()
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc
+        pass
+
+
+def close_runner(runner: object) -> None:
+    """Release a runner's session now (`close()` when it has one), then trim the heap."""
+    inner = getattr(runner, "inner", runner)
+    close = getattr(inner, "close", None)
+    if callable(close):
+        close()
+    release_memory()
+
+
 class BudgetedRunner:
     """Wraps a runner so each `run()` holds one slot of the shared thread budget."""
 
@@ -157,3 +189,6 @@ class BudgetedRunner:
         budget = self.budget or thread_budget()
         with budget.slot():
             return self.inner.run(x)
+
+    def close(self) -> None:
+        close_runner(self.inner)

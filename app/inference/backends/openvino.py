@@ -83,6 +83,11 @@ class OvRunner:
         req.infer({0: np.ascontiguousarray(x, np.float32)})
         return [np.array(req.get_output_tensor(i).data, copy=True) for i in range(self.n_out)]
 
+    def close(self) -> None:
+        """Drop the compiled model (its memory goes back once the last infer request is gone)."""
+        self._local = threading.local()
+        self.compiled = None
+
 
 class OpenVinoBackend:
     name = "openvino"

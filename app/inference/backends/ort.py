@@ -38,20 +38,51 @@ def providers() -> list[str]:
         return []
 
 
+def dynamic_input(path: Path) -> bool:
+    """True when the model's first input has a symbolic (any-size) spatial dimension."""
+    try:
+        import onnx
+
+        model = onnx.load(str(path), load_external_data=False)
+        dims = model.graph.input[0].type.tensor_type.shape.dim
+        return any(not d.dim_value for d in list(dims)[2:])
+    except Exception:  # noqa: BLE001 - unknown: treat as dynamic (the memory-safe choice)
+        return True
+
+
 class OrtRunner:
-    def __init__(self, path: Path, threads: int, providers: list, spinning: bool = True) -> None:
+    """One onnxruntime session.
+
+    Memory (see the README, "arena settings"): a model with a fixed input shape keeps the CPU
+    memory arena and the memory pattern (one shape, planned once, reused: fastest). A model with
+    dynamic input dimensions runs with ``enable_cpu_mem_arena = False`` and ``enable_mem_pattern =
+    False``: with the arena every new input size grows the arena to that size's peak and never gives
+    it back (a 4× SR of one 640×480 frame kept gigabytes), without it the activations are returned to
+    the allocator after each run. `close()` drops the session at once.
+    """
+
+    def __init__(self, path: Path, threads: int, providers: list, spinning: bool = True,
+                 arena: bool | None = None) -> None:
         ort = _ort()
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = threads
         opts.inter_op_num_threads = 1
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        self.arena = (not dynamic_input(path)) if arena is None else bool(arena)
+        opts.enable_cpu_mem_arena = self.arena
+        opts.enable_mem_pattern = self.arena
         if not spinning:
             opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
         self.session = ort.InferenceSession(str(path), sess_options=opts, providers=providers)
         self.input_name = self.session.get_inputs()[0].name
 
     def run(self, x: np.ndarray) -> list[np.ndarray]:
+        if self.session is None:
+            raise RuntimeError("this onnxruntime session was closed")
         return self.session.run(None, {self.input_name: x})
+
+    def close(self) -> None:
+        self.session = None
 
 
 class _Reader:
@@ -102,6 +133,8 @@ def quantize_qdq(path: Path, calibration: Calibration, cache_dir: Path | None, t
             pass
 
         tmp = out.with_suffix(".part.onnx")
+        # the calibrator keeps only per-tensor ReduceMin/ReduceMax scalars per image; its memory is one
+        # forward pass at the calibration size, which is why calibration runs at the network size
         quantize_static(str(src), str(tmp), Reader(name, tensors), quant_format=QuantFormat.QDQ,
                         activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, per_channel=True,
                         op_types_to_quantize=_op_types())

@@ -2,11 +2,11 @@
 BBox-reactive visual servo.
 
 - `mdpm.py` — Mixed-Domain Periodic Motion tracker (pure numpy);
-- `ddd.py` — CNN diver/robot detector (ONNX via onnxruntime), multi-object mode, NMS/IoU;
+- `ddd.py` — CNN diver/robot detector: the `ddd` decoder `OnnxModel` calls for `app/models/ddd/card.json`
+  (region proposals for the multi-object mode; boxes as `app.core.values.Boxes`);
 - `servo.py` — per-axis PID visual servo with confidence / lost-target handling;
 - `stage.py` — pipeline stage types `mdpm`, `follow-detect`, `follow-servo`;
 - `pipelines.py` — pipelines `mdpm`, `follow`, `follow-mdpm`;
-- `models.py` — registry provider (model `ddd`);
 - `bench.py` — `seascope bench follow --json` (synthetic evaluation);
 - `timeline.py` — servo-command timeline lanes.
 """

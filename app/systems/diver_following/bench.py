@@ -217,19 +217,20 @@ def average_precision(tp: np.ndarray, scores: np.ndarray, n_gt: int) -> float:
 
 def detection_metrics(preds: list[list[dict]], gts: list[list[dict]], iou_thr: float = 0.5) -> dict[str, Any]:
     """mAP@iou_thr over labels and the mean IoU of matched (true-positive) detections."""
-    from app.systems.diver_following.ddd import CLASSES, iou_xywh
+    from app.core.values import box_iou, xywh_to_xyxy
+    from app.systems.diver_following.ddd import CLASSES
 
     aps, ious = {}, []
     for lab in CLASSES:
         tp, sc, n_gt = [], [], 0
         for P, G in zip(preds, gts):
-            g = np.array([x["box"] for x in G if x["label"] == lab], float).reshape(-1, 4)
+            g = xywh_to_xyxy(np.array([x["box"] for x in G if x["label"] == lab], float).reshape(-1, 4))
             n_gt += len(g)
             used = np.zeros(len(g), bool)
             for p in sorted([x for x in P if x["label"] == lab], key=lambda x: -x["score"]):
                 sc.append(p["score"])
                 if len(g):
-                    ov = iou_xywh(np.array([p["box"]]), g)[0]
+                    ov = box_iou(xywh_to_xyxy(p["box"]), g)[0]
                     ov[used] = -1
                     j = int(np.argmax(ov))
                     if ov[j] >= iou_thr:
@@ -428,7 +429,7 @@ def register(bench_cli: typer.Typer) -> None:
         real_mdpm_params: str = typer.Option('{"intensity_range": "0,70"}',
                                              help="MDPM params for the real video (default: the dark-fin prior "
                                                   "R = [0, 70] grey levels, the published way of setting R)"),
-        write_card: bool = typer.Option(False, help="store the DDD metrics in app/models/ddd/ddd.json"),
+        write_card: bool = typer.Option(False, help="store the DDD metrics in app/models/ddd/card.json"),
     ) -> None:
         """MDPM detection table, DDD mAP/IoU/FPS, servo closed-loop error (synthetic ground truth)."""
         skip_set = {s.strip() for s in skip.split(",") if s.strip()}

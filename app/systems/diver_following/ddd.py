@@ -1,5 +1,6 @@
 """Deep diver detection (DDD): the dissertation's CNN (Ch. 2 'CNN-based Model for Single Diver
-Detection') as an ONNX model behind a `FunctionModel`, plus the multi-object mode.
+Detection') and its multi-object mode, as the `ddd` decoder: `app/models/ddd/card.json` names it
+(`"decoder": "ddd"`) and `OnnxModel` runs the network (`prepare` → network → `decode`).
 
 ONNX contract (written by `training/ddd/export.py`): input `image` `(B, 3, 224, 224) float32` RGB
 in [0, 1] (the whole frame or a region, squashed to 224×224, bilinear / area); outputs `scores`
@@ -21,7 +22,6 @@ Output `boxes`: `[{"label", "score", "box": [x, y, w, h]}]` in input pixels, bes
 
 from __future__ import annotations
 
-import json
 import threading
 from pathlib import Path
 from typing import Any
@@ -29,41 +29,17 @@ from typing import Any
 import cv2
 import numpy as np
 
+from app.core.values import Boxes, nms_indices, xywh_to_xyxy
+from app.inference.base import ParamError
+from app.inference.card import ModelCard
+from app.inference.decoders import DecodeInput, Decoder
+
 CLASSES = ("diver", "robot")
 NET = 224
 MODEL_DIR = Path(__file__).resolve().parents[2] / "models" / "ddd"
 ONNX_PATH = MODEL_DIR / "model.onnx"
-META_PATH = MODEL_DIR / "ddd.json"
-
-
-# -- geometry --------------------------------------------------------------------------------------
-
-
-def iou_xywh(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pairwise IoU of `(n, 4)` and `(m, 4)` [x, y, w, h] boxes → `(n, m)`."""
-    a = np.asarray(a, np.float64).reshape(-1, 4)
-    b = np.asarray(b, np.float64).reshape(-1, 4)
-    ax2, ay2 = a[:, 0] + a[:, 2], a[:, 1] + a[:, 3]
-    bx2, by2 = b[:, 0] + b[:, 2], b[:, 1] + b[:, 3]
-    iw = np.clip(np.minimum(ax2[:, None], bx2[None]) - np.maximum(a[:, None, 0], b[None, :, 0]), 0, None)
-    ih = np.clip(np.minimum(ay2[:, None], by2[None]) - np.maximum(a[:, None, 1], b[None, :, 1]), 0, None)
-    inter = iw * ih
-    union = (a[:, 2] * a[:, 3])[:, None] + (b[:, 2] * b[:, 3])[None] - inter
-    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
-
-
-def nms(boxes: np.ndarray, scores: np.ndarray, iou: float = 0.45) -> list[int]:
-    """Greedy non-maximum suppression over `(n, 4)` [x, y, w, h]; returns kept indices, best first."""
-    boxes = np.asarray(boxes, np.float64).reshape(-1, 4)
-    order = list(np.argsort(-np.asarray(scores, np.float64), kind="stable"))
-    keep: list[int] = []
-    while order:
-        i = order.pop(0)
-        keep.append(int(i))
-        if order:
-            ov = iou_xywh(boxes[i : i + 1], boxes[order])[0]
-            order = [j for j, o in zip(order, ov) if o <= iou]
-    return keep
+CARD_PATH = MODEL_DIR / "card.json"
+META_PATH = CARD_PATH  #: where `seascope bench follow --write-card` stores the measured metrics
 
 
 # -- proposals -------------------------------------------------------------------------------------
@@ -141,7 +117,7 @@ def propose(image: np.ndarray, max_proposals: int = 24, work: int = 160) -> np.n
     if not boxes:
         return np.array([[0, 0, W, H]], np.float64)
     boxes_a = np.asarray(boxes, np.float64)
-    keep = nms(boxes_a, np.asarray(scores), 0.7)[:max_proposals]
+    keep = nms_indices(xywh_to_xyxy(boxes_a), np.asarray(scores), 0.7)[:max_proposals]
     out = boxes_a[keep] / s
     out[:, 2] = np.minimum(out[:, 2], W - out[:, 0])
     out[:, 3] = np.minimum(out[:, 3], H - out[:, 1])
@@ -162,75 +138,70 @@ def preprocess(image: np.ndarray, region: tuple[int, int, int, int] | None = Non
     return np.ascontiguousarray(x.transpose(2, 0, 1))
 
 
+def _check_params(params: dict[str, Any]) -> None:
+    if params["mode"] not in ("single", "multi"):
+        raise ParamError("mode must be 'single' or 'multi'")
+    if not 0.0 <= params["score_threshold"] <= 1.0 or not 0.0 < params["nms_iou"] <= 1.0:
+        raise ParamError("score_threshold in [0, 1] and nms_iou in (0, 1] required")
+
+
+def regions_for(image: np.ndarray, mode: str, max_proposals: int = 24) -> np.ndarray:
+    """`(B, 4)` [x, y, w, h] regions the CNN looks at: the whole frame, plus the proposals in `multi` mode."""
+    H, W = image.shape[:2]
+    if mode == "single":
+        return np.array([[0, 0, W, H]], np.float64)
+    if mode == "multi":
+        return np.vstack([[[0, 0, W, H]], propose(image, max_proposals)])
+    raise ValueError("mode must be 'single' or 'multi'")
+
+
+def prepare(image: np.ndarray, card: ModelCard, params: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
+    """Decoder input: every region squashed to 224² → `(B, 3, 224, 224)` float32 in [0, 1]."""
+    _check_params(params)
+    regions = regions_for(image, params["mode"], max(1, int(params["max_proposals"])))
+    return np.stack([preprocess(image, r) for r in regions]), {"regions": regions}
+
+
+def decode_boxes(raw: list[np.ndarray], card: ModelCard, inp: DecodeInput) -> Boxes:
+    """Raw `scores (B, 2)`, `boxes (B, 2, 4)` of the prepared regions → `Boxes` in input pixels."""
+    scores, boxes = raw[0], raw[1]
+    p = inp.params
+    return Boxes.from_ddd(inp.context["regions"], scores, boxes, CLASSES, p["score_threshold"],
+                          p["nms_iou"] if p["mode"] == "multi" else None)
+
+
+def decode(raw: list[np.ndarray], card: ModelCard, inp: DecodeInput) -> dict[str, Any]:
+    """The `ddd` decoder: `{"boxes": [{"label", "score", "box": [x, y, w, h]}]}`, best first."""
+    boxes = decode_boxes(raw, card, inp).sorted_by_confidence(decimals=4)
+    return {"boxes": boxes.to_json(box_decimals=1, score_decimals=4)}
+
+
+DECODER = Decoder("ddd", decode, prepare)
+
+
 class DDDetector:
-    """onnxruntime session (created lazily, thread-safe) + pre/post-processing."""
+    """The shipped `ddd` model outside a registry (benches): its card's `OnnxModel` (backend
+    selection and thread budget like every ONNX model) behind the old `detect` call."""
 
     def __init__(self, path: Path = ONNX_PATH, threads: int = 1) -> None:
         self.path = Path(path)
         self.threads = threads
-        self._sess = None
+        self._model = None
         self._lock = threading.Lock()
 
-    def session(self):
-        if self._sess is None:
-            with self._lock:
-                if self._sess is None:
-                    try:
-                        import onnxruntime as ort
-                    except ImportError as exc:  # pragma: no cover
-                        raise RuntimeError("the ddd model needs onnxruntime (pip install onnxruntime)") from exc
-                    if not self.path.is_file():
-                        raise RuntimeError(f"ddd weights {self.path} are missing (train with training/ddd)")
-                    so = ort.SessionOptions()
-                    so.intra_op_num_threads = self.threads
-                    so.inter_op_num_threads = 1
-                    self._sess = ort.InferenceSession(str(self.path), so, providers=["CPUExecutionProvider"])
-        return self._sess
+    def model(self):
+        with self._lock:
+            if self._model is None:
+                if not self.path.is_file():
+                    raise RuntimeError(f"ddd weights {self.path} are missing (train with training/ddd)")
+                from app.inference.onnx_model import OnnxModel
 
-    def run(self, batch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """`(B, 3, 224, 224)` → `(scores (B, 2), boxes (B, 2, 4))`."""
-        scores, boxes = self.session().run(["scores", "boxes"], {"image": batch.astype(np.float32)})
-        return scores, boxes
+                card = ModelCard.model_validate_json(CARD_PATH.read_text(encoding="utf-8"))
+                self._model = OnnxModel(card, self.path, self.threads)
+            return self._model
 
     def detect(self, image: np.ndarray, mode: str = "single", score_threshold: float = 0.5,
-               nms_iou: float = 0.45, max_proposals: int = 24, batch: int = 16) -> list[dict[str, Any]]:
-        H, W = image.shape[:2]
-        if mode == "single":
-            regions = np.array([[0, 0, W, H]], np.float64)
-        elif mode == "multi":
-            regions = np.vstack([[[0, 0, W, H]], propose(image, max_proposals)])
-        else:
-            raise ValueError("mode must be 'single' or 'multi'")
-        S, B = [], []
-        for k in range(0, len(regions), batch):
-            x = np.stack([preprocess(image, r) for r in regions[k : k + batch]])
-            s, b = self.run(x)
-            S.append(s)
-            B.append(b)
-        scores, boxes = np.concatenate(S), np.concatenate(B)
-        out: list[dict[str, Any]] = []
-        for c, label in enumerate(CLASSES):
-            sel = np.nonzero(scores[:, c] >= score_threshold)[0]
-            if not len(sel):
-                continue
-            r = regions[sel]
-            nb = boxes[sel, c]
-            x1 = r[:, 0] + np.clip(nb[:, 0], 0, 1) * r[:, 2]
-            y1 = r[:, 1] + np.clip(nb[:, 1], 0, 1) * r[:, 3]
-            x2 = r[:, 0] + np.clip(nb[:, 2], 0, 1) * r[:, 2]
-            y2 = r[:, 1] + np.clip(nb[:, 3], 0, 1) * r[:, 3]
-            xywh = np.stack([x1, y1, np.maximum(x2 - x1, 1), np.maximum(y2 - y1, 1)], 1)
-            sc = scores[sel, c]
-            for i in nms(xywh, sc, nms_iou) if mode == "multi" else [int(np.argmax(sc))]:
-                out.append({"label": label, "score": round(float(sc[i]), 4),
-                            "box": [round(float(v), 1) for v in xywh[i]]})
-        out.sort(key=lambda d: -d["score"])
-        return out
-
-
-def read_meta() -> dict[str, Any]:
-    """The card fields written by training/ddd (architecture, training, metrics); {} when absent."""
-    try:
-        return json.loads(META_PATH.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return {}
+               nms_iou: float = 0.45, max_proposals: int = 24) -> list[dict[str, Any]]:
+        """`[{"label", "score", "box": [x, y, w, h]}]` in input pixels, best first."""
+        return self.model().predict(image, mode=mode, score_threshold=score_threshold, nms_iou=nms_iou,
+                                    max_proposals=max_proposals)["boxes"]

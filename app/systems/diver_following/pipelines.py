@@ -6,7 +6,6 @@ Params as every named pipeline takes them, per stage name, e.g.
 
 from __future__ import annotations
 
-import app.systems.diver_following.stage  # noqa: F401  (registers the stage types)
 from app.pipeline.core import PipelineSpec, StageSpec
 
 PIPELINES = [

@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from app.core.values import Boxes
+
 
 @dataclass
 class PIDGains:
@@ -116,8 +118,11 @@ def box_errors(box: list[float] | tuple[float, ...], width: int, height: int, ta
     return float(e_yaw), float(e_pitch), float(e_surge)
 
 
-def pick_target(boxes: list[dict[str, Any]] | None, label: str) -> dict[str, Any] | None:
-    """The highest-scoring box with `label` (any label when none has it and label is '')."""
+def pick_target(boxes: list[dict[str, Any]] | Boxes | None, label: str) -> dict[str, Any] | None:
+    """The highest-scoring box with `label` (any label when label is ''); `boxes` in the JSON format
+    `[{"label", "score", "box": [x, y, w, h]}]` or as `Boxes`. Returns the JSON form of the winner."""
+    if isinstance(boxes, Boxes):
+        boxes = [dict(b) for b in boxes.to_json()]
     cands = [b for b in boxes or [] if not label or b.get("label") == label]
     return max(cands, key=lambda b: float(b.get("score", 1.0))) if cands else None
 

@@ -24,7 +24,7 @@ from typing import Any
 from app.frames import Frame
 from app.inference.base import ParamError, coerce_like
 from app.inference.card import OutputSpec
-from app.pipeline.core import STAGE_TYPES, StageSpec
+from app.pipeline.core import StageSpec
 from app.systems.diver_following.mdpm import MDPMConfig, MDPMTracker
 from app.systems.diver_following.servo import ServoConfig, ServoController, pick_target
 
@@ -225,6 +225,5 @@ class FollowServoStage:
         self.controller.reset()
 
 
-STAGE_TYPES["mdpm"] = MDPMStage
-STAGE_TYPES["follow-detect"] = FollowDetectStage
-STAGE_TYPES["follow-servo"] = FollowServoStage
+#: Stage types of this system (registered by `app.systems.stage_types`).
+STAGES = {"mdpm": MDPMStage, "follow-detect": FollowDetectStage, "follow-servo": FollowServoStage}

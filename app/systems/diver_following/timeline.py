@@ -1,4 +1,4 @@
-"""Timeline lanes of the diver-following outputs (appended to `app.views.timeline.LANE_BUILDERS`).
+"""Timeline lanes of the diver-following outputs (registered by `app.systems.lane_builders`).
 
 From per-frame records (`{"frame_index", "outputs": {...}}`): a `servo` events lane (spans of
 `uncertain` / `lost` states, the moments worth jumping to; `tracking` spans drawn too), a
@@ -23,7 +23,7 @@ def _dominant(o: dict[str, Any]) -> str | None:
 
 
 def follow_lanes(records: Sequence[dict[str, Any]]) -> list:
-    from app.views.timeline import Lane, runs
+    from app.pipeline.lanes import Lane, runs
 
     outs = [(int(r.get("frame_index", r.get("index", i))), r.get("outputs", {}) or {}) for i, r in enumerate(records)]
     lanes = []

@@ -8,6 +8,8 @@ from typing import Optional
 
 import typer
 
+from app.core.native_logs import native_stderr_silenced
+
 gestures_cli = typer.Typer(help="RoboChatGest: hand-gesture tokens and the instruction decoder.",
                            no_args_is_help=True)
 
@@ -33,17 +35,30 @@ def recognize(
     min_confidence: Optional[float] = typer.Option(None, help="below this a hand's token is null"),
 ) -> None:
     """Per image: the hands found with token and confidence, and the left/right pair."""
-    from app.inference.base import ParamError
-    from app.media import MediaError, read_image
-    from app.systems.gestures.landmarks import MediapipeMissing
     from app.systems.gestures.models import models
 
     entries = {c.id: load for c, load in models()}
     if backend not in entries:
         _fail(f"unknown backend {backend!r}; backends: {sorted(entries)}")
+    with native_stderr_silenced():
+        results = _recognize_all(entries[backend], images, pairing, min_confidence)
+    if json_out:
+        typer.echo(json.dumps(results, indent=2))
+        return
+    for r in results:
+        hands = ", ".join(f"{h['token']} ({h['confidence']:.2f})" for h in r["hands"]) or "no hands"
+        pair = [s["token"] if s else None for s in (r["left"], r["right"])]
+        typer.echo(f"{r['image']}: pair {pair} · hands: {hands}")
+
+
+def _recognize_all(load, images: list[Path], pairing: str, min_confidence: Optional[float]) -> list[dict]:
+    from app.inference.base import ParamError
+    from app.media import MediaError, read_image
+    from app.systems.gestures.landmarks import MediapipeMissing
+
     results = []
     try:
-        model = entries[backend]()
+        model = load()
         for path in images:
             if not path.is_file():
                 _fail(f"{path} is not a file")
@@ -55,13 +70,7 @@ def recognize(
         _fail(str(exc))
     except MediaError as exc:
         _fail(str(exc), code=3)
-    if json_out:
-        typer.echo(json.dumps(results, indent=2))
-        return
-    for r in results:
-        hands = ", ".join(f"{h['token']} ({h['confidence']:.2f})" for h in r["hands"]) or "no hands"
-        pair = [s["token"] if s else None for s in (r["left"], r["right"])]
-        typer.echo(f"{r['image']}: pair {pair} · hands: {hands}")
+    return results
 
 
 @gestures_cli.command("decode")
@@ -81,14 +90,27 @@ def decode(
 
     Output: `{"frames": [{"left", "right"}…], "instructions": [{"text": "STOP HOVER GO", …}…]}`.
     """
+    if (input is None) == (tokens is None):
+        _fail("give either INPUT (video / folder of frames) or --tokens FILE.json")
+    with native_stderr_silenced():
+        dec, frames = _decode(input, tokens, consecutive, instructions, backend, pairing, step, max_frames)
+    result = {"consecutive": dec.consecutive, "frames": frames, "instructions": dec.instructions}
+    if json_out:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    typer.echo(f"{len(frames)} frames, N = {dec.consecutive}: {len(dec.instructions)} instruction(s)")
+    for ins in dec.instructions:
+        typer.echo(f"  frames {ins['start_frame']}–{ins['end_frame']}: {ins['text']}  {json.dumps(ins['actions'])}")
+
+
+def _decode(input, tokens, consecutive, instructions, backend, pairing, step, max_frames):
+    """The decoder after every frame (or token pair) went through it, and the per-frame records."""
     from app.inference.base import ParamError
     from app.media import MediaError
     from app.systems.gestures.instructions import InstructionSetError
     from app.systems.gestures.landmarks import MediapipeMissing
     from app.systems.gestures.service import TokenInputError, make_decoder, parse_token_frames, recognize_frames
 
-    if (input is None) == (tokens is None):
-        _fail("give either INPUT (video / folder of frames) or --tokens FILE.json")
     try:
         dec = make_decoder(consecutive, instructions)
         frames: list[dict] = []
@@ -116,13 +138,7 @@ def decode(
         _fail(str(exc), code=4)
     except MediaError as exc:
         _fail(str(exc), code=3)
-    result = {"consecutive": dec.consecutive, "frames": frames, "instructions": dec.instructions}
-    if json_out:
-        typer.echo(json.dumps(result, indent=2))
-        return
-    typer.echo(f"{len(frames)} frames, N = {dec.consecutive}: {len(dec.instructions)} instruction(s)")
-    for ins in dec.instructions:
-        typer.echo(f"  frames {ins['start_frame']}–{ins['end_frame']}: {ins['text']}  {json.dumps(ins['actions'])}")
+    return dec, frames
 
 
 @gestures_cli.command("instructions")

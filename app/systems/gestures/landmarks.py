@@ -16,8 +16,10 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
+from app.core.values import box_iou
 from app.frames import check_rgb
 
 INSTALL_HINT = ("pip install --no-deps mediapipe==0.10.14 && pip install absl-py attrs flatbuffers matplotlib "
@@ -68,16 +70,14 @@ def _box(pts: np.ndarray) -> tuple[float, float, float, float]:
     return float(pts[:, 0].min()), float(pts[:, 1].min()), float(pts[:, 0].max()), float(pts[:, 1].max())
 
 
-def box_iou(a, b) -> float:
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
-
-
 def gamma_lut(gamma: float) -> np.ndarray:
     return np.clip(255.0 * (np.arange(256) / 255.0) ** gamma, 0, 255).astype(np.uint8)
+
+
+#: the close-up passes, tried in order until one finds a hand (:meth:`HandDetector._close_up`):
+#: (image longest side px, canvas side / image side, border fill)
+CLOSE_UP_TRIALS = ((128, 3.0, "median"), (128, 4.0, "median"), (128, 5.0, "median"), (128, 4.0, "replicate"),
+                   (96, 5.0, "median"))
 
 
 class HandDetector:
@@ -129,16 +129,50 @@ class HandDetector:
         img = np.ascontiguousarray(image)
         with self._lock:
             hands = self._parse(self._hands.process(img), w, h)
+            if not hands and self._crop_hands is not None:  # nothing at all: maybe a close-up of one hand
+                for trial in CLOSE_UP_TRIALS:
+                    hands = self._close_up(img, *trial)
+                    if hands:
+                        break
             if self._crop_hands is not None and len(hands) < self.max_hands:
                 src = self._lut[img] if float(img.mean()) < 110.0 else img
                 for x0, x1 in ((0, int(w * 0.6)), (int(w * 0.4), w)):
                     crop = np.ascontiguousarray(src[:, x0:x1])
                     for cand in self._parse(self._crop_hands.process(crop), x1 - x0, h, x0):
-                        if all(box_iou(cand.box, o.box) < 0.3 for o in hands):
+                        if all(box_iou(cand.box, o.box)[0, 0] < 0.3 for o in hands):
                             hands.append(cand)
         hands.sort(key=lambda d: -d.score)
         hands = hands[: self.max_hands]
         return sorted(hands, key=lambda d: d.center[0])
+
+    def _close_up(self, img: np.ndarray, target: int, pad: float, border: str) -> list[DetectedHand]:
+        """A hand that fills the frame (a close-up: no body, no context) is larger than the palm
+        detector's anchors cover, so it finds nothing. Shrink the hand back into the detector's range:
+        scale the image to ``target`` px on its longest side, place it in the middle of a square canvas
+        ``pad`` × that size filled with its border (``median`` colour or ``replicate``d edge pixels),
+        detect one hand there and map the landmarks back (ours; RoboChatGest's detector saw hands in
+        full frames only; the trial sequence ``CLOSE_UP_TRIALS`` was measured on tight hand crops of
+        the real-dev gesture frames)."""
+        s = target / max(img.shape[:2])
+        small = cv2.resize(img, None, fx=s, fy=s, interpolation=cv2.INTER_CUBIC if s > 1 else cv2.INTER_AREA)
+        h, w = small.shape[:2]
+        side = int(round(max(h, w) * pad))
+        top, left = (side - h) // 2, (side - w) // 2
+        if border == "replicate":
+            canvas = cv2.copyMakeBorder(small, top, side - h - top, left, side - w - left, cv2.BORDER_REPLICATE)
+        else:
+            edge = np.concatenate([small[0], small[-1], small[:, 0], small[:, -1]])
+            canvas = np.empty((side, side, 3), np.uint8)
+            canvas[:] = np.median(edge, axis=0).astype(np.uint8)
+            canvas[top: top + h, left: left + w] = small
+        out = []
+        for cand in self._parse(self._crop_hands.process(np.ascontiguousarray(canvas)), side, side):
+            pts = cand.landmarks.copy()
+            pts[:, 0] -= left
+            pts[:, 1] -= top
+            pts /= s
+            out.append(DetectedHand(pts, cand.handedness, cand.score, _box(pts)))
+        return out
 
     def close(self) -> None:
         with self._lock:

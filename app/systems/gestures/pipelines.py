@@ -7,7 +7,6 @@ the classical one with a pipeline of your own or `{"recognize": …}` on `roboch
 
 from __future__ import annotations
 
-import app.systems.gestures.stage  # noqa: F401  (registers the `gesture-fsm` stage type)
 from app.pipeline.core import PipelineSpec, StageSpec
 
 PIPELINES = [

@@ -18,7 +18,7 @@ from typing import Any
 from app.frames import Frame
 from app.inference.base import ParamError, coerce_like
 from app.inference.card import OutputSpec
-from app.pipeline.core import STAGE_TYPES, StageSpec
+from app.pipeline.core import StageSpec
 from app.systems.gestures.fsm import GestureDecoder
 from app.systems.gestures.instructions import InstructionSetError, load_instruction_set
 
@@ -77,4 +77,5 @@ class GestureFSMStage:
         self.decoder.reset()
 
 
-STAGE_TYPES[STAGE_TYPE] = GestureFSMStage
+#: Stage types of this system (registered by `app.systems.stage_types`).
+STAGES = {STAGE_TYPE: GestureFSMStage}

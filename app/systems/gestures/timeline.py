@@ -13,6 +13,7 @@ timestamps are known). Frames without a hand / token leave gaps. Instruction spa
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 
@@ -77,3 +78,18 @@ def timeline_lanes(per_frame_results: list[Any]) -> dict[str, list[dict[str, Any
                 span["start_s"], span["end_s"] = instr["start_s"], instr.get("end_s")
             spans.append(span)
     return {"left": _segments(left), "right": _segments(right), "fsm": _segments(fsm), "instructions": spans}
+
+
+def gesture_lanes(records: Sequence[dict[str, Any]]) -> list:
+    """RoboChatGest lanes: left/right hand tokens, FSM state, decoded instructions as events."""
+    if not any("fsm_state" in r.get("outputs", {}) or "tokens" in r.get("outputs", {}) for r in records):
+        return []
+    from app.pipeline.lanes import Lane, Segment
+
+    lanes = timeline_lanes(list(records))
+
+    def segs(items):
+        return [Segment(int(d["start"]), int(d["end"]), str(d["label"])) for d in items if d.get("label")]
+
+    return [Lane("left hand", segs(lanes["left"])), Lane("right hand", segs(lanes["right"])),
+            Lane("FSM", segs(lanes["fsm"])), Lane("instructions", segs(lanes["instructions"]), is_events=True)]

@@ -1,7 +1,7 @@
 """Saliency-guided processing (Ch. 8 'How Does Visual Attention Modeling Help?' and 'How to Enable
 On-demand Image Enhancement?'): spend the expensive models only where and when they matter.
 
-Stage types (registered in `STAGE_TYPES`) and their pipelines:
+Stage types (`STAGES`, registered by `app.systems`) and their pipelines:
 - `roi-enhance`: saliency → salient RoIs (mean-shift) → each RoI resized into a network-sized patch
   → enhanced → resized back and feather-blended over the cheaply corrected frame (gray-world).
 - `roi-sesr`: saliency → the most salient RoI → super-resolved with the scale picked from its size.
@@ -19,10 +19,11 @@ from typing import Any
 import cv2
 import numpy as np
 
+from app.core.values import normalize_saliency
 from app.frames import Frame
 from app.inference.base import ParamError
 from app.inference.card import OutputSpec
-from app.pipeline.core import STAGE_TYPES, PipelineSpec, StageSpec
+from app.pipeline.core import PipelineSpec, StageSpec
 from app.systems.saliency.roi import meanshift_rois
 from app.systems.superres.roi import pick_zoom_model
 
@@ -91,10 +92,7 @@ class _Base:
         sal_id = _pick(self.registry, self.params["saliency"], SALIENCY_ORDER, "saliency")
         s = self.params["saliency_size"] / max(H, W)
         small = cv2.resize(img, (max(8, round(W * s)), max(8, round(H * s))), interpolation=cv2.INTER_AREA)
-        sal = np.asarray(self._run(sal_id, small)["saliency"], np.float32)
-        if sal.max() > 1.0:  # 8-bit maps
-            sal = sal / 255.0
-        return sal, s
+        return normalize_saliency(self._run(sal_id, small)["saliency"]), s
 
 
 class RoiEnhance(_Base):
@@ -158,8 +156,9 @@ class RoiSesr(_Base):
 def card_threshold(registry, model_id: str) -> float | None:
     """The operating threshold measured for a quality model (its card's `operating_threshold`)."""
     try:
-        t = (getattr(registry.card(model_id), "operating_threshold", None) or {}).get("youden_j_real_dev_euvp")
-    except (KeyError, AttributeError):
+        ot = registry.card(model_id).operating_threshold
+        t = ot.youden_j_real_dev_euvp if ot is not None else None
+    except (KeyError, AttributeError):  # unknown id / a registry double without cards
         return None
     return None if t is None else float(t)
 
@@ -209,7 +208,8 @@ class OnDemandEnhance(_Base):
         return {"enhanced": img, "quality": q, "enhancing": int(self.on)}
 
 
-STAGE_TYPES.update({"roi-enhance": RoiEnhance, "roi-sesr": RoiSesr, "on-demand-enhance": OnDemandEnhance})
+#: Stage types of this system (registered by `app.systems.stage_types`).
+STAGES = {"roi-enhance": RoiEnhance, "roi-sesr": RoiSesr, "on-demand-enhance": OnDemandEnhance}
 
 PIPELINES = [
     PipelineSpec(id="roi-enhance", name="Salient-RoI enhancement",

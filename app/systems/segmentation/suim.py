@@ -1,8 +1,8 @@
 """SUIM-Net post-processing (Ch. 8 SUIM-Net; architectures.md §5): network probabilities → SUIM
 labels → the dataset's 3-bit RGB mask colours, plus per-class pixel shares for legends.
 
-Pure functions only (numpy); the ONNX runner and the registry provider are in
-:mod:`app.systems.segmentation.models`.
+Pure functions only (numpy); the decoder that applies them to the ONNX outputs is
+:mod:`app.systems.segmentation.decode` (the `suim` decoder that `OnnxModel` calls).
 
 - 5-class head (the published configuration): independent sigmoid maps in the authors' channel
   order RO, FV, HD, RI, WR; a pixel takes the most probable class among the channels ≥
