@@ -361,8 +361,8 @@ def eval_saliency(
 
 @eval_cli.command("suim")
 def eval_suim(
-    model: list[str] = typer.Option([], "--model", help="segmentation model id (repeatable; default: suim-net-rsb "
-                                                        "and suim-net-vgg)"),
+    model: list[str] = typer.Option([], "--model", help="segmentation model id (repeatable; default: every "
+                                                        "registered segmentation model)"),
     classes: int = typer.Option(8, help="5 (the dissertation's HD/WR/RO/RI/FV configuration) or 8"),
     images: Optional[Path] = typer.Option(None, help="folder of images (default: real-dev suim/images)"),
     masks: Optional[Path] = typer.Option(None, "--gt", "--masks", help="folder of SUIM RGB masks, paired by stem "
@@ -379,7 +379,7 @@ def eval_suim(
     masks = masks or default_real_dev() / "suim" / "masks"
     _require_data([images, masks], "--images DIR --masks DIR")
     reg = _registry()
-    ids = list(model) or [m for m in ("suim-net-rsb", "suim-net-vgg") if m in reg]
+    ids = list(model) or [c.id for c in reg.cards("segment")]
     if not ids:
         fail("no SUIM model registered")
     try:

@@ -14,7 +14,9 @@ def test_shipped_cards_are_well_formed():
     for p in CARDS:
         card = json.loads(p.read_text())
         assert card["id"] == p.parent.name
-        assert card["license"] == "MIT"
+        assert card["license"] in ("MIT", "Apache-2.0")
+        if card["license"] != "MIT":  # a model derived from third-party weights ships their licence text
+            assert (p.parent / "LICENSE").is_file()
         assert card["weights"]["sha256"] and (p.parent / card["weights"]["file"]).is_file()
         assert (p.parent / card["weights"]["file"]).stat().st_size <= 31 * 2**20
 

@@ -389,6 +389,10 @@ def ship(arch: str, weights: Path, models_dir: Path | None = None) -> Path:
                  "ms_per_frame_cpu_1_thread": round(ms, 1)},
     }
     ModelCard.model_validate(card)  # the card is the contract: fail here, not when the app loads it
+    if arch == "mnv2":  # the derived weights carry the pretrained file's licence text
+        import shutil
+
+        shutil.copyfile(MNV2_PRETRAINED.parent / "licences" / "mobilenet_v2_imagenet_int8.LICENSE", folder / "LICENSE")
     tmp = card_path.with_suffix(".tmp")
     tmp.write_text(json.dumps(card, indent=2, ensure_ascii=False) + "\n")
     tmp.replace(card_path)
@@ -431,8 +435,7 @@ def describe(arch: str, net, cfg: dict) -> dict:
                 "encoder weights come from an int8 post-training-quantised file (dequantised; BN folded), fine-tuned "
                 "in fp32 at lr x{scale} of the decoder's".format(scale=cfg.get("encoder_lr_scale")),
             ] + [d.format(**fmt) for d in REAL_DEVIATIONS[:1] + REAL_DEVIATIONS[1:]],
-            "licence_note": "weights derived from Apache-2.0 MobileNetV2 weights and trained on the SUIM dataset "
-                            "(its authors' research terms apply)",
+            "licence_note": "Apache-2.0",  # derived from the Apache-2.0 MobileNetV2 weights: LICENSE goes in the folder
         }
     w_ = float(cfg["width"])
     deviations = ([d.format(**fmt) for d in REAL_DEVIATIONS] if real else
@@ -463,3 +466,49 @@ def record_metrics(model_id: str, key: str, result: dict, models_dir: Path | Non
     meta = json.loads(p.read_text())
     meta.setdefault("metrics", {})[key] = result
     p.write_text(json.dumps(meta, indent=2))
+
+
+def install_fp16_if_faithful(model_id: str, floor: float = 0.002, models_dir: Path | None = None) -> dict:
+    """Ship a segmenter as fp16 storage (half the file) when that keeps its validation score: both files are
+    scored on the held-out real SUIM split (training.validation), and fp16 is installed only if its 5-class mean
+    F is within ``floor`` of fp32's. The comparison goes into the card's ``precision_comparison``."""
+    import shutil
+    import tempfile
+
+    from app.store.files import sha256_file
+    from training.export import to_fp16_storage
+
+    from .validation import measure
+
+    folder = (models_dir or Path(__file__).resolve().parents[1] / "app" / "models") / model_id
+    card_path = folder / "card.json"
+    fp32 = folder / "model.onnx"
+    with tempfile.TemporaryDirectory(prefix="fp16-") as tmp:
+        fp16 = to_fp16_storage(fp32, Path(tmp) / "model.onnx")
+        keep = Path(tmp) / "fp32.onnx"
+        shutil.copy2(fp32, keep)
+        s32 = measure("segment", [model_id], Path(tmp) / "val")[model_id]
+        card = json.loads(card_path.read_text())
+
+        def set_weights(path: Path, precision: str) -> None:
+            card["weights"].update(sha256=sha256_file(path), bytes=path.stat().st_size, precision=precision)
+            card_path.write_text(json.dumps(card, indent=2, ensure_ascii=False) + "\n")
+
+        shutil.copy2(fp16, fp32)
+        set_weights(fp32, "fp16")
+        s16 = measure("segment", [model_id], Path(tmp) / "val")[model_id]
+        ok = s32["score"] - s16["score"] <= floor
+        comparison = {"split": s32["split"], "floor_mean_f5": floor,
+                      "fp32": {k: s32[k] for k in ("score", "miou5", "mean_f8", "miou8")},
+                      "fp16_storage": {k: s16[k] for k in ("score", "miou5", "mean_f8", "miou8")},
+                      "fp32_bytes": keep.stat().st_size, "fp16_bytes": fp16.stat().st_size,
+                      "shipped": "fp16" if ok else "fp32"}
+        if not ok:
+            shutil.copy2(keep, fp32)
+            set_weights(fp32, "fp32")
+        card = json.loads(card_path.read_text())
+        card["precision_comparison"] = comparison
+        card["precision_choice"] = (f"fp16 storage: validation 5-class mean F {s16['score']} vs fp32 {s32['score']} "
+                                    f"(floor {floor})" if ok else "fp32: fp16 storage fell below the floor")
+        card_path.write_text(json.dumps(card, indent=2, ensure_ascii=False) + "\n")
+    return comparison

@@ -34,7 +34,7 @@ Mode = Literal["none", "saliency", "SUIM", "class-aware"]
 MODES: tuple[str, ...] = ("none", "saliency", "SUIM", "class-aware")
 SUIM_ORDER = ("suim-net-rsb", "suim-net-vgg")
 LABELS = {"svam-net": "SVAM-Net", "svam-net-light": "SVAM-Net Light", "spectral-residual": "spectral residual",
-          "suim-net-rsb": "SUIM-Net RSB", "suim-net-vgg": "SUIM-Net VGG", "e-light": "E-Light", "uiqm": "UIQM"}
+          "suim-net-rsb": "SUIM-Net RSB", "suim-net-vgg": "SUIM-Net VGG", "suim-mobilenetv2": "SUIM MobileNetV2", "e-light": "E-Light", "uiqm": "UIQM"}
 NO_SUIM = "no SUIM model installed"
 #: salient pixels sampled for the display RoIs (guided uses 4000; 1500 gives the same boxes on the
 #: sample footage at under half the cost, which matters at display rate)
@@ -84,8 +84,13 @@ def available_models(registry) -> AttentionModels:
         return ids + extra
 
     enh = next((m for m in ENHANCER_ORDER if m in registry), None)
+    suim = order(SUIM_ORDER, "segment", "mask")
+    best = registry.best("segment", "mask")  # the best measured segmenter is offered first
+    if best is not None and best.id in suim:
+        suim.remove(best.id)
+        suim.insert(0, best.id)
     return AttentionModels(saliency=order(SALIENCY_ORDER, "saliency", "saliency"),
-                           suim=order(SUIM_ORDER, "segment", "mask"),
+                           suim=suim,
                            quality=[m for m in QUALITY_ORDER if m in registry], enhancer=enh)
 
 

@@ -50,7 +50,7 @@ def png(content: bytes, flags=cv2.IMREAD_UNCHANGED) -> np.ndarray:
 def test_models_filtered_by_task(api):
     ids = lambda task: {c["id"] for c in api.get(f"/v1/models?task={task}").json()}  # noqa: E731
     assert ids("saliency") == {"svam-net", "svam-net-light", "spectral-residual"}
-    assert "suim-net-rsb" in ids("segment") and ids("segment") <= {"suim-net-rsb", "suim-net-vgg"}
+    assert "suim-net-rsb" in ids("segment") and ids("segment") <= {"suim-net-rsb", "suim-net-vgg", "suim-mobilenetv2"}
     assert ids("quality") == {"e-light", "uiqm"}
     r = api.get("/v1/models?task=astrology")
     assert r.status_code == 422 and r.headers["content-type"] == PROBLEM and "task" in r.json()["detail"]

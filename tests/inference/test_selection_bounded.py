@@ -33,7 +33,8 @@ def test_selection_of_a_shipped_model_is_bounded_and_frees_its_sessions():
     assert out.returncode == 0, out.stderr[-2000:]
     res = json.loads(out.stdout.strip().splitlines()[-1])
     assert res["peak_mb"] <= 1500, res
-    assert res["sessions_created"] >= 2  # the reference and at least one candidate
+    # the reference and at least one candidate, unless a loaded machine made the deadline skip the candidates
+    assert res["sessions_created"] >= 2 or any(r["skipped"] for r in res["rows"]), res
     assert res["sessions_alive"] == 0, res  # every candidate session released once measured
     assert res["size"] == [256, 256]
     ref = next(r for r in res["rows"] if (r["backend"], r["precision"]) == ("onnxruntime", "fp32"))

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from helpers_perception import shared_path, water_scene as underwater_image
+from conftest import shared_path, underwater_image
 
 from app.metrics.detect_eval import boxes_from_suim_mask, evaluate_detections, operating_point
 from app.metrics.segmentation import suim_to_rgb

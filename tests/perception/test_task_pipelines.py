@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from helpers_perception import shared_path, water_scene as underwater_image
+from conftest import shared_path, underwater_image
 
 from app.inference.card import ModelCard, OutputSpec
 from app.inference.registry import Registry

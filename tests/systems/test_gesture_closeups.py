@@ -11,11 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "perception"))
-from helpers_perception import shared_path  # noqa: E402
+from conftest import shared_path
 
 
 def _closeups(margin: float = 0.10):
