@@ -10,6 +10,7 @@ import hashlib
 import os
 import shutil
 import tempfile
+from typing import Any
 from collections.abc import AsyncIterator, Callable, Iterator
 from pathlib import Path
 
@@ -34,10 +35,13 @@ class MediaStore:
         self.tmp.mkdir(parents=True, exist_ok=True)
 
     # -- ingest ----------------------------------------------------------------------------
-    async def ingest_stream(self, chunks: AsyncIterator[bytes], filename: str | Callable[[], str | None] | None) -> MediaRow:
+    async def ingest_stream(self, chunks: AsyncIterator[bytes], filename: str | Callable[[], str | None] | None,
+                            run: Callable[..., Any] | None = None) -> MediaRow:
         """Stream `chunks` to a temp file (limit enforced as they arrive), then validate and register.
 
         `filename` may be a callable, read after the stream ends (multipart names arrive with the part).
+        `run`, when given, is an async runner (e.g. the API's bounded worker pool, ``HeavyPool.run``) that
+        the blocking validation + probing + registration is handed to, off the event loop.
         """
         fd, tmp = tempfile.mkstemp(dir=self.tmp, suffix=".upload")
         h = hashlib.sha256()
@@ -51,6 +55,8 @@ class MediaStore:
                     h.update(chunk)
                     fh.write(chunk)
             name = filename() if callable(filename) else filename
+            if run is not None:
+                return await run(self._register, Path(tmp), name, size, h.hexdigest())
             return self._register(Path(tmp), name, size, h.hexdigest())
         finally:
             if os.path.exists(tmp):
