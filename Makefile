@@ -1,12 +1,13 @@
 # SeaScope: the two commands a user needs.
 #   make run   — create .venv, install SeaScope, start `seascope serve` (API :8000, dashboard :8080)
 #   make test  — install the test extras into .venv and run the test suite
+#   make lint  — ruff (lint) over the code and mypy over app/ (settings in pyproject.toml)
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test install clean sample-media
+.PHONY: run test lint install clean sample-media
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -24,6 +25,10 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check app tests training synth
+	$(BIN)/mypy app
 
 sample-media: $(STAMP)
 	$(BIN)/seascope sample-media

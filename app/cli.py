@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, NoReturn, Optional
 
 import typer
 
@@ -35,6 +35,14 @@ PLUGINS = (
 )
 
 
+def _training_from_checkout() -> None:
+    """`training/` is not installed (setup.py): from a source checkout its commands still mount."""
+    from app.core.paths import CHECKOUT_DIR
+
+    if (CHECKOUT_DIR / "training" / "__init__.py").is_file() and str(CHECKOUT_DIR) not in sys.path:
+        sys.path.append(str(CHECKOUT_DIR))
+
+
 def _mount_plugins(only: str | None = None) -> None:
     """Mount the plugin commands (all, or only the one named ``only``: importing every plugin
     costs seconds, so `seascope version` or `seascope gestures …` load just what they run)."""
@@ -47,6 +55,8 @@ def _mount_plugins(only: str | None = None) -> None:
         if (only is not None and name != only) or name in done:
             continue
         done.add(name)
+        if mod.startswith("training."):
+            _training_from_checkout()
         try:
             obj = getattr(importlib.import_module(mod), attr)
         except ModuleNotFoundError as exc:
@@ -58,7 +68,7 @@ def _mount_plugins(only: str | None = None) -> None:
         else:
             cli.add_typer(obj() if kind == "loader" else obj, name=name)
     if only is None:
-        cli._plugins_mounted = True
+        cli.__dict__["_plugins_mounted"] = True
 
 
 def _invoked(argv: list[str]) -> str | None:
@@ -69,14 +79,14 @@ def _invoked(argv: list[str]) -> str | None:
     if first in {p[2] for p in PLUGINS}:
         return first
     builtin = {c.name or (c.callback.__name__.replace("_", "-") if c.callback else "") for c in cli.registered_commands}
-    builtin |= {g.name for g in cli.registered_groups}
+    builtin |= {g.name for g in cli.registered_groups if g.name}
     return "" if first in builtin else None
 
 
 IMAGE_EXT = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
 
 
-def fail(message: str, code: int = 2) -> None:
+def fail(message: str, code: int = 2) -> NoReturn:
     typer.secho(f"error: {message}", err=True, fg="red")
     raise typer.Exit(code)
 
@@ -140,7 +150,7 @@ def serve(
     from app.core.config import Settings
     from app.main import create_app
 
-    overrides = {k: v for k, v in {"host": host, "api_port": api_port, "ui_port": ui_port,
+    overrides: dict[str, Any] = {k: v for k, v in {"host": host, "api_port": api_port, "ui_port": ui_port,
                                    "data_dir": data_dir}.items() if v is not None}
     if no_dashboard:
         overrides["dashboard"] = False
@@ -190,8 +200,8 @@ def pipelines_cmd(json_out: bool = typer.Option(False, "--json", help="print the
     from app.pipeline.registry import Pipelines
 
     specs = Pipelines(_registry()).specs()
-    rows = [{"id": p.id, "name": p.name, "description": p.description,
-             "stages": [s.model_dump() for s in p.stages]} for p in specs]
+    rows: list[dict[str, Any]] = [{"id": p.id, "name": p.name, "description": p.description,
+                                   "stages": [s.model_dump() for s in p.stages]} for p in specs]
     if json_out:
         typer.echo(json.dumps(rows, indent=2))
         return
@@ -243,18 +253,29 @@ def run(
 @cli.command("sample-media")
 def sample_media(out: Path = typer.Option(Path("sample_media"), help="output folder"),
                  seconds: float = typer.Option(12.0, min=1.0), seed: int = typer.Option(0),
-                 quick: bool = typer.Option(False, "--quick", help="only the procedural clip and stills")) -> None:
-    """Generate the project's own sample footage (deterministic for a seed): the quick procedural
-    ROV clip + stills, and the data engine's physics-based reef dive, stereo clip and multi-view set."""
+                 quick: bool = typer.Option(False, "--quick", help="only the quick procedural stand-in clip and stills")
+                 ) -> None:
+    """Generate the project's own sample footage (deterministic for a seed): the ROV pilot's clip
+    `rov_sample.mp4` from the data engine (its water model, textures and marine snow), stills, and
+    the physics-based reef dive, stereo clip and multi-view set. `--quick` (or a missing data-engine
+    extra) writes the procedural stand-in clip instead."""
     from synth.sample_clip import render_sample_clip, render_sample_images
-    from synth.sample_media import render_sample_media
 
     out.mkdir(parents=True, exist_ok=True)
-    clip = render_sample_clip(out / "rov_sample.mp4", seconds=seconds, seed=seed)
-    render_sample_images(out / "stills", seed=seed)
+    engine: Any = None
     if not quick:
-        render_sample_media(out, seed=seed)
-    typer.echo(f"wrote {clip}, {out / 'stills'}" + ("" if quick else ", reef_dive.mp4, stereo/, multiview/"))
+        try:
+            from synth import sample_media as engine
+        except ImportError as exc:  # the data engine's extra (embreex) is not installed
+            typer.echo(f"data engine unavailable ({exc}): writing the procedural stand-in clip", err=True)
+    if engine is not None:
+        clip = engine.render_rov_sample(out / "rov_sample.mp4", seconds=seconds, seed=seed)
+    else:
+        clip = render_sample_clip(out / "rov_sample.mp4", seconds=seconds, seed=seed)
+    render_sample_images(out / "stills", seed=seed)
+    if engine is not None:
+        engine.render_sample_media(out, seed=seed)
+    typer.echo(f"wrote {clip}, {out / 'stills'}" + ("" if engine is None else ", reef_dive.mp4, stereo/, multiview/"))
 
 
 def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
@@ -294,6 +315,7 @@ def eval_enhance(
         pipelines = Pipelines(_registry())
         run_on_path(pipelines, model, input, Path(tmp.name), {}, only_outputs={"enhanced"})
         pred = Path(tmp.name)
+    assert pred is not None  # --pred or --model (checked above)
     try:
         res = evaluate_enhancement(pred, ref, size=(size, size) if size else None)
     except (FileNotFoundError, ValueError) as exc:
@@ -417,10 +439,13 @@ def eval_detect(
         ids = [got[0]] if got else []
     if not ids:
         fail("no detector registered")
+
+    def boxes_of(model):  # the detector as `image -> boxes`, one closure per model
+        return lambda img: model.predict(img)["boxes"]
+
     try:
         pairs = pair_gt(images, gt)
-        res = [evaluate_model(lambda img, m=reg.get(mid): m.predict(img)["boxes"], pairs, mid, iou, score)
-               for mid in ids]
+        res = [evaluate_model(boxes_of(reg.get(mid)), pairs, mid, iou, score) for mid in ids]
     except (FileNotFoundError, ValueError, KeyError) as exc:
         fail(str(exc))
     for r in res:

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import logging
 from contextlib import asynccontextmanager
-from pathlib import Path
 
 from fastapi import FastAPI, Request
 from fastapi.middleware.cors import CORSMiddleware
@@ -16,10 +15,10 @@ from app import __version__
 from app.api import problems
 from app.api.main import api_router
 from app.core.config import Settings, get_settings
+from app.core.paths import STATIC_DIR
 from app.services import Services
 
 log = logging.getLogger(__name__)
-STATIC_DIR = Path(__file__).resolve().parents[1] / "static"
 
 
 def create_app(settings: Settings | None = None, services: Services | None = None) -> FastAPI:

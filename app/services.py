@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from app.core.config import Settings
+from app.core.paths import SAMPLE_MEDIA_DIR
 from app.inference.registry import Registry
 from app.pipeline.jobs import JobService
 from app.pipeline.registry import Pipelines
@@ -16,7 +17,7 @@ from app.store.media import MediaStore
 
 log = logging.getLogger(__name__)
 
-SAMPLE_CLIP = Path(__file__).resolve().parents[1] / "sample_media" / "rov_sample.mp4"
+SAMPLE_CLIP = SAMPLE_MEDIA_DIR / "rov_sample.mp4"
 
 
 @dataclass

@@ -128,7 +128,7 @@ def video(
                                  stereo_baseline=baseline)
             task = prog.add_task(f"clip {k}", total=cfg.n_frames)
             path = out / (f"clip_{k:03d}" + ("/left.mp4" if baseline else ".mp4"))
-            res.append(render_clip(path, cfg, progress=lambda: prog.advance(task)))
+            res.append(render_clip(path, cfg, progress=lambda task=task: prog.advance(task)))
     typer.echo(json.dumps(res, indent=2))
 
 
@@ -155,7 +155,7 @@ def realism(
     with _progress() as prog:
         for p in preset:
             task = prog.add_task(f"preset {p}", total=n)
-            syn = R.stats_of(R.synthetic_images(n, p, seed, _size(size), progress=lambda: prog.advance(task)))
+            syn = R.stats_of(R.synthetic_images(n, p, seed, _size(size), progress=lambda task=task: prog.advance(task)))
             results[p] = R.compare(real_st, syn)
     typer.echo(R.format_table(results, f"{len(files)} real images vs {n} renders per preset"))
     if json_path:

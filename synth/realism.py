@@ -58,7 +58,7 @@ def collect_real(root: str | Path, per_folder: int = 15) -> list[Path]:
             if parts & SKIP or any(q.startswith("lr_") for q in parts):
                 continue
             by_dir.setdefault(p.parent, []).append(p)
-    for d, files in sorted(by_dir.items()):
+    for _d, files in sorted(by_dir.items()):
         idx = np.linspace(0, len(files) - 1, min(per_folder, len(files))).round().astype(int)
         out += [files[i] for i in sorted(set(idx))]
     return out

@@ -195,7 +195,8 @@ def render(layers: list[EmbreeLayer], cam: Camera, water: WaterParams, tex_amp: 
         depth_below = np.clip(water.surface_z - p[:, 2], 0, None)
         q = p[:, :2] - p[:, 2:3] * (L[:2] / max(L[2], 0.2))
         fade = np.clip(1.0 - 3.0 * px, 0, 1)
-        sun *= 1.0 + fade * water.caustics * 2.0 * np.exp(-depth_below / 6.0) * (caustics_pattern(q[:, 0] * 2.0, q[:, 1] * 2.0, t) - 0.25)
+        sun *= 1.0 + fade * water.caustics * 2.0 * np.exp(-depth_below / 6.0) * (
+            caustics_pattern(q[:, 0] * 2.0, q[:, 1] * 2.0, t) - 0.25)
     shade = sun + a * (0.55 + 0.45 * n[:, 2])
 
     def full(x, fill=0.0):
@@ -212,12 +213,12 @@ def render(layers: list[EmbreeLayer], cam: Camera, water: WaterParams, tex_amp: 
         tot = np.zeros(M, np.float32)
         for off in lamp_offsets:
             lp = (cam.center + cam.R @ np.asarray(off, float)).astype(np.float32)
-            l = lp - p
-            dist = np.maximum(np.sqrt(np.einsum("ij,ij->i", l, l)), 0.2)
-            l /= dist[:, None]
-            cone = np.clip((-(l[:, 0] * axis[0] + l[:, 1] * axis[1] + l[:, 2] * axis[2]) - c_out) / (c_in - c_out), 0, 1)
+            ld = lp - p
+            dist = np.maximum(np.sqrt(np.einsum("ij,ij->i", ld, ld)), 0.2)
+            ld /= dist[:, None]
+            cone = np.clip((-(ld[:, 0] * axis[0] + ld[:, 1] * axis[1] + ld[:, 2] * axis[2]) - c_out) / (c_in - c_out), 0, 1)
             cone = cone * cone * (3 - 2 * cone)
-            tot += cone * np.clip(np.einsum("ij,ij->i", n, l), 0, None) / dist ** 2
+            tot += cone * np.clip(np.einsum("ij,ij->i", n, ld), 0, None) / dist ** 2
         spot_rad[hi] = alb * (water.spot_power * tot / len(lamp_offsets))[:, None]
         lc = np.clip((d_cam[:, 2] - c_out) / (c_in - c_out), 0, 1)
         lamp_cone = (lc * lc * (3 - 2 * lc)).astype(np.float32)

@@ -1,5 +1,11 @@
 """The project's own demo footage, rendered by the data engine (deterministic for a seed).
 
+``render_rov_sample(path)`` writes the dashboard's default clip ``rov_sample.mp4`` (12 s, 640x480,
+15 FPS): an ROV following a diver over a reef as its pilot sees it -- the embree world with its
+procedural textures, seen through the revised image-formation model of ``synth.water`` (Jerlov II
+coastal water: range-dependent attenuation and backscatter, forward scatter, the ROV's lamps),
+with drifting 3-D marine snow (``synth.video.Snow``), vignetting and sensor noise (``PILOT_WATER``).
+
 ``render_sample_media(out_dir, seed=0)`` writes::
 
     reef_dive.mp4          ~15 s, 640x480, 15 FPS ROV clip following a diver over a reef
@@ -21,7 +27,36 @@ from pathlib import Path
 
 from synth.video import SequenceConfig, render_sequence
 
-__all__ = ["render_sample_media", "render_clip"]
+__all__ = ["render_sample_media", "render_clip", "render_rov_sample", "PILOT_WATER", "PILOT_SEED", "PILOT_AIM_OFFSET"]
+
+#: the pilot's water (``synth.water.WaterParams``): coastal Jerlov II, strong veiling light and
+#: forward scatter, ROV lamps on, dense marine snow (5.0 -> 3,000 particles around the camera)
+PILOT_WATER = {"jerlov": "II", "surface_z": 14.0, "attenuation_scale": 1.4, "veil": 1.0, "forward_scatter": 0.6,
+               "snow": 5.0, "spot_power": 1.5, "spot_cone_deg": 35.0, "vignetting": 0.4, "exposure": 0.40,
+               "low_light": 0.0, "noise": 0.006, "jpeg_quality": 0, "caustics": 0.25}
+#: world seed of the pilot clip for ``seed=0`` (a diver over sand, coral and rocks, kept in view)
+PILOT_SEED = 2
+#: the ROV aims 1 m beside the diver: the diver crosses the player's split line (x ≈ 0.4-0.5 of the
+#: width) instead of sitting in its processed half only
+PILOT_AIM_OFFSET = -1.0
+
+
+def render_rov_sample(path: str | Path, seconds: float = 12.0, seed: int = 0, size=(640, 480), fps: float = 15.0,
+                      crf: int = 25, progress=None) -> Path:
+    """Render the dashboard's default clip (the pilot's view, see the module docstring) to ``path``
+    as H.264 with a key frame every second (the player seeks). Deterministic for ``seed``."""
+    from app.media.writer import VideoWriter
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cfg = SequenceConfig(seconds=seconds, fps=fps, size=size, seed=PILOT_SEED + seed, water=PILOT_WATER, kick_hz=1.5,
+                         aim_offset=PILOT_AIM_OFFSET)
+    with VideoWriter(path, fps, size=tuple(size), crf=crf, preset="medium", gop_seconds=1.0) as w:
+        for _t, s in render_sequence(cfg):
+            w.write(s.degraded)  # type: ignore[union-attr]  # mono config: every sample is a `Sample`
+            if progress:
+                progress()
+    return path
 
 
 def render_clip(path: Path, cfg: SequenceConfig, crf: int = 26, progress=None) -> dict:

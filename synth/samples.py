@@ -186,7 +186,8 @@ def render_view(world: World, cam: Camera, water: WaterParams, rng: np.random.Ge
         dv = J - cam.center
         dist = np.linalg.norm(dv, axis=1)
         th, ih = _first_hit(layers, np.repeat(cam.center[None], 18, 0), dv / dist[:, None])
-        inside = (z > 0.05) & (uv[:, 0] >= -0.5) & (uv[:, 0] < cam.width - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < cam.height - 0.5)
+        inside = ((z > 0.05) & (uv[:, 0] >= -0.5) & (uv[:, 0] < cam.width - 0.5)
+                  & (uv[:, 1] >= -0.5) & (uv[:, 1] < cam.height - 0.5))
         vis[k] = inside & (ih == dids[k]) & (th >= dist - 0.3)
     rng_out = np.where(np.isfinite(buf.range), buf.range, 0).astype(np.float32)
     info = {"t": float(t), "optics": optics.summary(), "world_seed": world.seed}

@@ -46,8 +46,10 @@ class SequenceConfig:
 
     def __init__(self, seconds: float = 15.0, fps: float = 15.0, size=(640, 480), seed: int = 0,
                  water: dict | None = None, preset: str = "default", kick_hz: float = 1.5, hfov_deg: float = 70.0,
-                 follow_distance: float = 4.5, stereo_baseline: float | None = None, spec: SceneSpec | None = None) -> None:
+                 follow_distance: float = 4.5, stereo_baseline: float | None = None, spec: SceneSpec | None = None,
+                 aim_offset: float = 0.0) -> None:
         self.seconds, self.fps, self.size, self.seed = seconds, fps, tuple(size), seed
+        self.aim_offset = aim_offset  #: metres the camera aims beside the diver (moves it across the frame)
         self.water, self.preset, self.kick_hz, self.hfov = dict(water or {}), preset, kick_hz, hfov_deg
         self.follow_distance, self.stereo_baseline = follow_distance, stereo_baseline
         self.spec = spec or replace(SPECS["divers"], divers=(1, 1), fish_schools=(2, 3), reefs=(3, 5), seagrass=(1, 3),
@@ -62,6 +64,7 @@ class SequenceConfig:
         return {"seconds": self.seconds, "fps": self.fps, "size": list(self.size), "seed": self.seed, "water": self.water,
                 "preset": self.preset, "kick_hz": self.kick_hz, "hfov_deg": self.hfov,
                 "follow_distance": self.follow_distance, "stereo_baseline": self.stereo_baseline,
+                **({"aim_offset": self.aim_offset} if self.aim_offset else {}),
                 "spec": self.spec.to_dict()}
 
 
@@ -78,7 +81,7 @@ def _camera_at(world: World, cfg: SequenceConfig, t: float) -> np.ndarray:
         side = np.array([-back[1], back[0], 0])
         eye = chest - back * cfg.follow_distance + side * 0.45 * cfg.follow_distance + np.array([0, 0, 0.35])
         eye += side * 0.5 * np.sin(2 * np.pi * 0.05 * t) + np.array([0, 0, 0.1 * np.sin(2 * np.pi * 0.11 * t)])
-        target = chest + side * 0.4 * np.sin(2 * np.pi * 0.07 * t + 1.0)
+        target = chest + side * (0.4 * np.sin(2 * np.pi * 0.07 * t + 1.0) + cfg.aim_offset)
     else:
         eye = np.array([x, y, z]) + 0.3 * t * np.array([np.cos(yaw), np.sin(yaw), 0])
         target = eye + np.array([np.cos(yaw), np.sin(yaw), -0.3])

@@ -111,7 +111,8 @@ class DatasetWriter:
             elif self.layout == "usr248":
                 files = {"hr": "hr/" + _imwrite(r / "hr" / f"{name}.png", s.clean)}
                 for f in self.factors:
-                    files[f"lr_{f}x"] = f"lr_{f}x/" + _imwrite(r / f"lr_{f}x" / f"{name}.png", make_lr(s.clean, f, self.order, rng))
+                    files[f"lr_{f}x"] = f"lr_{f}x/" + _imwrite(r / f"lr_{f}x" / f"{name}.png",
+                                                                make_lr(s.clean, f, self.order, rng))
             elif self.layout == "suim":
                 files = {"image": "images/" + _imwrite(r / "images" / f"{name}.jpg", s.degraded),
                          "mask": "masks/" + _imwrite(r / "masks" / f"{name}.bmp", suim_rgb(s.classes))}
@@ -147,9 +148,11 @@ def read_dataset(root: str | Path) -> tuple[dict, list[dict[str, np.ndarray]]]:
         if man["layout"] == "full" and files and isinstance(next(iter(files.values())), dict):
             for view, fm in files.items():
                 for k, f in fm.items():
-                    arrays[f"{view}/{k}"] = _imread(root / e["name"] / view / f, unchanged=k in ("depth", "instances", "saliency"))
+                    arrays[f"{view}/{k}"] = _imread(root / e["name"] / view / f,
+                                                    unchanged=k in ("depth", "instances", "saliency"))
         else:
             for k, f in files.items():
-                arrays[k] = _imread(root / f, unchanged=k in ("depth", "instances", "saliency", "mask") and not f.endswith(".bmp"))
+                arrays[k] = _imread(root / f,
+                                    unchanged=k in ("depth", "instances", "saliency", "mask") and not f.endswith(".bmp"))
         out.append(arrays)
     return man, out

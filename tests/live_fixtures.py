@@ -11,7 +11,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-
 from conftest import underwater_image
 
 SENDER = Path(__file__).with_name("udp_sender.py")

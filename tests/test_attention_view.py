@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from attention_fakes import classical_registry, object_box, register_fakes  # noqa: E402
+from attention_fakes import classical_registry, object_box, register_fakes
 
-from app.views import attention_view as V  # noqa: E402
-from app.views.player import PlayerState, ViewGeometry  # noqa: E402
+from app.views import attention_view as V
+from app.views.player import PlayerState, ViewGeometry
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,6 @@ import time
 import cv2
 import numpy as np
 import pytest
-
 from test_browser_dashboard import ARTIFACTS, CHROMIUM, server  # noqa: F401 (the module-scoped fixture)
 
 pytestmark = pytest.mark.browser

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import httpx
 import pytest
-
 from test_browser_dashboard import CHROMIUM, ROOT, free_port
 
 pytestmark = pytest.mark.browser

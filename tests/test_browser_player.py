@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import shared_path
 from test_browser_dashboard import ARTIFACTS, CHROMIUM, free_port
 
@@ -162,7 +161,7 @@ def test_processed_image_is_visible_next_to_the_panel(dash, browser, size):
     region = page.locator("[data-dock-region=right]").first
     for view in ("split", "side-by-side"):
         choose(page, "View", view)
-        wait_for(lambda: player.geometry is not None and player.geometry.view == view and fitted(page, player),
+        wait_for(lambda view=view: player.geometry is not None and player.geometry.view == view and fitted(page, player),
                  what=f"{view} frame fitted")
         time.sleep(1.0)  # the texture reaches the canvas
         panel = region.bounding_box()
@@ -250,9 +249,10 @@ def test_first_use_of_a_model_shows_the_preparing_state(dash, browser):
     # cancel: back to the previous pipeline at once, while the preparation goes on in the background
     cancel = page.get_by_role("button", name="Cancel model preparation")
     cancel.click()
-    wait_for(lambda: player.last_shown.get("pipeline") == "gw-clahe", timeout=SLOW_PREP_S - 1,
+    default = player.look.pipeline  # the default live look (the pipeline before slow-net)
+    wait_for(lambda: player.last_shown.get("pipeline") == default, timeout=SLOW_PREP_S - 1,
              what="the previous pipeline after cancel")
-    assert player.state.pipeline == "gw-clahe" and not cancel.is_visible()
+    assert player.state.pipeline == default and not cancel.is_visible()
     choose(page, "Pipeline", "slow-net")
     wait_for(lambda: player.last_shown.get("pipeline") == "slow-net", timeout=30, what="the first slow-net frame")
     # the preparation is on its own row, never as the stage's inference time

@@ -6,10 +6,10 @@ import json
 
 import cv2
 import pytest
+from conftest import index_clip, shared_path, underwater_image
 from typer.testing import CliRunner
 
 from app.cli import _mount_plugins, cli
-from conftest import index_clip, shared_path, underwater_image
 
 _mount_plugins()
 runner = CliRunner()
@@ -54,7 +54,8 @@ def test_every_model_runs_on_an_image(tmp_path, image_file):
         for o in card["outputs"]:
             if o["kind"] in ("image", "mask", "score_map"):
                 img = cv2.imread(str(out / f"scene.{o['name']}.png"))
-                k = card.get("scale", 1) if o["kind"] == "image" and card["task"] in ("superres", "sesr") and o["name"] != "enhanced_lr" else 1
+                upscaled = o["kind"] == "image" and card["task"] in ("superres", "sesr") and o["name"] != "enhanced_lr"
+                k = card.get("scale", 1) if upscaled else 1
                 assert img is not None and img.shape[:2] == (60 * k, 80 * k), (card["id"], o["name"])
             else:
                 assert o["name"] in record["outputs"], (card["id"], o["name"])

@@ -6,8 +6,16 @@ No torch needed: these run in CI too.
 import numpy as np
 import pytest
 
-from training.data import (DEGRADERS, Item, Sampler, mild_degrade, random_degrade, revised_degrade,
-                           shallow_degrade, training_items)
+from training.data import (
+    DEGRADERS,
+    Item,
+    Sampler,
+    mild_degrade,
+    random_degrade,
+    revised_degrade,
+    shallow_degrade,
+    training_items,
+)
 
 
 def _scene(seed: int = 0) -> np.ndarray:

@@ -41,12 +41,18 @@ def _seed_all(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def validation_set(family: str, scale: int, limit: int = 4) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]]:
+def validation_set(family: str, scale: int, limit: int = 4,
+                   data: str = "mix") -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]]:
     """(name, input, reference, mask) from real-dev — the *evaluation* split of each family (used
-    only to watch progress; checkpoints are not selected by it)."""
+    only to watch progress; checkpoints are not selected by it); with ``--data euvp-real`` the first
+    `limit` pairs of the held-out EUVP validation split instead."""
     from .data import REAL_DEV, list_images, read_mask, read_rgb
 
     out = []
+    if family in ("funie", "funie-up") and data.startswith("euvp-real"):  # the held-out real EUVP pairs
+        from .euvp_real import read_pairs
+
+        return [(n, x, y, None) for n, x, y in read_pairs("val", limit=limit)]
     if family in ("funie", "funie-up"):
         for p in list_images(REAL_DEV / "euvp" / "distorted")[:limit]:
             out.append((p.name, read_rgb(p), read_rgb(REAL_DEV / "euvp" / "reference" / p.name), None))
@@ -113,19 +119,24 @@ def _validate(net, family: str, scale: int, vset, bf16: bool) -> dict:
             q = paired_quality(pred, ref, size=size)
             base = x if family in ("funie", "funie-up") else resize(x, (ref.shape[1], ref.shape[0]))
             b = paired_quality(base, ref, size=size)
-            ps.append(q["psnr"]); ss.append(q["ssim"]); base_p.append(b["psnr"]); base_s.append(b["ssim"])
+            ps.append(q["psnr"])
+            ss.append(q["ssim"])
+            base_p.append(b["psnr"])
+            base_s.append(b["ssim"])
     net.train()
     return {"psnr": float(np.mean(ps)), "ssim": float(np.mean(ss)),
             "baseline_psnr": float(np.mean(base_p)), "baseline_ssim": float(np.mean(base_s))}
 
 
 def train(
-    model: str = typer.Argument(..., help="funie-gan | funie-gan-up | deep-sesr-2x|3x|4x[-2d] | srdrm-2x|4x|8x | srdrm-gan-2x|4x"),
+    model: str = typer.Argument(
+        ..., help="funie-gan | funie-gan-up | deep-sesr-2x|3x|4x[-2d] | srdrm-2x|4x|8x | srdrm-gan-2x|4x"),
     steps: int = typer.Option(0, help="optimisation steps (0 = the model's default recipe)"),
     batch: int = typer.Option(0, help="batch size (0 = default)"),
     patch: int = typer.Option(0, help="training patch size; the LR patch for SR/SESR (0 = default)"),
     resume: bool = typer.Option(False, help="continue from OUT/ckpt.pt"),
-    data: str = typer.Option("mix", help="synth | mix (real-dev training split + synthetic) | DIR"),
+    data: str = typer.Option("mix", help="synth | mix (real-dev training split + synthetic) | euvp-real "
+                                          "(FUnIE-GAN: the real EUVP pairs, training.euvp_real) | DIR"),
     out: Path = typer.Option(Path("runs/train"), help="run directory (checkpoints, logs, plots)"),
     seed: int = typer.Option(0, help="random seed (data, init, augmentation)"),
     bf16: bool = typer.Option(True, help="bf16 autocast on CPU (loss kept in fp32)"),
@@ -133,7 +144,8 @@ def train(
     val_every: int = typer.Option(250, help="validate on real-dev every N steps (0 = never)"),
     width: float = typer.Option(1.0, help="channel width multiplier (1.0 = the published architecture)"),
     lr: float = typer.Option(0.0, help="Adam learning rate (0 = default)"),
-    init: Optional[Path] = typer.Option(None, help="initialise from these weights (final.pt/ckpt.pt, or a shipped model.onnx; matching keys)"),
+    init: Optional[Path] = typer.Option(
+        None, help="initialise from these weights (final.pt/ckpt.pt, or a shipped model.onnx; matching keys)"),
     adv_weight: float = typer.Option(-1.0, help="adversarial weight for GAN models (-1 = default)"),
     ckpt_every: int = typer.Option(200, help="checkpoint every N steps"),
     threads: int = typer.Option(2, help="torch intra-op threads"),
@@ -214,7 +226,7 @@ def train(
             try:
                 sd = onnx_state_dict(init)
             except ValueError as e:
-                raise typer.BadParameter(str(e), param_hint="--init")
+                raise typer.BadParameter(str(e), param_hint="--init") from e
         else:
             sd = torch.load(init, map_location="cpu", weights_only=False)  # our own ckpt.pt files hold configs too
             sd = sd.get("model", sd)
@@ -255,11 +267,13 @@ def train(
     sampler = Sampler(items, seed)
     cfg = {"model": model, "steps": steps, "batch": batch, "patch": patch, "data": data, "data_desc": data_desc,
            "seed": seed, "bf16": bf16, "width": width, "lr": lr, "adv_weight": adv_weight,
-           "content": "vgg19" if vgg_weights else {"ssim+grad": "substitute: (1-SSIM) + Sobel-gradient L1",
-                                                    "ssim": "substitute: (1-SSIM)"}[substitute],
+           "content": (("vgg19 relu3_1 (normalised trunk, relative L2, 128² crop)" if type(content).__name__ == "VGGTrunkContent"
+                        else "vgg19") if vgg_weights else {"ssim+grad": "substitute: (1-SSIM) + Sobel-gradient L1",
+                                                    "ssim": "substitute: (1-SSIM)"}[substitute]),
            "scale": sp.scale, "torch": torch.__version__, "threads": threads,
            "init": str(init) if init else None,
-           "interp_init": bool(fam == "srdrm" and interp_init and not residual), "residual": residual, "content_weight": content_weight}
+           "interp_init": bool(fam == "srdrm" and interp_init and not residual), "residual": residual,
+           "content_weight": content_weight}
     if warmup < 0:
         warmup = 50 if (init is not None or resume) else 0
     cfg["warmup"] = warmup
@@ -295,7 +309,7 @@ def train(
             (out / f).unlink(missing_ok=True)
     (out / "config.json").write_text(json.dumps(cfg, indent=2, default=str))
 
-    vset = validation_set(fam, sp.scale)
+    vset = validation_set(fam, sp.scale, limit=32 if data.startswith("euvp-real") else 4, data=data)
     log_f = open(out / "log.csv", "a", newline="")
     log_w = None
     val_rows: list[dict] = []
@@ -309,7 +323,8 @@ def train(
                     "ema": ema_net.state_dict() if ema_net is not None else None,
                     "disc": disc.state_dict() if disc is not None else None,
                     "opt_d": opt_d.state_dict() if opt_d is not None else None,
-                    "step": step, "train_seconds": time.time() - t0 + prior_s, "torch_rng": torch.get_rng_state(), "np_rng": sampler.rng.bit_generator.state,
+                    "step": step, "train_seconds": time.time() - t0 + prior_s, "torch_rng": torch.get_rng_state(),
+                    "np_rng": sampler.rng.bit_generator.state,
                     "config": cfg}, tmp)
         tmp.replace(ckpt_path)
 

@@ -183,10 +183,10 @@ def revised_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     spread, and g models the camera's auto-exposure: the mean luminance stays within 0.85–1.15 of
     the scene's. On the real clean training frames the input PSNR is 24.3 ± 3.2 dB (p10–p90 20.9–28.3),
     between :func:`mild_degrade` (27.1 ± 3.6, like the UFO-120 training pairs' 26.7) and the deep
-    renders (20.2 ± 3.4); the published EUVP test inputs are 17.27 ± 2.88 dB (Table 5.3). With p 0.6 a share a of the red signal (0.1–0.45)
-    reappears in the water's colour: the red → green/blue hue shift of the learned (CycleGAN)
-    distortions the EUVP and UFO-120 pairs are made with (§5.2, §6.3), which neither image-formation
-    model produces.
+    renders (20.2 ± 3.4); the published EUVP test inputs are 17.27 ± 2.88 dB (Table 5.3). With p 0.6
+    a share a of the red signal (0.1–0.45) reappears in the water's colour: the red → green/blue hue
+    shift of the learned (CycleGAN) distortions the EUVP and UFO-120 pairs are made with (§5.2, §6.3),
+    which neither image-formation model produces.
     """
     j = clean.astype(np.float32) / 255.0
     h = j.shape[0]
@@ -369,6 +369,13 @@ def training_items(model: str, data: str, cache_dir: Path, seed: int = 0,
     family = model_family(model)
     items: list[Item] = []
     desc: dict = {"data": data}
+    if data in ("euvp-real", "euvp-real-broad"):  # the real EUVP pairs, no renders (see training.euvp_real)
+        if family not in ("funie", "funie-up"):
+            raise ValueError(f"--data {data} is a FUnIE-GAN training mix")
+        from .euvp_real import BROAD_WEIGHTS, training_mix
+
+        return training_mix(shallow if shallow != "mild" else "shallow",
+                            weights=BROAD_WEIGHTS if data == "euvp-real-broad" else None)
     if data not in ("synth", "mix"):
         folder = Path(data)
         if not folder.is_dir():
@@ -389,7 +396,8 @@ def training_items(model: str, data: str, cache_dir: Path, seed: int = 0,
             items += [Item(i.target, i.target, None, identity_weight, i.name + ":identity")
                       for i in _clean_folder(rd / "usr248" / "hr", "usr248") + _ufo_pairs(rd / "ufo120")]
             desc["real"] = ("UFO-120 lrd→hr (11 pairs, ~43 % of samples) + USR-248 hr (12) and UFO-120 hr (11) under "
-                            f"the '{shallow}' shallow-range degradation (~33 %, data.DEGRADERS) and unchanged (identity pairs, ~9 %)")
+                            f"the '{shallow}' shallow-range degradation (~33 %, data.DEGRADERS) "
+                            "and unchanged (identity pairs, ~9 %)")
         elif family == "sesr":  # the same proportions as FUnIE-GAN, with EUVP (UFO-120 is its eval set)
             items += [Item(i.target, i.input, None, 4.0, i.name) for i in _paired_folder(rd / "euvp", "euvp")]
             items += [Item(i.target, None, None, 1.5, i.name, shallow) for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
@@ -398,7 +406,8 @@ def training_items(model: str, data: str, cache_dir: Path, seed: int = 0,
             items += [Item(i.target, i.target, None, identity_weight, i.name + ":identity")
                       for i in _clean_folder(rd / "usr248" / "hr", "usr248") + _paired_folder(rd / "euvp", "euvp")]
             desc["real"] = ("EUVP pairs (11, ~43 % of samples) + USR-248 hr (12) and EUVP references (11) under "
-                            f"the '{shallow}' shallow-range degradation (~33 %, data.DEGRADERS) and unchanged (identity pairs, ~9 %)")
+                            f"the '{shallow}' shallow-range degradation (~33 %, data.DEGRADERS) "
+                            "and unchanged (identity pairs, ~9 %)")
         else:
             items += [Item(i.target, None, None, 3.0, i.name) for i in _clean_folder(rd / "ufo120" / "hr", "ufo120")]
             items += [Item(i.target, None, None, 2.0, i.name) for i in _clean_folder(rd / "euvp" / "reference", "euvp")]

@@ -178,7 +178,7 @@ def compare_variants(model_id: str, variants: dict[str, Path], eval_frames: list
         mad = 0.0
         for x, r in zip(eval_frames, ref_out):
             o = s.run(None, {"input": x})
-            for oi, (a, b) in enumerate(zip(o, r)):
+            for a, b in zip(o, r):
                 lo = 0.0 if a.shape[1] == 1 else -1.0
                 fid.append(_psnr(_u8(a, lo), _u8(b, lo)))
                 mad = max(mad, float(np.abs(a - b).max()))
@@ -280,7 +280,8 @@ def card_for(model_id: str, cfg: dict, params: int, precision: str, variants: di
             "name": ("SRDRM-GAN" if sp.gan else "SRDRM") + f" {sp.scale}×", "task": "superres", "scale": sp.scale,
             "architecture": f"{'SRDRM-GAN generator' if sp.gan else 'SRDRM'}: {int(np.log2(sp.scale))} deep residual "
                             f"multiplier block(s) (8 residual blocks each, nearest ×2 + conv), "
-                            f"{9 if sp.gan else 5}×{9 if sp.gan else 5} output conv" + ("" if cfg.get("residual") else ", tanh") + wtxt,
+                            f"{9 if sp.gan else 5}×{9 if sp.gan else 5} output conv"
+                            + ("" if cfg.get("residual") else ", tanh") + wtxt,
             "dissertation": "Chapter 8, 'Is a Standalone Super-resolution Module Useful?' (SRDRM, USR-248)",
             "inputs": [{"name": "image", "value_range": [-1, 1], "resize": "none"}],
             "outputs": [{"name": "sr", "kind": "image", "shape": f"({sp.scale}H, {sp.scale}W, 3)", "value_range": [-1, 1],

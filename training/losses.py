@@ -132,10 +132,74 @@ class VGGContent(nn.Module):
         return F.mse_loss(self.features(pred.float()), self.features(target.float()))
 
 
+def vgg19_relu3_1_trunk(weights: str | Path) -> nn.Sequential:
+    """The "normalised" VGG-19 cut to relu3_1 of the AdaIN/WCT ports (``reference/pretrained/
+    vgg19_normalised_to_relu3_1.pth``): a state dict of an ``nn.Sequential`` whose layer 0 is a 1×1
+    conv folding the Caffe preprocessing (RGB [0, 1] → BGR × 255 − ImageNet mean), then reflection-
+    padded 3×3 convs 2, 5, 9, 12, 16 (64, 64, 128, 128, 256 filters) with ReLUs and max-pools —
+    relu1_1 … relu3_1 of VGG-19. Loaded strictly; frozen; eval mode."""
+    layers: list[nn.Module] = [nn.Conv2d(3, 3, 1)]
+    cin = 3
+    for v in (64, 64, "M", 128, 128, "M", 256):
+        if v == "M":
+            layers.append(nn.MaxPool2d(2, 2, ceil_mode=True))
+        else:
+            layers += [nn.ReflectionPad2d(1), nn.Conv2d(cin, int(v), 3), nn.ReLU()]
+            cin = int(v)
+    trunk = nn.Sequential(*layers)
+    sd = torch.load(Path(weights), map_location="cpu")
+    trunk.load_state_dict(sd, strict=True)
+    for p in trunk.parameters():
+        p.requires_grad_(False)
+    return trunk.eval()
+
+
+class VGGTrunkContent(nn.Module):
+    """Content loss on the real VGG-19 trunk's relu3_1 features (dissertation Ch. 5: L_con is the
+    L2 distance of VGG-19 features of the generated and reference images).
+
+    Deviations (named in the cards): the only ImageNet VGG-19 here stops at relu3_1, so relu3_1
+    replaces block5_conv2; and the squared error is divided by the reference features' mean square
+    (a scale-free relative feature error, ≈ 1 for unrelated images) because raw Caffe-scale relu3_1
+    activations are ~10⁴× the L1 term and λc = 0.3 would otherwise swamp it; and at 256² the features
+    are taken on one random 128² crop per batch (the same window in both images) — 4× cheaper on two
+    CPU cores, the term stays a local texture/structure distance. Images arrive in
+    [-1, 1] and are mapped to RGB [0, 1], the trunk's input."""
+
+    def __init__(self, weights: str | Path, crop: int = 128) -> None:
+        super().__init__()
+        self.trunk = vgg19_relu3_1_trunk(weights)
+        self.crop = crop  # features of one random crop (the same place in both images): 4× cheaper at 256²
+
+    def train(self, mode: bool = True):  # the trunk stays frozen in eval mode
+        return super().train(False)
+
+    def forward(self, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        h, w = pred.shape[-2:]
+        if self.crop and (h > self.crop or w > self.crop):
+            ch, cw = min(h, self.crop), min(w, self.crop)
+            y0 = int(torch.randint(0, h - ch + 1, ()))
+            x0 = int(torch.randint(0, w - cw + 1, ()))
+            pred, target = pred[..., y0:y0 + ch, x0:x0 + cw], target[..., y0:y0 + ch, x0:x0 + cw]
+        fp = self.trunk((pred.float() + 1.0) * 0.5)
+        with torch.no_grad():
+            ft = self.trunk((target.float() + 1.0) * 0.5)
+        return F.mse_loss(fp, ft) / (ft.pow(2).mean() + 1e-6)
+
+
+def _is_relu3_1_trunk(weights: str | Path) -> bool:
+    sd = torch.load(Path(weights), map_location="cpu")
+    return isinstance(sd, dict) and "16.weight" in sd and "features.0.weight" not in sd
+
+
 def make_content(vgg_weights: str | Path | None, layer: int = 31, substitute: str = "ssim+grad"):
-    """`(pred, target) -> loss`: VGG-19 feature L2 when weights are given, else the substitute
-    (`ssim+grad` = :func:`content_substitute`, `ssim` = :func:`content_ssim`)."""
+    """`(pred, target) -> loss`: VGG-19 feature L2 when weights are given — a torchvision ``vgg19``
+    state dict (:class:`VGGContent`, layer `layer`) or the normalised relu3_1 trunk
+    (:class:`VGGTrunkContent`) — else the substitute (`ssim+grad` = :func:`content_substitute`,
+    `ssim` = :func:`content_ssim`)."""
     if vgg_weights:
+        if _is_relu3_1_trunk(vgg_weights):
+            return VGGTrunkContent(vgg_weights)
         vgg = VGGContent(vgg_weights, layer)
         return vgg
     if substitute not in SUBSTITUTES:

@@ -168,9 +168,10 @@ def train_suim(
     """Train SUIM-Net_RSB / _VGG (5-class sigmoid + 8-class softmax heads) on synthetic or real SUIM data."""
     import torch
 
-    from .models.suim_net import SuimNet, five_class_target
+    from .models.suim_net import five_class_target
     from .plot import line_plot
-    from .schedule import cosine, run_fraction, set_lr
+    from .runlog import budget_fraction, open_csv_log
+    from .schedule import cosine, set_lr
 
     if arch not in TRAIN_HW:
         raise typer.BadParameter("arch must be rsb, vgg or mnv2")
@@ -220,7 +221,8 @@ def train_suim(
            "train_hw": list(hw), "seed": seed, "max_minutes": max_minutes, "threads": threads,
            "data": data_desc, "data_kind": data, "init": str(init) if init else None,
            "pretrained": (f"{Path(pretrained).name} (ImageNet-1k MobileNetV2, Apache-2.0)" if arch == "mnv2" else None),
-           "encoder_lr_scale": encoder_lr_scale if arch == "mnv2" else None, "loss": "BCE(5 sigmoid maps) + CE(8-class softmax)" + (" class-balanced" if balance else ""),
+           "encoder_lr_scale": encoder_lr_scale if arch == "mnv2" else None,
+           "loss": "BCE(5 sigmoid maps) + CE(8-class softmax)" + (" class-balanced" if balance else ""),
            "ce_weights": [round(float(v), 3) for v in ce_w] if balance else None,
            "bce_pos_weights": [round(float(v), 3) for v in pos_w] if balance else None,
            "augmentation": f"flip, zoom-in crop 1..{zoom} (p 0.7), colour jitter (p 0.8)",
@@ -248,16 +250,12 @@ def train_suim(
                     "np_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "config": cfg}, tmp)
         tmp.replace(ckpt_path)
 
-    log_f = open(out / "log.csv", "a", newline="")
-    log_w = csv.DictWriter(log_f, fieldnames=["step", "time_s", "lr", "total", "bce5", "ce8"])
-    if log_f.tell() == 0:
-        log_w.writeheader()
+    log_f, log_w = open_csv_log(out / "log.csv", ["step", "time_s", "lr", "total", "bce5", "ce8"])
     net.train()
     step = start
     while step < steps:
-        frac = run_fraction(step, steps, elapsed(), max_minutes)
+        frac = budget_fraction(step, steps, elapsed(), max_minutes)
         if frac is None:
-            typer.echo(f"time budget reached at step {step}", err=True)
             break
         lr_now = cosine(lr, frac)
         set_lr([opt], lr_now)

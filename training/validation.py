@@ -32,10 +32,15 @@ def card_file(model_id: str, models_dir: Path = MODELS_DIR) -> Path:
 
 
 def write_validation(model_id: str, validation: dict, models_dir: Path = MODELS_DIR) -> Path:
-    """Set ``metrics.validation`` of one card file (atomically)."""
+    """Set ``metrics.validation`` of one card file (atomically). A card that runs another model's
+    weights (``weights_from``) also takes that model's current ``weights`` record (sha256, bytes), so the
+    score and the file it was measured with stay together."""
     p = card_file(model_id, models_dir)
     meta = json.loads(p.read_text(encoding="utf-8"))
     meta.setdefault("metrics", {})["validation"] = validation
+    if meta.get("weights_from"):
+        base = json.loads(card_file(meta["weights_from"], models_dir).read_text(encoding="utf-8"))["weights"]
+        meta["weights"] = {**base, "file": f"../{meta['weights_from']}/{base['file']}"}
     tmp = p.with_suffix(".tmp")
     tmp.write_text(json.dumps(meta, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
     tmp.replace(p)
@@ -84,6 +89,7 @@ def measure(task: str, model_ids: list[str], folder: Path) -> dict[str, dict]:
             rec, prec = (d.recall or 0.0, d.precision or 0.0) if d else (0.0, 0.0)
             f1 = 2 * rec * prec / (rec + prec) if rec + prec > 0 else 0.0
             out[mid] = {"split": SPLIT, "n": r.n, "metric": "diver F1 (IoU ≥ 0.3, score ≥ 0.5)", "score": round(f1, 4),
+                        "diver_recall": round(rec, 4), "diver_precision": round(prec, 4),
                         "per_label": {s.label: {"recall": s.recall, "precision": s.precision, "ap": s.ap,
                                                 "n_gt": s.n_gt} for s in r.labels},
                         "reproduce": f"python -m training.validation detect {mid}"}

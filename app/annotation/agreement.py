@@ -7,6 +7,8 @@ MAE (:mod:`app.metrics.saliency`).
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from app.annotation.service import AnnotationService
@@ -18,7 +20,7 @@ def _pairs_score(task: str, pairs: list[tuple[np.ndarray, np.ndarray]], classes:
     if not pairs:
         return {"items": 0}
     if task in ("suim", "suim5"):
-        cm = sum(seg.confusion_matrix(p, g, 8) for p, g in pairs)
+        cm = cast(np.ndarray, sum(seg.confusion_matrix(p, g, 8) for p, g in pairs))  # pairs is not empty
         s = seg.scores_from_confusion(cm)
         codes = [c.code for c in seg.SUIM_CLASSES]
         keep = {c["value"] for c in classes}

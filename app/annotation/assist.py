@@ -7,6 +7,8 @@ model works at, so annotating on an enhanced (or super-resolved) view never shif
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 import cv2
 import numpy as np
 
@@ -207,7 +209,8 @@ def superpixels(svc: AnnotationService, item_id: str, n_segments: int = 600, com
         img = svc.image_rgb(it)
     else:
         data, _ = view_image(svc, item_id, view)
-        img = cv2.cvtColor(cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        bgr = cast(np.ndarray, cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR))  # our own PNG
+        img = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
     scale = min(1.0, 640.0 / max(it.width, it.height))  # SLIC at ≤ 640 px, labels upsampled
     small = cv2.resize(img, (max(1, round(it.width * scale)), max(1, round(it.height * scale))),
                        interpolation=cv2.INTER_AREA) if scale < 1 else img
@@ -231,7 +234,7 @@ def warp_mask(mask: np.ndarray, src_rgb: np.ndarray, dst_rgb: np.ndarray, soft: 
         src_rgb = cv2.resize(src_rgb, (w, h))
     scale = min(1.0, 480.0 / max(h, w))
     a, b = _gray_small(dst_rgb, scale), _gray_small(src_rgb, scale)
-    flow = cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 4, 21, 3, 5, 1.1, 0)
+    flow: Any = cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 4, 21, 3, 5, 1.1, 0)
     if scale < 1:
         flow = cv2.resize(flow, (w, h), interpolation=cv2.INTER_LINEAR) / scale
     gx, gy = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
@@ -272,7 +275,7 @@ def interpolate_masks(a: np.ndarray, b: np.ndarray, t: float, values: list[int],
         return (edt(~m) - edt(m)).astype(np.float32)
 
     def shift(m: np.ndarray, dx: float, dy: float) -> np.ndarray:
-        M = np.float32([[1, 0, dx], [0, 1, dy]])
+        M = np.array([[1, 0, dx], [0, 1, dy]], np.float32)
         return cv2.warpAffine(m.astype(np.uint8), M, (w, h), flags=cv2.INTER_NEAREST) > 0
 
     out = np.zeros_like(a)

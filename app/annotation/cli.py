@@ -29,9 +29,11 @@ def _fail(msg: str) -> None:
 
 @datasets_cli.command("import")
 def import_cmd(folder: Path = typer.Argument(..., help="dataset folder"),
-               format: str = typer.Option(..., "--format", help="suim | ufo120 | coco | png | manifest | images"),  # noqa: A002
+               format: str = typer.Option(..., "--format", help="suim | ufo120 | coco | png | manifest | images"),
                name: str = typer.Option(..., "--name", help="dataset name"),
-               task: Optional[str] = typer.Option(None, help="saliency | saliency-soft | suim | suim5 (default per format)")) -> None:
+               task: Optional[str] = typer.Option(None,
+                                                  help="saliency | saliency-soft | suim | suim5 (default per format)"),
+               ) -> None:
     """Import a folder; prints the new dataset id."""
     from app.annotation import interop
 
@@ -69,7 +71,8 @@ def _reason(exc: Exception) -> str:
 @datasets_cli.command("export")
 def export_cmd(dataset_id: str = typer.Argument(...),
                out: Path = typer.Argument(..., help="output folder"),
-               format: str = typer.Option("png", "--format", help="suim | ufo120 | coco | png | manifest")) -> None:  # noqa: A002
+               format: str = typer.Option("png", "--format", help="suim | ufo120 | coco | png | manifest"),
+               ) -> None:
     """Export a dataset's head masks to a folder."""
     from app.annotation import interop
     from app.annotation.service import NotFound

@@ -18,13 +18,14 @@ import io
 import json
 import warnings
 from pathlib import Path
+from typing import Any, cast
 
 import cv2
 import numpy as np
 
 from app.annotation.labels import task_classes
 from app.annotation.masks import MaskError
-from app.annotation.service import IMAGE_EXT, AnnotationService, iso
+from app.annotation.service import IMAGE_EXT, AnnotationService, NotFound, iso
 from app.media.images import check_pixels
 from app.media.sniff import image_size
 from app.metrics.segmentation import SUIM_CLASSES, rgb_to_suim, suim_to_rgb
@@ -162,21 +163,22 @@ def import_dataset(svc: AnnotationService, folder: Path, fmt: str, name: str, ta
             pairs.append((img, mask, stem))
     elif fmt == "ufo120":
         task = task or "saliency"
-        mdir = _first_dir(folder, ("mask", "masks", "gt", "GT"))
-        masks = _images(mdir) if mdir else {}
+        mask_dir = _first_dir(folder, ("mask", "masks", "gt", "GT"))
+        masks = _images(mask_dir) if mask_dir else {}
         cands = [d for d in (_first_dir(folder, (n,)) for n in ("images", "lrd", "hr", "imgs")) if d]
         for stem in sorted(set().union(*[_images(d).keys() for d in cands]) if cands else []):
             m = _read_gray(masks[stem]) if stem in masks else None
-            img = None
+            found: Path | None = None
             for d in cands:
                 p = _images(d).get(stem)
                 if p is not None and (m is None or _read_gray(p).shape == m.shape):
-                    img = p
+                    found = p
                     break
-            if img is None:  # no image of the mask's size: take the first and resize the mask
-                img = next(_images(d)[stem] for d in cands if stem in _images(d))
-                h, w = _read_rgb(img, "image").shape[:2]
-                m = cv2.resize(m, (w, h), interpolation=cv2.INTER_LINEAR)
+            if found is None:  # no image of the mask's size: take the first and resize the mask
+                found = next(_images(d)[stem] for d in cands if stem in _images(d))
+                h, w = _read_rgb(found, "image").shape[:2]
+                m = cv2.resize(cast(np.ndarray, m), (w, h), interpolation=cv2.INTER_LINEAR)  # (a mask of another size)
+            img = found
             if m is not None and task == "saliency":
                 m = np.where(m >= 128, 255, 0).astype(np.uint8)
             pairs.append((img, m, stem))
@@ -259,7 +261,7 @@ def export_dataset(svc: AnnotationService, dataset_id: str, fmt: str, out: Path)
         fmt, ("masks", ".png"))
     if fmt == "suim" and not suim_like:
         raise ValueError("SUIM layout needs a SUIM task dataset")
-    coco = {"info": {"description": ds.name, "seascope_task": ds.task}, "images": [], "annotations": [],
+    coco: dict[str, Any] = {"info": {"description": ds.name, "seascope_task": ds.task}, "images": [], "annotations": [],
             "categories": []}
     if fmt == "coco":
         from pycocotools import mask as mask_utils
@@ -342,7 +344,7 @@ def dataset_from_media(svc: AnnotationService, media_id: str, name: str, task: s
 
     row = svc.media.get(media_id) if svc.media is not None else None
     if row is None:
-        raise KeyError(f"media {media_id} not found")
+        raise NotFound(f"media {media_id} not found")
     ds = svc.create_dataset(name, task, source={"media_id": media_id, "start": start, "step": step})
     src = open_media(row.path)
     try:

@@ -7,6 +7,8 @@ so exports stay SUIM-compatible; for saliency it is the saliency level 0..255 (b
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from app.metrics.segmentation import SUIM_CLASSES
@@ -31,7 +33,7 @@ def task_classes(task: str) -> list[dict]:
         ]
     if task in ("suim", "suim5"):
         keep = SUIM5_CODES if task == "suim5" else [c.code for c in SUIM_CLASSES]
-        out = []
+        out: list[dict[str, Any]] = []
         for i, c in enumerate(SUIM_CLASSES):
             if c.code in keep:
                 out.append({"value": i, "code": c.code, "name": c.name, "rgb": list(c.rgb), "key": str(len(out) + 1)})

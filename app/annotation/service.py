@@ -20,6 +20,7 @@ import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import cv2
 import numpy as np
@@ -190,7 +191,7 @@ class AnnotationService:
                  mask: np.ndarray | None = None, author: str = "import", tool: str = "import",
                  media_id: str | None = None, frame_index: int | None = None) -> AnnItemRow:
         """Add an image (a file is copied byte for byte; an RGB array is stored as PNG)."""
-        ds = self.dataset(dataset_id)
+        self.dataset(dataset_id)  # unknown id: the same error as every dataset call
         item_id = new_id()
         folder = self.root / dataset_id / "images"
         if isinstance(image, np.ndarray):
@@ -208,7 +209,7 @@ class AnnotationService:
         h, w = rgb.shape[:2]
         with self.db.session() as s:
             seq = s.scalar(select(func.coalesce(func.max(AnnItemRow.seq), -1)).where(AnnItemRow.dataset_id == dataset_id))
-            row = AnnItemRow(id=item_id, dataset_id=dataset_id, seq=int(seq) + 1, name=name,
+            row = AnnItemRow(id=item_id, dataset_id=dataset_id, seq=int(cast(int, seq)) + 1, name=name,
                              image_path=str(dest.relative_to(self.root)), width=w, height=h,
                              media_id=media_id, frame_index=frame_index, state="todo", head_version=0)
             s.add(row)
@@ -335,7 +336,7 @@ class AnnotationService:
             _fsync_dir(folder)
             try:
                 with self.db.session() as s:
-                    res = s.execute(update(AnnItemRow)
+                    res: Any = s.execute(update(AnnItemRow)  # a CursorResult (rowcount)
                                     .where(AnnItemRow.id == item_id, AnnItemRow.head_version == expected)
                                     .values(head_version=number, updated_at=utcnow(),
                                             state=AnnItemRow.state if it.state != "todo" or not touch_state

@@ -86,6 +86,7 @@ class WritePolicyMiddleware:
 
     @staticmethod
     def _authorized(headers: Headers, settings: Settings) -> bool:
+        assert settings.api_token  # (only called when a token is set)
         if bearer_ok(headers.get("authorization"), settings.api_token):
             return True
         if headers.get("authorization"):
@@ -96,6 +97,7 @@ class WritePolicyMiddleware:
 
     @staticmethod
     def _read_authorized(headers: Headers, settings: Settings) -> bool:
+        assert settings.api_token  # (only called when a token is set)
         if bearer_ok(headers.get("authorization"), settings.api_token):
             return True
         from app.views.access import cookie_from_header, valid_session

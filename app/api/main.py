@@ -2,8 +2,22 @@
 
 from fastapi import APIRouter
 
-from app.api.routes import datasets, follow, gestures, health, infer, jobs, media, metrics, models, pose, streams
+from app.api.routes import (
+    annotators,
+    datasets,
+    follow,
+    gestures,
+    health,
+    infer,
+    items,
+    jobs,
+    media,
+    metrics,
+    models,
+    pose,
+    streams,
+)
 
 api_router = APIRouter()
-for r in (health.router, models.router, infer.router, media.router, jobs.router, streams.router, metrics.router, gestures.router, datasets.router, pose.router, follow.router):
-    api_router.include_router(r)
+for module in (health, models, infer, media, jobs, streams, metrics, gestures, annotators, datasets, items, pose, follow):
+    api_router.include_router(module.router)

@@ -106,3 +106,15 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(ModelLoadError)
     async def _load(request: Request, exc: ModelLoadError):
         return problem(503, str(exc))
+
+    from app.annotation.service import Conflict
+
+    @app.exception_handler(Conflict)
+    async def _conflict(request: Request, exc: Conflict):
+        """The one 409 of a stale annotation save: the body and `Location` name the winner's version."""
+        url = f"/v1/items/{exc.item_id}/annotations/{exc.current}"
+        resp = problem(409, str(exc), current_version=exc.current, current_author=exc.author, current_url=url,
+                       your_base=exc.expected)
+        resp.headers["ETag"] = f'"v{exc.current}"'
+        resp.headers["Location"] = url
+        return resp

@@ -11,10 +11,12 @@ import asyncio
 import tempfile
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
+from typing import Any, BinaryIO, cast
 
 from fastapi import HTTPException, Request, UploadFile
 from python_multipart.multipart import MultipartParser, parse_options_header
 from starlette.datastructures import FormData, Headers
+from starlette.datastructures import UploadFile as StarletteUploadFile
 
 from app.store.files import UploadTooLarge
 
@@ -83,7 +85,7 @@ class MultipartFile:
 
     async def chunks(self) -> AsyncIterator[bytes]:
         out: list[bytes] = []
-        state = {"in_file": False, "size": 0, "field_buf": bytearray()}
+        state: dict[str, Any] = {"in_file": False, "size": 0, "field_buf": bytearray()}
 
         def on_headers(part: _Part) -> None:
             state["in_file"] = part.name == self.field_name and not self.found
@@ -111,8 +113,8 @@ class MultipartFile:
                 self.fields[hp.part.name] = state["field_buf"].decode("utf-8", "replace")
             state["in_file"] = False
 
-        parser = MultipartParser(self.boundary, callbacks={**hp.callbacks(), "on_part_data": on_part_data,
-                                                           "on_part_end": on_part_end})
+        callbacks: Any = {**hp.callbacks(), "on_part_data": on_part_data, "on_part_end": on_part_end}
+        parser = MultipartParser(self.boundary, callbacks=callbacks)
         async for body in self.request.stream():
             try:
                 parser.write(body)
@@ -130,7 +132,8 @@ class MultipartFile:
             raise HTTPException(422, f"multipart form has no {self.field_name!r} file field")
 
 
-async def read_file_field(request: Request, field_name: str = "file", max_bytes: int | None = None) -> tuple[bytes, str | None, dict[str, str]]:
+async def read_file_field(request: Request, field_name: str = "file",
+                          max_bytes: int | None = None) -> tuple[bytes, str | None, dict[str, str]]:
     """Small uploads (single images for /v1/infer): the whole file as bytes, under the limit."""
     mp = MultipartFile(request, field_name, max_bytes)
     buf = bytearray()
@@ -147,7 +150,7 @@ async def read_form(request: Request, max_bytes: int, spool_dir, max_files: int 
     ctype, opts = parse_options_header(request.headers.get("content-type", ""))
     if ctype != b"multipart/form-data" or b"boundary" not in opts:
         raise HTTPException(415, "expected multipart/form-data")
-    items: list[tuple[str, str | UploadFile]] = []
+    items: list[tuple[str, str | StarletteUploadFile]] = []
     field_buf = bytearray()
     state: dict = {"file": None, "size": 0}
 
@@ -157,7 +160,7 @@ async def read_form(request: Request, max_bytes: int, spool_dir, max_files: int 
             if sum(isinstance(v, UploadFile) for _, v in items) >= max_files:
                 raise HTTPException(413, f"more than {max_files} files in the form")
             spooled = tempfile.SpooledTemporaryFile(max_size=1 << 20, dir=spool_dir)
-            upload = UploadFile(spooled, filename=part.filename,
+            upload = UploadFile(cast(BinaryIO, spooled), filename=part.filename,
                                 headers=Headers({k: v.decode("latin-1") for k, v in part.headers.items()}))
             state["file"] = upload
             items.append((part.name, upload))
@@ -186,8 +189,8 @@ async def read_form(request: Request, max_bytes: int, spool_dir, max_files: int 
         state["file"] = None
 
     hp = _Headers(on_headers)
-    parser = MultipartParser(opts[b"boundary"], callbacks={**hp.callbacks(), "on_part_data": on_part_data,
-                                                           "on_part_end": on_part_end})
+    callbacks: Any = {**hp.callbacks(), "on_part_data": on_part_data, "on_part_end": on_part_end}
+    parser = MultipartParser(opts[b"boundary"], callbacks=callbacks)
     try:
         async for body in request.stream():
             try:

@@ -23,6 +23,8 @@ from typing import Any
 
 import typer
 
+from app.core.paths import SAMPLE_MEDIA_DIR
+
 ROOT = Path(__file__).resolve().parents[2]
 COST_MODELS = ("gw-clahe", "funie-gan", "svam-net-light", "ddd")
 
@@ -86,7 +88,7 @@ def costs_1080p(repeats: int, threads: int = 1) -> dict[str, Any]:
     from app.media import VideoWriter, open_media, write_image
 
     cv2.setNumThreads(threads)
-    with open_media(ROOT / "sample_media" / "reef_dive.mp4") as m:
+    with open_media(SAMPLE_MEDIA_DIR / "reef_dive.mp4") as m:
         frames = [cv2.resize(m.read(i), (1920, 1080), interpolation=cv2.INTER_CUBIC) for i in range(0, 40, 2)]
     reg = Registry(threads)
     out: dict[str, Any] = {"frame": [1920, 1080], "threads": threads}
@@ -109,12 +111,12 @@ def costs_1080p(repeats: int, threads: int = 1) -> dict[str, Any]:
             out[f"{mid}_ms"] = None
             continue
         model = reg.get(mid)
-        out[f"{mid}_ms"] = _median_ms(lambda: model.predict(img), repeats)
+        out[f"{mid}_ms"] = _median_ms(lambda model=model: model.predict(img), repeats)
     io = out["h264_decode_ms"] + out["png_write_ms"] + out["h264_encode_ms"]
     for enh in ("gw-clahe", "funie-gan"):
         parts = [out.get(f"{m}_ms") for m in (enh, "svam-net-light", "ddd")]
         if all(p is not None for p in parts):
-            out[f"pipeline_{enh}_ms"] = round(sum(parts) + io, 1)
+            out[f"pipeline_{enh}_ms"] = round(sum(p for p in parts if p is not None) + io, 1)
     return out
 
 
@@ -143,7 +145,7 @@ def register(bench_cli: typer.Typer) -> None:
         from app.batch.inprocess import InProcessExecutor
         from app.batch.ray_executor import RayExecutor, RayUnavailable
 
-        inputs = [str(ROOT / "sample_media" / "rov_sample.mp4"), str(ROOT / "sample_media" / "stills" / "degraded")]
+        inputs = [str(SAMPLE_MEDIA_DIR / "rov_sample.mp4"), str(SAMPLE_MEDIA_DIR / "stills" / "degraded")]
         report: dict[str, Any] = {"pipeline": pipeline, "every": every, "machine_before": _machine(), "modes": []}
         report["modes"].append(run_mode("in-process", InProcessExecutor(threads=1), pipeline, inputs, every, chunk))
         try:

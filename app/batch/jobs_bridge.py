@@ -137,7 +137,7 @@ def results(service, job_id: str, label: str | None, start: int | None, stop: in
     store = BatchStore(out)
     labels = list(store.state.get("inputs", {}))
     label = label or (labels[0] if labels else None)
-    if label not in labels:
+    if label is None or label not in labels:
         return label, []
     rows = [r for i, r in sorted(store.done_rows(label).items())
             if (start is None or i >= start) and (stop is None or i < stop)]

@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import sys
+from typing import Any
 
 
 class LocalCluster:
@@ -23,8 +24,10 @@ class LocalCluster:
         self.proc = subprocess.Popen([sys.executable, "-m", "app.batch.local_ray", str(int(num_cpus))],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                                      text=True)
-        ready, _, _ = select.select([self.proc.stdout], [], [], timeout_s)
-        line = self.proc.stdout.readline().strip() if ready else ""
+        stdout = self.proc.stdout
+        assert stdout is not None  # stdout=PIPE
+        ready, _, _ = select.select([stdout], [], [], timeout_s)
+        line = stdout.readline().strip() if ready else ""
         if not line.startswith("ADDRESS "):
             self.stop()
             raise RuntimeError(f"the local Ray head did not start within {timeout_s:.0f} s")
@@ -33,7 +36,8 @@ class LocalCluster:
     def stop(self) -> None:
         if self.proc.poll() is None:
             try:
-                self.proc.stdin.close()  # the head shuts Ray down and exits
+                if self.proc.stdin is not None:  # (stdin=PIPE: always)
+                    self.proc.stdin.close()  # the head shuts Ray down and exits
                 self.proc.wait(timeout=30)
             except (OSError, subprocess.TimeoutExpired):
                 self.proc.terminate()
@@ -46,7 +50,7 @@ class LocalCluster:
 def main() -> None:
     import ray
 
-    ctx = ray.init(num_cpus=int(sys.argv[1]), include_dashboard=False, log_to_driver=False)
+    ctx: Any = ray.init(num_cpus=int(sys.argv[1]), include_dashboard=False, log_to_driver=False)
     signal.signal(signal.SIGTERM, lambda *_: (ray.shutdown(), os._exit(0)))
     print("ADDRESS " + ctx.address_info["gcs_address"], flush=True)
     sys.stdin.read()  # until the parent closes our stdin (or dies)

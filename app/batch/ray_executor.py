@@ -29,7 +29,7 @@ class RayUnavailable(RuntimeError):
 def import_ray():
     try:
         import ray
-        import ray.data  # noqa: F401
+        import ray.data  # the `ray[data]` extra, not only ray core
     except ImportError as exc:
         raise RayUnavailable(str(exc)) from exc
     return ray
@@ -48,7 +48,7 @@ class RayExecutor:
         self.ray = import_ray()
         self.address, self.workers, self.threads = address, max(1, int(workers)), max(1, int(threads))
         self.keep_alive = keep_alive
-        self._local = None
+        self._local: Any = None  # a LocalCluster when this executor started its own Ray head
 
     def _init(self) -> bool:
         """Connect (or start a local Ray head); True when this call connected (and must disconnect)."""

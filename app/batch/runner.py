@@ -41,12 +41,13 @@ def _registry_and_models_dir(models_dir: Path | None = None):
 
 def run_batch(pipeline: str, args: list[str], out: Path, executor, *, params: dict[str, Any] | None = None,
               every: int = 1, chunk: int = DEFAULT_CHUNK, keep_frames: bool = False, progress: bool = True,
-              models_dir: Path | None = None, on_row: Callable[[dict[str, Any], dict[str, Any]], None] | None = None) -> dict[str, Any]:
+              models_dir: Path | None = None,
+              on_row: Callable[[dict[str, Any], dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Run `pipeline` over the inputs named by `args` into `out`; returns the summary (also in batch.json).
 
     `on_row(row, totals)` is called after each new frame (jobs use it for progress)."""
-    from app.pipeline.registry import Pipelines
     from app.batch.ray_executor import seascope_env
+    from app.pipeline.registry import Pipelines
 
     params = dict(params or {})
     registry, models_dir = _registry_and_models_dir(models_dir)
@@ -101,9 +102,10 @@ def run_batch(pipeline: str, args: list[str], out: Path, executor, *, params: di
         with bar:
             task = bar.add_task(f"{pipeline} · {executor.name}", total=totals["frames_total"])
             for row in executor.run(units, worker_args):
-                st = track.get(row["label"])
-                if st is None:
+                got = track.get(row["label"])
+                if got is None:
                     continue
+                st = got
                 if "error" in row:
                     store.append(row)
                     st.errors.append(row["error"])

@@ -19,7 +19,7 @@ import json
 import os
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from app.batch.inputs import BatchInput
 from app.batch.worker import video_frame_png
@@ -86,7 +86,7 @@ class BatchStore:
         label = row["label"]
         fh = self._logs.get(label)
         if fh is None:
-            fh = self._logs[label] = open(self.rows_dir / f"{label}.jsonl", "a", encoding="utf-8")  # noqa: SIM115
+            fh = self._logs[label] = open(self.rows_dir / f"{label}.jsonl", "a", encoding="utf-8")  # open until close()
         fh.write(json.dumps(row) + "\n")
         fh.flush()
 
@@ -123,7 +123,7 @@ class BatchStore:
                 for i in inp.frames:
                     if name in rows[i]["images"]:
                         bgr = cv2.imread(str(video_frame_png(out_dir, stem, i, name)), cv2.IMREAD_COLOR)
-                        vw.write(bgr[..., ::-1].copy())
+                        vw.write(cast(Any, bgr)[..., ::-1].copy())  # the PNG this run wrote: never None
         summary = {"input": str(inp.path), "kind": "video", "fps": inp.fps, "frames": len(index), "step": step,
                    "videos": {k: f"{stem}.{k}.mp4" for k in names}, "out_dir": str(out_dir)}
         atomic_write_json(out_dir / f"{stem}.json", {**summary, "results": index})

@@ -127,7 +127,7 @@ class FrameWorker:
                 rec = _write_image_result(res, f.stem, out_dir, None)
                 rows.append(self._row(unit, index, 0.0, file=f.name, outputs=rec["outputs"],
                                       images=sorted(rec["images"]), timings_ms=rec["timings_ms"]))
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:  # noqa: BLE001 - the reason goes to the image's record
                 rows.append(self._row(unit, index, 0.0, file=f.name, error=f"{f.name}: {_reason(exc)}"))
         return rows
 

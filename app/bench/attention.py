@@ -19,14 +19,14 @@ from __future__ import annotations
 import json
 import statistics
 import time
-from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 import typer
 
-ROOT = Path(__file__).resolve().parents[2]
+from app.core.paths import SAMPLE_MEDIA_DIR
+
 SIZES = ((640, 480), (1280, 960))
 DISSERTATION = {"svam_net_ms_gtx1080": 49.82, "svam_net_light_ms_gtx1080": 11.60, "ratio": round(49.82 / 11.60, 2),
                 "roi_enhancement_time_saved_pct": "45 (1080×768 on AGX Xavier: 131 vs 250 ms); up to 75"}
@@ -36,7 +36,7 @@ def frame_sources(max_frames: int, include_real: bool = True) -> list[tuple[str,
     from app.metrics.folders import list_images, read_rgb
     from app.metrics.saliency_eval import default_real_dev
 
-    own = [(f"sample_media/{p.name}", read_rgb(p)) for p in list_images(ROOT / "sample_media" / "stills" / "degraded")]
+    own = [(f"sample_media/{p.name}", read_rgb(p)) for p in list_images(SAMPLE_MEDIA_DIR / "stills" / "degraded")]
     real = [(f"ufo120/hr/{p.name}", read_rgb(p)) for p in list_images(default_real_dev() / "ufo120" / "hr")
             ] if include_real else []
     if not own:
@@ -75,12 +75,12 @@ def saliency_speed(reg, frame: np.ndarray, repeats: int) -> dict[str, Any]:
         m = reg.get(mid)
         m.predict(frame)
         row = {"status": "ok", "frame": [frame.shape[1], frame.shape[0]],
-               "predict_ms": _median_ms(lambda: m.predict(frame), repeats)}
+               "predict_ms": _median_ms(lambda m=m: m.predict(frame), repeats)}
         size = reg.card(mid).inputs[0].network_size
         if size:
             x = np.zeros((1, 3, size[1], size[0]), np.float32)
             row["network_size"] = list(size)
-            row["network_ms"] = _median_ms(lambda: m.run_tensor(x), repeats)
+            row["network_ms"] = _median_ms(lambda m=m, x=x: m.run_tensor(x), repeats)
         out[mid] = row
     a, b = out.get("svam-net", {}), out.get("svam-net-light", {})
     if a.get("status") == "ok" and b.get("status") == "ok":
@@ -108,14 +108,14 @@ def run_bench(frames: int = 2, repeats: int = 3, saliency: str = "svam-net-light
     enh = reg.get(enhancer)
     pipe = Pipelines(reg).build("roi-enhance", {"roi-enhance": {"saliency": saliency, "enhancer": enhancer}})
     src = frame_sources(frames, include_real)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for w, h in sizes:
         for name, img in src:
             frame = cv2.resize(img, (w, h), interpolation=cv2.INTER_CUBIC)
             full = enh.predict(frame)["enhanced"]
             roi = pipe.process(Frame(frame))
-            full_ms = _median_ms(lambda: enh.predict(frame), repeats)
-            roi_ms = _median_ms(lambda: pipe.process(Frame(frame)), repeats)
+            full_ms = _median_ms(lambda frame=frame: enh.predict(frame), repeats)
+            roi_ms = _median_ms(lambda frame=frame: pipe.process(Frame(frame)), repeats)
             boxes = [r["box"] for r in roi.outputs["rois"]]
             rows.append({"frame": name, "size": [w, h], "full_ms": full_ms, "roi_ms": roi_ms,
                          "saved_pct": round(100 * (1 - roi_ms / full_ms), 1),

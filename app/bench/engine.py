@@ -29,7 +29,7 @@ from typing import Any, Optional
 import numpy as np
 import typer
 
-from app.inference.card import ModelCard
+from app.inference.card import ModelCard, OutputSpec, TensorSpec
 
 KERAS_JSON = {
     "funie-gan-reference": "funie_gan_generator_paired.keras.json",
@@ -164,8 +164,8 @@ def funie_gan(path: Path, calib: list[np.ndarray], seed: int = 0) -> tuple[Path,
     e4 = g.bnorm(g.conv(e3, 256, 256, 3, 2, (0, 0, 1, 1), "lrelu"), 256)
     e5 = g.bnorm(g.conv(e4, 256, 256, 3, 2, (0, 0, 1, 1), "lrelu"), 256)
     d = e5
-    for skip, cin, cout, cskip in ((e4, 256, 256, 256), (e3, 512, 256, 256), (e2, 512, 128, 128),
-                                   (e1, 256, 32, 32)):
+    for skip, cin, cout, _cskip in ((e4, 256, 256, 256), (e3, 512, 256, 256), (e2, 512, 128, 128),
+                                    (e1, 256, 32, 32)):
         d = g.cat(g.bnorm(g.conv(g.up2(d), cin, cout, 3, 1, (1, 1, 1, 1), "relu"), cout), skip)
     out = g.conv(g.up2(d), 64, 3, 4, 1, (1, 1, 2, 2), "tanh")
     g.nodes[-1].output[0] = "enhanced"
@@ -204,20 +204,21 @@ def deep_sesr(path: Path, calib: list[np.ndarray], seed: int = 0) -> tuple[Path,
 
 
 def reference_cards() -> dict[str, ModelCard]:
-    common = {"version": "0.0.0", "kind": "onnx", "license": "MIT", "notes": "random weights, benchmark only"}
+    common: dict[str, Any] = {"version": "0.0.0", "kind": "onnx", "license": "MIT",
+                              "notes": "random weights, benchmark only"}
     return {
         "funie-gan-reference": ModelCard(
             id="funie-gan-reference", name="FUnIE-GAN generator (reference graph, random weights)",
             task="enhance", architecture="FUnIE-GAN generator (paired, released Keras topology)",
-            inputs=[{"value_range": (-1, 1), "network_size": (256, 256), "resize": "resize"}],
-            outputs=[{"name": "enhanced", "kind": "image", "value_range": (-1, 1)}], **common),
+            inputs=[TensorSpec(value_range=(-1, 1), network_size=(256, 256), resize="resize")],
+            outputs=[OutputSpec(name="enhanced", kind="image", value_range=(-1, 1))], **common),
         "deep-sesr-2x-reference": ModelCard(
             id="deep-sesr-2x-reference", name="Deep SESR 2× FENet-1d (reference graph, random weights)",
             task="sesr", architecture="Deep SESR 2x FENet-1d (released Keras topology)",
-            inputs=[{"value_range": (-1, 1), "network_size": (320, 240), "resize": "resize"}],
-            outputs=[{"name": "enhanced", "kind": "image", "value_range": (-1, 1)},
-                     {"name": "sesr", "kind": "image", "value_range": (-1, 1)},
-                     {"name": "saliency", "kind": "score_map", "value_range": (0, 1)}], **common),
+            inputs=[TensorSpec(value_range=(-1, 1), network_size=(320, 240), resize="resize")],
+            outputs=[OutputSpec(name="enhanced", kind="image", value_range=(-1, 1)),
+                     OutputSpec(name="sesr", kind="image", value_range=(-1, 1)),
+                     OutputSpec(name="saliency", kind="score_map", value_range=(0, 1))], **common),
     }
 
 
@@ -252,8 +253,8 @@ def tf_graph_ms(model_id: str, size: tuple[int, int], repeats: int) -> dict[str,
 # -- thread budget -----------------------------------------------------------------------------
 def budget_measurement(runners: list, x: np.ndarray, frames: int, threads: int) -> dict[str, Any]:
     """Two models, each in its own thread, `frames` frames each: with and without the shared budget."""
-    from app.inference.backends import BudgetedRunner, ThreadBudget
     from app.core.config import physical_cores
+    from app.inference.backends import BudgetedRunner, ThreadBudget
 
     def go(enabled: bool) -> dict[str, Any]:
         budget = ThreadBudget(physical_cores(), threads)
@@ -345,7 +346,7 @@ def run_bench(models: list[str] | None = None, repeats: int = 20, reference: boo
         "models": [],
     }
     try:
-        import nncf  # noqa: F401
+        import nncf
 
         out["versions"]["nncf"] = nncf.__version__
     except ImportError:
@@ -362,7 +363,7 @@ def run_bench(models: list[str] | None = None, repeats: int = 20, reference: boo
         out["models"].append(bench_model(selector, card, path, threads, repeats, "shipped", repeats))
     if reference is None:
         reference = not shipped
-    funie_runners = []
+    funie_ref: tuple[Path, ModelCard] | None = None
     if reference:
         cards = reference_cards()
         todo = [("funie-gan-reference", funie_gan, repeats)]
@@ -373,7 +374,9 @@ def run_bench(models: list[str] | None = None, repeats: int = 20, reference: boo
                 continue
             card = cards[mid]
             n_init = 4 if mid == "funie-gan-reference" else 1  # Deep SESR: ≈ 450 GFLOP a frame
-            calib = to_tensors(card, calibration_images(tuple(card.inputs[0].network_size), n_init))
+            size = card.inputs[0].network_size
+            assert size is not None  # the reference cards fix their input size
+            calib = to_tensors(card, calibration_images(size, n_init))
             t0 = time.perf_counter()
             path, params = build(tmp / f"{mid}.onnx", calib)
             card = card.model_copy(update={"parameters": params})
@@ -381,9 +384,9 @@ def run_bench(models: list[str] | None = None, repeats: int = 20, reference: boo
             res["build_s"] = round(time.perf_counter() - t0, 2)
             out["models"].append(res)
             if mid == "funie-gan-reference":
-                funie_runners = [path, card]
-    if budget_frames > 0 and funie_runners:
-        path, card = funie_runners
+                funie_ref = (path, card)
+    if budget_frames > 0 and funie_ref:
+        path, card = funie_ref
         x = to_tensors(card, calibration_images((256, 256), 1))[0]
         ort32 = bk.make("onnxruntime", "fp32")
         out["thread_budget"] = {

@@ -69,9 +69,11 @@ def run_bench(seconds: float = 8.0, rates: tuple[int, ...] = (15, 30), quality: 
     import os
 
     from app.inference.backends import cpu_info
+    from app.inference.backends.ort import default_spinning
 
     results: dict = {"seconds_per_case": seconds, "input": "640x480 sample footage played as live",
-                     "machine": {**cpu_info(), "load_average_start": [round(v, 2) for v in os.getloadavg()]},
+                     "machine": {**cpu_info(), "ort_spinning": default_spinning(),
+                                 "load_average_start": [round(v, 2) for v in os.getloadavg()]},
                      "cases": []}
     with tempfile.TemporaryDirectory(prefix="seascope-bench-live-") as tmp:
         db = Database(f"sqlite:///{Path(tmp) / 'bench.db'}")
@@ -121,8 +123,8 @@ def run_bench(seconds: float = 8.0, rates: tuple[int, ...] = (15, 30), quality: 
         db.dispose()
     results["machine"]["load_average_end"] = [round(v, 2) for v in os.getloadavg()]
     if quality and "funie-gan" in registry:
-        from app.systems.enhancement.transfer_quality import compare
         from app.inference.selection import ROOT
+        from app.systems.enhancement.transfer_quality import compare
 
         results["quality"] = {"model": "funie-gan", "transfer_vs_tile": compare(
             registry.get("funie-gan"), ROOT.parent / "shared" / "data" / "real-dev")}

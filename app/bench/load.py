@@ -17,10 +17,11 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from app.bench.local_server import ROOT, LocalServer
+from app.bench.local_server import LocalServer
+from app.core.paths import SAMPLE_MEDIA_DIR
 
 MAX_CLIENTS, MAX_SECONDS = 200, 3600.0
-SAMPLE = ROOT / "sample_media" / "rov_sample.mp4"
+SAMPLE = SAMPLE_MEDIA_DIR / "rov_sample.mp4"
 
 
 def pct(values: list[float]) -> dict[str, float | None]:

@@ -32,7 +32,7 @@ import numpy as np
 import typer
 
 ROOT = Path(__file__).resolve().parents[2]
-MODELS = {
+MODELS: dict[str, dict[str, Any]] = {
     "funie-gan": {"arch": "funie-gan-paired", "size": (256, 256), "json": "funie_gan_generator_paired.keras.json"},
     "deep-sesr-2x": {"arch": "deep-sesr-2x-1d", "size": (240, 320), "json": "deep_sesr_2x_fenet1d.keras.json"},
 }  # size = (H, W)
@@ -188,7 +188,7 @@ def onnx_model_for(model_id: str, tmp: Path) -> tuple[Path, str]:
         reg = Registry(builtin=True)
         if model_id in reg:
             card = reg.card(model_id)
-            origin = Path(reg._entries[model_id].origin)  # noqa: SLF001 - the card file of a scanned model
+            origin = Path(reg._entries[model_id].origin)  # the card file of a scanned model
             if card.kind == "onnx" and card.weights and origin.is_file():
                 path = origin.parent / card.weights.file
                 if path.is_file():
@@ -242,7 +242,7 @@ def onnx_timings(path: Path, x: np.ndarray, repeats: int, threads: int, warmup: 
     try:
         if not bk.make("openvino", "bf16").available():  # no AMX/AVX-512-BF16 here: OpenVINO fp32 instead
             ov = [("openvino", "bf16"), ("openvino", "fp32")]
-    except Exception:  # noqa: BLE001 pragma: no cover
+    except Exception:  # noqa: BLE001 - no OpenVINO: the fp32 row is simply absent  # pragma: no cover
         pass
     for name, prec in (("onnxruntime", "fp32"), *ov):
         try:
@@ -274,15 +274,16 @@ def keras_timing(model_id: str, x_nhwc: np.ndarray, repeats: int, threads: int, 
     npy = tmp / f"{model_id}-input.npy"
     np.save(npy, x_nhwc)
     try:
-        import tensorflow  # noqa: F401
-        import tf_keras  # noqa: F401
+        import tensorflow  # noqa: F401 - only probes that this interpreter can run Keras
+        import tf_keras  # noqa: F401 - (as above)
 
         py = sys.executable
     except ImportError:
-        py = tf_python(explicit_python)
-        if py is None:
+        found = tf_python(explicit_python)
+        if found is None:
             return {"status": "tensorflow not importable here and no TF interpreter found (set --tf-python or "
                               "$SEASCOPE_TF_PYTHON; .ci/keras_check.sh builds .venv-tf)"}
+        py = found
     env = {**os.environ, "TF_CPP_MIN_LOG_LEVEL": "2", "CUDA_VISIBLE_DEVICES": ""}
     try:
         proc = subprocess.run([py, "-c", TF_WORKER, str(graph), str(npy), str(repeats), str(threads),

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, TypedDict
+from typing import Any, TypedDict, cast
 
 import numpy as np
 
@@ -227,7 +227,7 @@ class Boxes:
             y2 = r[:, 1] + nb[:, 3] * r[:, 3]
             xywh = np.stack([x1, y1, np.maximum(x2 - x1, 1), np.maximum(y2 - y1, 1)], 1)
             part = cls.from_xywh(xywh, scores[sel, c], np.full(len(sel), c), [label] * len(sel))
-            part = part.with_nms(nms_iou) if nms_iou is not None else part[[int(np.argmax(part.confidence))]]
+            part = part.with_nms(nms_iou) if nms_iou is not None else part[[int(np.argmax(cast(np.ndarray, part.confidence)))]]
             parts.append(part)
         return cls.merge(parts)
 
@@ -420,7 +420,7 @@ class Keypoints:
     """Attributes: `xy` `(n, k, 2)` float64 pixels; `visible` `(n, k)` bool; optional `confidence` `(n,)`."""
 
     xy: np.ndarray
-    visible: np.ndarray | None = None
+    visible: np.ndarray = None  # type: ignore[assignment]  # None = all visible: an array after __post_init__
     confidence: np.ndarray | None = None
 
     def __post_init__(self) -> None:

@@ -2,11 +2,11 @@
 
 | arch | file | graph | default id | task |
 |---|---|---|---|---|
-| funie-gan-paired | Keras .h5 | model_config in the .h5, `--graph`, `<stem>.json` beside it, else built-in [G] | funie-gan-official | enhance |
+| funie-gan-paired | Keras .h5 | .h5 model_config, `--graph`, `<stem>.json` beside it, else [G] | funie-gan-official | enhance |
 | funie-gan-unpaired | Keras .h5 | same | funie-gan-up-official | enhance |
 | deep-sesr-2x-1d | Keras .h5 | same | deep-sesr-2x-official | sesr (scale 2) |
 | funie-gan-pytorch | PyTorch .pth (generator) | §2.3 layout | funie-gan-pytorch-official | enhance |
-| funie-gan-pytorch | PyTorch .pth (discriminator) | §2.4 layout | funie-gan-discriminator-official | (component, not registered) |
+| funie-gan-pytorch | PyTorch .pth (discriminator) | §2.4 layout | funie-gan-discriminator-official | (unregistered part) |
 """
 
 from __future__ import annotations
@@ -145,6 +145,7 @@ def convert_pytorch(file: Path) -> Result:
     training = {"source": SOURCE, "source_file": file.name, "source_sha256": sha256_of(file),
                 "source_format": "pytorch state dict (read without torch)", "converter": "seascope import-weights",
                 "state_dict_keys": len(sd)}
+    card: dict[str, Any]
     if which == "generator":
         model = pf.generator_onnx(sd)
         card = {

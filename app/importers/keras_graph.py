@@ -246,7 +246,7 @@ def analyse(graph: Graph, input_size: tuple[int, int] | None = None) -> Plan:
             kh, kw = _pair(c["kernel_size"])
             _, oh, ow = _conv_geometry(lyr, h, w)
             f = int(c["filters"])
-            exp = {"kernel": (kh, kw, cin, f)}
+            exp: dict[str, tuple[int, ...]] = {"kernel": (kh, kw, cin, f)}
             if c.get("use_bias", True):
                 exp["bias"] = (f,)
             expected[lyr.name] = (lyr.cls, exp)
@@ -367,8 +367,8 @@ def build_onnx(plan: Plan, weights: dict[str, dict[str, np.ndarray]], output_nam
             b.node("Add" if len(x) == 2 else "Sum", x, out)
         elif lyr.cls == "ZeroPadding2D":
             t, bt, left, r = _zero_pads(lyr)
-            pads = b.const(f"{lyr.name}.pads", np.array([0, 0, t, left, 0, 0, bt, r], np.int64))
-            b.node("Pad", [x[0], pads], out, mode="constant")
+            pad_name = b.const(f"{lyr.name}.pads", np.array([0, 0, t, left, 0, 0, bt, r], np.int64))
+            b.node("Pad", [x[0], pad_name], out, mode="constant")
         elif lyr.cls == "Dropout":
             tensor[lyr.name] = x[0]
             continue

@@ -101,14 +101,14 @@ def read_h5(path: Path) -> H5Weights:
             wnames = _names(g.attrs.get("weight_names"))
             if not wnames and len(g):  # files without weight_names: every dataset below the group
                 wnames = []
-                g.visititems(lambda n, obj: wnames.append(n) if isinstance(obj, h5py.Dataset) else None)
+                g.visititems(lambda n, obj, acc=wnames: acc.append(n) if isinstance(obj, h5py.Dataset) else None)
             arrays: dict[str, np.ndarray] = {}
             order: list[str] = []
             for wn in wnames:
                 try:
                     arr = np.asarray(g[wn])
-                except KeyError:
-                    raise ImportWeightsError(f"{path}: layer {lname!r} lists weight {wn!r} but it is missing")
+                except KeyError as e:
+                    raise ImportWeightsError(f"{path}: layer {lname!r} lists weight {wn!r} but it is missing") from e
                 key = short_name(wn)
                 if key in arrays:  # unusual names: keep them apart by position
                     key = f"{key}#{len(order)}"

@@ -147,7 +147,8 @@ def _load_legacy(path: Path) -> Any:
 
     # tensors reference storages that are only read after the main pickle: rebuild in two passes
     def storage(pid: tuple) -> _Storage:
-        _, stype, key, _location, numel, view = (*pid, None)[:6]
+        padded: tuple[Any, ...] = (*pid, None)  # a 5-tuple has no view
+        _, stype, key, _location, numel, view = padded[:6]
         pending.setdefault(key, (stype, int(numel), view))
         return _Lazy(key, stype.dtype, view)
 
@@ -199,7 +200,7 @@ def load_state_dict(path: Path) -> "OrderedDict[str, np.ndarray]":
         obj = _load_zip(path) if zipfile.is_zipfile(path) else _load_legacy(path)
     except ImportWeightsError:
         raise
-    except Exception as exc:  # noqa: BLE001 - any malformed file is the user's input error
+    except Exception as exc:  # any malformed file is the user's input error
         raise ImportWeightsError(f"{path.name}: cannot read the PyTorch checkpoint ({type(exc).__name__}: {exc})") from exc
     for wrapper in ("state_dict", "model", "generator", "net"):
         if isinstance(obj, dict) and wrapper in obj and isinstance(obj[wrapper], dict):

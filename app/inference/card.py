@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, SerializerFunctionWrapHandler, model_serializer
+from pydantic import AliasChoices, BaseModel, ConfigDict, Field, SerializerFunctionWrapHandler, model_serializer
 
 TASKS = (
     "enhance",
@@ -94,12 +94,14 @@ class OutputSpec(_Spec):
 class OperatingThreshold(_Spec):
     """A quality model's measured decision threshold (read by the on-demand enhancement gate)."""
 
-    youden_j_real_dev_euvp: float | None = Field(
-        default=None, description="Youden-J optimal threshold on the real-dev EUVP distorted vs reference images")
+    youden_j: float | None = Field(
+        default=None, validation_alias=AliasChoices("youden_j", "youden_j_real_dev_euvp"),
+        description="Youden-J optimal threshold of good vs bad frames on the split named in `note` "
+                    "(older cards: `youden_j_real_dev_euvp`, measured on real-dev EUVP)")
     dissertation_range: tuple[float, float] | None = None
     note: str | None = None
 
-    OMIT_IF_NONE: ClassVar[frozenset[str]] = frozenset({"youden_j_real_dev_euvp", "dissertation_range", "note"})
+    OMIT_IF_NONE: ClassVar[frozenset[str]] = frozenset({"youden_j", "dissertation_range", "note"})
 
 
 class WeightsInfo(BaseModel):
@@ -114,7 +116,7 @@ class WeightsInfo(BaseModel):
 _CARD_OPTIONALS = frozenset({
     "deviations", "scale", "tile_overlap", "selection_size", "fidelity_floor_db", "max_abs_diff", "mask_agreement_floor",
     "operating_threshold", "decoder", "precision_choice", "precision_comparison", "onnx", "reproduce", "speed",
-    "parameters_published", "parameters_published_architecture", "parameters_single_head",
+    "parameters_published", "parameters_published_architecture", "parameters_single_head", "weights_from",
 })
 
 
@@ -155,6 +157,10 @@ class ModelCard(_Spec):
     operating_threshold: OperatingThreshold | None = None
     decoder: str | None = Field(
         default=None, description="named decoder (app.inference.decoders) that turns the raw ONNX outputs into outputs")
+    weights_from: str | None = Field(
+        default=None, description="id of the model whose weights file this card runs (a second decoder over the same "
+                                  "network, no copy): `weights.file` is then `../<that id>/<its file>`, the only file "
+                                  "outside the card's folder a card may name")
 
     # -- provenance (descriptive; written by training/export, shown to users) ---------------------
     precision_choice: str | None = None

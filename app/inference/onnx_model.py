@@ -17,8 +17,8 @@ import numpy as np
 
 from app.frames import check_rgb
 from app.inference import preprocess as pp
-from app.inference.base import ParamError, merge_params
 from app.inference.backends.base import BudgetedRunner, MissingBackend, close_runner  # noqa: F401 - re-exported
+from app.inference.base import ParamError, merge_params
 from app.inference.card import ModelCard
 
 #: values of the ``full_res`` parameter of tiled enhancers (see `with_full_res_param`)
@@ -76,7 +76,7 @@ class OnnxModel:
         self.intra_op_threads = intra_op_threads
         self._selector = selector
         self._runner: BudgetedRunner | None = None
-        self.selection = None
+        self.selection: Any = None  # the backend Selection once resolved
         self._lock = threading.Lock()
         self._mem_mb: float | None = None
 
@@ -173,39 +173,40 @@ class OnnxModel:
             return self._predict_decoded(image, merge_params(self.card, params))
         merge_params(self.card, params)  # validates names; networks take no runtime params yet
         spec = self.card.inputs[0]
-        vr = tuple(spec.value_range)
-        size = tuple(spec.network_size) if spec.network_size else None
+        vr = spec.value_range
+        size = spec.network_size or None
         img = image if spec.color_order == "RGB" else image[..., ::-1]
 
         def net(tile: np.ndarray) -> list[np.ndarray]:
             return [o[0] for o in self.run_tensor(pp.to_tensor(tile, vr))]
 
         mode = spec.resize if size else "none"
+        net_size = size or (0, 0)  # read only when mode != 'none', i.e. when size is set
         h, w = img.shape[:2]
         if mode == "tile" and full_res_eligible(self.card):
             full_res = str(params.get("full_res", self.card.params.get("full_res", "transfer")))
             if full_res not in FULL_RES_MODES:
                 raise ParamError(f"parameter {self.card.id}.full_res: {full_res!r} is not one of {FULL_RES_MODES}")
-            if full_res == "transfer" and (w, h) != size:
-                return self._predict_transfer(img, size, net)
+            if full_res == "transfer" and (w, h) != net_size:
+                return self._predict_transfer(img, net_size, net)
         tile = bounded_tile(self.card) if mode == "none" else None
         if tile is not None and max(h, w) > tile:
             return self._predict_tiled_paste(img, tile, net)
         if mode == "none":
             raw = net(img)
         elif mode == "resize":
-            raw = net(pp.resize(img, size))
-            raw = [self._resize_chw(o, (w * self._out_scale(o, size), h * self._out_scale(o, size))) for o in raw]
+            raw = net(pp.resize(img, net_size))
+            raw = [self._resize_chw(o, (w * self._out_scale(o, net_size), h * self._out_scale(o, net_size))) for o in raw]
         elif mode == "letterbox":
-            boxed, lb = pp.letterbox(img, size)
+            boxed, lb = pp.letterbox(img, net_size)
             raw = []
             for o in net(boxed):
-                s = self._out_scale(o, size)
+                s = self._out_scale(o, net_size)
                 hwc = pp.unletterbox(o.transpose(1, 2, 0), lb, s)
                 raw.append(hwc.reshape(hwc.shape[0], hwc.shape[1], -1).transpose(2, 0, 1))
         elif mode == "tile":
             overlap = int(self.card.tile_overlap or 32)
-            outs = pp.tiled_multi(img, size, lambda t: [o.transpose(1, 2, 0) for o in net(t)], overlap)
+            outs = pp.tiled_multi(img, net_size, lambda t: [o.transpose(1, 2, 0) for o in net(t)], overlap)
             raw = [o.transpose(2, 0, 1) for o in outs]
         else:  # pragma: no cover - validated by the card schema
             raise ValueError(mode)
@@ -282,8 +283,8 @@ class OnnxModel:
         else:
             spec = self.card.inputs[0]
             img = image if spec.color_order == "RGB" else image[..., ::-1]
-            size = tuple(spec.network_size) if spec.network_size else None
-            x, context = pp.to_tensor(pp.resize(img, size) if size else img, tuple(spec.value_range)), {}
+            size = spec.network_size
+            x, context = pp.to_tensor(pp.resize(img, size) if size else img, spec.value_range), {}
         return dec.decode(self.run_tensor(np.ascontiguousarray(x, np.float32)), self.card,
                           DecodeInput(image, params, context))
 
@@ -295,8 +296,7 @@ class OnnxModel:
             if post == "sigmoid":
                 t = 1.0 / (1.0 + np.exp(-t))
             if spec.kind == "image":
-                vr = tuple(spec.value_range or (0.0, 1.0))
-                outputs[spec.name] = pp.from_tensor(t, vr)
+                outputs[spec.name] = pp.from_tensor(t, spec.value_range or (0.0, 1.0))
             elif spec.kind == "score_map":
                 outputs[spec.name] = np.clip(t[0], 0.0, 1.0).astype(np.float32)
             elif spec.kind == "mask" and post == "argmax":

@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 from pydantic import ValidationError
 
@@ -140,6 +141,13 @@ class Registry:
                 raise ValueError("card names no weights file and no .onnx file sits beside it")
             file = candidates[0].name
         path = (card_path.parent / file).resolve()
+        from_id = raw.get("weights_from")
+        if from_id is not None or not path.is_relative_to(card_path.parent.resolve()):
+            # only a sibling model's file, named by `weights_from` (a second decoder over one network)
+            root = card_path.parent.parent if card_path.name == "card.json" else card_path.parent
+            if not from_id or not path.is_relative_to((root / str(from_id)).resolve()):
+                raise ValueError(f"weights file {file!r} lies outside the card's folder: only the file of the "
+                                 f"model named by weights_from may (\"../<id>/<file>\")")
         if not path.is_file():
             raise ValueError(f"weights file {file!r} not found")
         if not weights.get("sha256"):
@@ -206,8 +214,9 @@ class Registry:
         """Estimated memory per ONNX model whose session is open (`OnnxModel.memory_mb`)."""
         out = {}
         for mid, m in list(self._loaded.items()):
-            if getattr(m, "loaded", False) and callable(getattr(m, "memory_mb", None)):
-                out[mid] = float(m.memory_mb())
+            estimate = getattr(m, "memory_mb", None)  # ONNX models only
+            if getattr(m, "loaded", False) and callable(estimate):
+                out[mid] = float(estimate())
         return out
 
     def _evict(self, keep: str) -> None:
@@ -223,7 +232,7 @@ class Registry:
                 continue
             log.info("closing the session of %s (%.0f MB; model memory %.0f MB > budget %.0f MB)", mid,
                      sizes[mid], total, self.memory_budget_mb)
-            self._loaded[mid].close()
+            cast(Any, self._loaded[mid]).close()  # an OnnxModel (only they have a memory estimate)
             total -= sizes[mid]
             self.evictions += 1
 

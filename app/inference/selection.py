@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from app.core.paths import SAMPLE_MEDIA_DIR
 from app.inference import backends as bk
 from app.inference import preprocess as pp
 from app.inference.backends.base import MissingBackend, Runner, UnknownBackend
@@ -52,7 +53,7 @@ DEFAULT_MAX_ABS_DIFF = 0.02
 DEFAULT_MASK_AGREEMENT = 0.999
 DEFAULT_SIZE = (256, 256)
 ROOT = Path(__file__).resolve().parents[2]
-SAMPLE_DIR = ROOT / "sample_media"
+SAMPLE_DIR = SAMPLE_MEDIA_DIR
 CACHE_VERSION = 1
 _CACHE_LOCK = threading.Lock()
 _MEASURE_LOCK = threading.Lock()  # one measurement at a time per process (concurrent ones skew timings)
@@ -105,7 +106,7 @@ def calibration_images(size: tuple[int, int], n: int = 12, sample_dir: Path | No
                 k = n - len(sources)
                 for j in range(k):
                     sources.append(src.read(int((j + 0.5) * len(src) / k)))
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:  # noqa: BLE001 - an unreadable clip only shrinks the set (as a bad sample)
             log.debug("calibration clip %s skipped: %s", clip, exc)
     if not sources:
         return _synthetic(size, n)
@@ -126,16 +127,16 @@ def model_size(card: ModelCard) -> tuple[int, int]:
         return tuple(int(v) for v in spec.network_size)  # type: ignore[return-value]
     size = getattr(card, "selection_size", None)
     if size:
-        return tuple(size)  # type: ignore[return-value]
+        return tuple(size)
     from app.inference.onnx_model import bounded_tile
 
     tile = bounded_tile(card)
-    return (max(32, tile // 2),) * 2 if tile else DEFAULT_SIZE  # type: ignore[return-value]
+    return (max(32, tile // 2),) * 2 if tile else DEFAULT_SIZE
 
 
 def to_tensors(card: ModelCard, images: Sequence[np.ndarray]) -> list[np.ndarray]:
     spec = card.inputs[0]
-    vr = tuple(spec.value_range)
+    vr = spec.value_range
     out = []
     for img in images:
         if spec.color_order == "BGR":
@@ -237,7 +238,7 @@ def measured_on() -> str:
     machines: a timing under load is not an idle figure)."""
     import os
 
-    cpu = bk.cpu_info()
+    cpu: dict[str, Any] = bk.cpu_info()
     try:
         load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     except OSError:  # pragma: no cover - not on Linux/macOS
@@ -419,8 +420,9 @@ class Selector:
                  + (2 * t_run * len(calib_t) if b.precision == "int8" else 0) for b in cands]
         for n_done, b in enumerate(cands):
             row: dict[str, Any] = {"backend": b.name, "precision": b.precision, "version": b.version()}
-            if getattr(b, "int8_via", None) and b.precision == "int8":
-                row["int8_via"] = b.int8_via
+            via = getattr(b, "int8_via", None)  # OpenVINO only
+            if via and b.precision == "int8":
+                row["int8_via"] = via
             is_ref = bk.spec(b) == bk.REFERENCE and b.__class__.__name__ == "OrtBackend"
             budget_s = self.time_budget_s
             if self.deadline_s is not None:
@@ -562,6 +564,20 @@ class Selector:
         """``"pending"`` (queued), ``"measuring"``, ``"done"``, ``"failed"``, or None (never asked)."""
         return self._states.get(model_id)
 
+    def cancel_pending(self) -> list[str]:
+        """Drop the queued (not yet started) selections, e.g. at shutdown; the one measuring finishes
+        (bounded by `deadline_s`), and so do the hand-overs to its other model objects. The dropped
+        models keep their interim onnxruntime fp32 runner; their selection is queued again when their
+        session is next built (after an eviction or a restart). Returns the ids dropped."""
+        with self._qcond:
+            keep = [item for item in self._queue if self._states.get(item[0].id) == "measuring"]
+            dropped = sorted({item[0].id for item in self._queue} - {item[0].id for item in keep})
+            self._queue[:] = keep
+            for mid in dropped:
+                if self._states.get(mid) == "pending":
+                    del self._states[mid]
+        return dropped
+
     def resolve_now(self, card: ModelCard, path: Path, threads: int = 1, sha: str | None = None,
                     on_done=None) -> Resolved:
         """A runner without waiting: the pinned / cached choice compiled now, or onnxruntime fp32 now
@@ -613,11 +629,11 @@ class Selector:
                     sel = self.select(card, path, threads, sha=sha)  # cached by now
                 self._states[card.id] = "done"
                 if on_done is not None:
-                    runner = None
+                    runner: Any = None  # None: the interim runner stays
                     if sel.spec != bk.REFERENCE or sel.selected_by == "pin":
                         runner = self.resolve(card, path, threads, sha=sha).runner
                     on_done(Resolved(sel, runner))
-            except Exception:  # noqa: BLE001 - the interim fp32 runner keeps serving
+            except Exception:  # logged; the interim fp32 runner keeps serving
                 log.exception("background backend selection failed for %s", card.id)
                 self._states[card.id] = "failed"
             finally:
@@ -655,5 +671,5 @@ def selection_state(model_id: str) -> str | None:
 
 
 __all__ = ["MissingBackend", "Resolved", "Selection", "Selector", "UnknownBackend", "calibration_images",
-           "default_selector", "fidelity", "selection_state", "floors", "model_size", "psnr", "set_default_selector", "time_runner",
-           "to_tensors"]
+           "default_selector", "fidelity", "selection_state", "floors", "model_size", "psnr", "set_default_selector",
+           "time_runner", "to_tensors"]

@@ -7,7 +7,7 @@ prints the table and caches the choice where the server will find it (``<data_di
 from __future__ import annotations
 
 import json
-from typing import Optional
+from typing import Any, Optional
 
 import typer
 
@@ -31,7 +31,7 @@ def tune(model_ids: list[str] | None = None, force: bool = True, settings=None) 
         if card.kind != "onnx":
             results.append({"model_id": mid, "error": f"{mid!r} is a {card.kind} model (no backend to tune)"})
             continue
-        model = reg.get(mid)
+        model: Any = reg.get(mid)  # an OnnxModel (kind onnx)
         sel = selector.select(card, model.path, s.intra_op_threads, force=force)
         results.append(sel.public())
     return results

@@ -156,8 +156,7 @@ def decode_image(data: bytes) -> np.ndarray:
                     # Someone enabled lenient loading globally; our end-of-data checks still apply.
                     pass
                 im.load()
-                im = ImageOps.exif_transpose(im) or im
-                return _pil_to_rgb(im)
+                return _pil_to_rgb(ImageOps.exif_transpose(im) or im)
     except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
         raise MediaError(f"image too large: {exc}", TOO_LARGE) from exc
     except MediaError:

@@ -212,7 +212,7 @@ class LiveSource:
             if self.on_state:
                 try:
                     self.on_state(state, error or "")
-                except Exception:  # noqa: BLE001
+                except Exception:  # a failing callback is logged; the reader goes on
                     log.exception("state callback failed")
 
     def _frames(self) -> Iterator[np.ndarray]:

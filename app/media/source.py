@@ -233,7 +233,7 @@ class MediaSource:
             if not self._closed:
                 self._closed = True
                 self._close()
-        except Exception:
+        except Exception:  # noqa: BLE001 - __del__ must never raise (interpreter shutdown)
             pass
 
     def __repr__(self) -> str:
@@ -434,7 +434,7 @@ class _Cursor:
         if self._container is not None:
             try:
                 self._container.close()
-            except Exception:  # noqa: BLE001
+            except Exception:  # noqa: BLE001 - closing a broken container: nothing left to release
                 pass
             self._container = None
             self._gen = None
@@ -702,7 +702,7 @@ class VideoSource(MediaSource):
             return
         idx.pts = pts
         idx.pts_to_index = {p: i for i, p in enumerate(pts)}
-        for i, (p, key, dts) in enumerate(entries):
+        for i, (p, key, _dts) in enumerate(entries):
             if key:
                 idx.key_frames.append(i)
                 # Demuxers index keyframes by presentation time (mov, matroska; avi has pts ==

@@ -242,7 +242,7 @@ class VideoWriter:
         if self._container is not None:
             try:
                 self._container.close()
-            except Exception:  # noqa: BLE001
+            except Exception:  # noqa: BLE001 - discarding: the partial file is deleted anyway
                 pass
             self._container = None
         if self._tmp is not None:
@@ -270,7 +270,7 @@ class VideoWriter:
         try:
             if not self._closed:
                 self.abort()
-        except Exception:
+        except Exception:  # noqa: BLE001 - __del__ must never raise (interpreter shutdown)
             pass
 
 

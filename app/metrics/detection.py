@@ -15,9 +15,10 @@ as scores, ``data["difficult"]`` for gts).
 Matching (PASCAL VOC devkit): for each class, all detections over all images are sorted by score
 (descending, stable); each is compared with the gt box of the same image and class with the
 highest IoU (taken or not, as in the devkit); it is a TP if that IoU ``>= iou_thr`` (default 0.5;
-the devkit uses ``>``) and that gt is not yet taken, otherwise FP (duplicates are FPs). Detections matched to a "difficult" gt are neither TP nor FP and
-difficult gts do not count as positives. AP is the all-point interpolated area under the PR curve
-(VOC 2010+): precision made monotonically non-increasing from the right, summed over recall steps.
+the devkit uses ``>``) and that gt is not yet taken, otherwise FP (duplicates are FPs). Detections
+matched to a "difficult" gt are neither TP nor FP and difficult gts do not count as positives. AP is
+the all-point interpolated area under the PR curve (VOC 2010+): precision made monotonically
+non-increasing from the right, summed over recall steps.
 """
 
 from __future__ import annotations
@@ -103,8 +104,8 @@ def class_pr(
         dl = _get(d, "labels").astype(np.int64).reshape(-1)
         if not (len(db) == len(ds) == len(dl)):
             raise ValueError(f"image {i}: boxes, scores and labels must have the same length")
-        for j in np.nonzero(dl == label)[0]:
-            records.append((ds[j], i, db[j]))
+        for n in np.nonzero(dl == label)[0]:
+            records.append((ds[n], i, db[n]))
     order = sorted(range(len(records)), key=lambda k: -records[k][0])  # stable
     tp, fp = [], []
     for k in order:
@@ -146,7 +147,7 @@ def average_precision(
     that has at least one (non-difficult) gt box; AP in [0, 1] (0 if no detection of that class).
     Classes that only occur in detections are left out (they have no defined recall).
     """
-    labels = set()
+    labels: set[int] = set()
     for g in map(_as_record, gts):
         gl = _get(g, "labels").astype(np.int64).reshape(-1)
         gd = _get(g, "difficult", len(gl), bool).reshape(-1)

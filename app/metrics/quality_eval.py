@@ -160,7 +160,7 @@ def _panel(rep: ScoreReport, size: tuple[int, int], bins: int = 12) -> np.ndarra
     pw, ph = w - left - right, h - top - bottom
     cv2.rectangle(img, (left, top), (w - right, h - bottom), (0, 0, 0), 1)
     bw = pw / bins
-    for k, (hist, col, off) in enumerate(((hb, BAD_BGR, 0.08), (hg, GOOD_BGR, 0.52))):
+    for hist, col, off in ((hb, BAD_BGR, 0.08), (hg, GOOD_BGR, 0.52)):
         for i, v in enumerate(hist):
             x0 = int(left + (i + off) * bw)
             x1 = int(left + (i + off + 0.4) * bw)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -165,10 +166,12 @@ def evaluate_models(registry, model_ids: list[str], images: Path, masks: Path, c
     """Adapter: registry models' ``mask`` output (``classes`` param) over a folder pair."""
     pairs = pair_folder(images, masks)
     out = []
+
+    def masks_of(m: Any) -> Callable[[np.ndarray], np.ndarray]:  # the model as `image -> mask`
+        return lambda img: m.predict(img, classes=classes)["mask"]
+
     for mid in model_ids:
-        model = registry.get(mid)
-        out.append(evaluate_predictor(lambda img, m=model: m.predict(img, classes=classes)["mask"], pairs,
-                                      classes, mid))
+        out.append(evaluate_predictor(masks_of(registry.get(mid)), pairs, classes, mid))
     return out
 
 
@@ -179,7 +182,10 @@ def format_table(results: list[SuimEvalResult]) -> str:
     codes = [c.code for c in results[0].per_class]
     head = f"{'model':14s} {'metric':6s} " + " ".join(f"{c:>6s}" for c in codes) + f" {'mean':>6s} {'sal.':>6s}"
     lines = [head, "-" * len(head)]
-    pct = lambda v: "   n/a" if v is None else f"{100 * v:6.2f}"  # noqa: E731
+
+    def pct(v: float | None) -> str:
+        return "   n/a" if v is None else f"{100 * v:6.2f}"
+
     for r in results:
         lines.append(f"{r.model:14s} {'F':6s} " + " ".join(pct(c.f_score) for c in r.per_class)
                      + f" {pct(r.mean_f)} {pct(r.saliency_f)}")

@@ -12,11 +12,12 @@ the stored per-frame results: a crash during assembly loses nothing. A job inter
 
 from __future__ import annotations
 
+import builtins
 import logging
 import shutil
 import threading
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from sqlalchemy import delete, func, select
@@ -52,6 +53,7 @@ class JobService:
         self._user_cancel: set[str] = set()
         self._lock = threading.Lock()
         self.executor = executor or LocalExecutor(self._run, workers)
+        self.settings: Any = None  # set by Services: archive jobs read the Ray address and models folder
 
     # -- lifecycle ---------------------------------------------------------------------------
     def recover(self) -> list[str]:
@@ -139,7 +141,8 @@ class JobService:
             s.delete(row)
         shutil.rmtree(self.root / job_id, ignore_errors=True)
 
-    def results(self, job_id: str, start: int | None = None, stop: int | None = None, limit: int = 1000) -> list[ResultRow]:
+    def results(self, job_id: str, start: int | None = None, stop: int | None = None,
+                limit: int = 1000) -> builtins.list[ResultRow]:
         with self.db.session() as s:
             q = select(ResultRow).where(ResultRow.job_id == job_id)
             if start is not None:
@@ -171,7 +174,7 @@ class JobService:
                 row.options = {**(row.options or {}), "phase": phase,
                                "phase_progress": None if progress is None else round(min(1.0, progress), 4)}
 
-    def stored_image_outputs(self, job_id: str) -> list[str]:
+    def stored_image_outputs(self, job_id: str) -> builtins.list[str]:
         """The image outputs stored for this job's frames (what its videos are built from)."""
         return sorted({p.stem for p in (self.root / job_id / "frames").glob("*/*.png")})
 
@@ -209,7 +212,7 @@ class JobService:
 
                 return run_archive_job(self, job_id, cancel)
             self._process(job_id, media, pipeline, params, start, stop, step, cancel)
-        except Exception as exc:  # noqa: BLE001 - every failure is recorded on the job
+        except Exception as exc:  # every failure is recorded on the job
             log.exception("job %s failed", job_id)
             msg = str(exc) if isinstance(exc, (MediaError, ValueError, KeyError)) else f"{type(exc).__name__}: {exc}"
             self._set(job_id, status="failed", error=msg, finished_at=utcnow())
@@ -243,12 +246,12 @@ class JobService:
                     s.merge(ResultRow(job_id=job_id, frame_index=frame.index, timestamp=frame.timestamp,
                                       data={"outputs": data, "images": sorted(images),
                                             "timings_ms": {k: round(v, 3) for k, v in res.timings_ms.items()}}))
-                    s.get(JobRow, job_id).frames_done = done  # same transaction as the result row
+                    cast(JobRow, s.get(JobRow, job_id)).frames_done = done  # same transaction as the result row
             fps = src.info.fps or 15.0
         if cancel.is_set():
             return self._stop(job_id, done)
         self._set(job_id, frames_done=done)
-        overlay = bool((self.get(job_id).options or {}).get("overlay"))
+        overlay = bool((cast(JobRow, self.get(job_id)).options or {}).get("overlay"))
         # from the stored frames, not only this run's: a resumed job (even one whose frames were all
         # done before a crash during assembly) rebuilds every video
         names = sorted(image_outputs | set(self.stored_image_outputs(job_id)))
@@ -270,7 +273,7 @@ class JobService:
         else:  # server shutting down: stay resumable
             self._set(job_id, status="queued", frames_done=done)
 
-    def _frame_files(self, job_id: str, output: str) -> list[Path]:
+    def _frame_files(self, job_id: str, output: str) -> builtins.list[Path]:
         return sorted((self.root / job_id / "frames").glob(f"*/{output}.png"))
 
     def _assemble_video(self, job_id: str, output: str, fps: float, overlay: bool = False,
@@ -291,7 +294,7 @@ class JobService:
             for i, p in enumerate(frames):
                 if i and i % every == 0:
                     self._set_phase(job_id, ASSEMBLING, (done0 + i) / total)
-                img = np.ascontiguousarray(cv2.imread(str(p), cv2.IMREAD_COLOR)[..., ::-1])
+                img = np.ascontiguousarray(cast(np.ndarray, cv2.imread(str(p), cv2.IMREAD_COLOR))[..., ::-1])
                 r = rows.get(int(p.parent.name))
                 if r is not None:
                     img = burn(img, r.frame_index, r.timestamp, r.data.get("outputs", {}), r.data.get("timings_ms", {}))

@@ -15,7 +15,7 @@ import logging
 import queue
 import threading
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from app.media import VideoWriter
 from app.pipeline.streams import Processed, Stream
@@ -70,7 +70,7 @@ class Recorder:
     def _loop(self) -> None:
         try:
             self._encode()
-        except Exception:  # noqa: BLE001 - e.g. nothing recorded: VideoWriter refuses an empty file
+        except Exception:  # logged; e.g. nothing recorded: VideoWriter refuses an empty file
             log.exception("recording %s ended with an error", self.id)
             self._writer.abort()
 
@@ -113,7 +113,7 @@ class Recorder:
         if media_store is not None and self.entries:
             media_id = media_store.ingest_file(self.folder / "recording.mp4", f"recording-{self.id}.mp4").id
         with self.db.session() as s:
-            row = s.get(RecordingRow, self.id)
+            row = cast(RecordingRow, s.get(RecordingRow, self.id))  # written when the recording started
             row.status = "done" if self.entries else "empty"
             row.frames = len(self.entries)
             row.media_id = media_id

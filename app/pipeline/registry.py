@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from app.inference.base import ParamError
 from app.inference.registry import Registry, UnknownModel
 from app.pipeline.core import STAGE_TYPES, ModelStage, PipelineRun, PipelineSpec, StageSpec
+from app.systems import pipelines as _system_pipelines
+from app.systems import stage_types as _system_stage_types
 
 BUILTIN_PIPELINES: list[PipelineSpec] = [
     PipelineSpec(
@@ -22,9 +26,6 @@ BUILTIN_PIPELINES: list[PipelineSpec] = [
     ),
 ]
 # every system's stage types and pipelines, registered explicitly (an import error fails loudly)
-from app.systems import pipelines as _system_pipelines  # noqa: E402
-from app.systems import stage_types as _system_stage_types  # noqa: E402
-
 STAGE_TYPES.update(_system_stage_types())
 BUILTIN_PIPELINES.extend(_system_pipelines())
 
@@ -102,5 +103,9 @@ class Pipelines:
                 card = self.registry.card(st.model)
             except UnknownModel as exc:
                 raise UnknownPipeline(st.model, self.ids()) from exc
-            stages.append(ModelStage(st, card, lambda m=st.model: self.registry.get(m)))
+
+            def load(m: str = st.model) -> Any:  # this stage's model, loaded on first use
+                return self.registry.get(m)
+
+            stages.append(ModelStage(st, card, load))
         return PipelineRun(spec, stages)

@@ -175,7 +175,7 @@ class Stream:
                 seq = lf.seq
                 try:
                     ctx, timings = run_stages(stages[:1], self._run.specs, lf.frame)
-                except Exception as exc:  # noqa: BLE001
+                except Exception as exc:  # noqa: BLE001 - reported by _failed; the stream goes on
                     self._failed(exc)
                     continue
                 with cond:
@@ -194,7 +194,7 @@ class Stream:
                 lf, ctx, timings = handoff.pop()
             try:
                 ctx, timings = run_stages(stages[1:], self._run.specs, lf.frame, ctx, timings)
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:  # noqa: BLE001 - reported by _failed; the stream goes on
                 self._failed(exc)
                 continue
             outputs = {k: v for k, v in ctx.items() if not k.startswith("__")}
@@ -218,7 +218,7 @@ class Stream:
         for fn in list(self._subscribers):
             try:
                 fn(p)
-            except Exception:  # noqa: BLE001 - one bad subscriber must not stop the stream
+            except Exception:  # logged: one bad subscriber must not stop the stream
                 log.exception("stream %s subscriber failed", self.id)
 
     def fps_out(self) -> float:
@@ -271,7 +271,7 @@ class StreamManager:
             try:
                 self._start(r.id, r.url, r.pipeline, r.params or {})
                 ids.append(r.id)
-            except Exception:  # noqa: BLE001
+            except Exception:  # logged: one broken stream must not stop the others' restore
                 log.exception("could not restore stream %s", r.id)
         return ids
 

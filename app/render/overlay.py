@@ -5,7 +5,7 @@ Every annotator takes a `(H, W, 3) uint8 RGB` scene and returns an annotated cop
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
 import cv2
@@ -100,20 +100,33 @@ def _fit(layer: np.ndarray, like: np.ndarray, interpolation: int) -> np.ndarray:
     return layer if layer.shape[:2] == (h, w) else cv2.resize(layer, (w, h), interpolation=interpolation)
 
 
+def class_colours(classes: Sequence[Mapping[str, Any]] | None, codes: Collection[str]) -> list[tuple[int, int, int]]:
+    """The mask colours of the class `codes`: from `classes` (`{"code", "rgb"}` rows) where they
+    are listed, else the official SUIM palette (`app.metrics.segmentation.SUIM_CLASSES`)."""
+    from app.metrics.segmentation import SUIM_CLASSES
+
+    known: dict[str, Any] = {str(c.get("code")): c.get("rgb") for c in classes or [] if c.get("rgb") is not None}
+    known = {**{c.code: c.rgb for c in SUIM_CLASSES if c.code not in known}, **known}
+    return [tuple(int(v) for v in known[c]) for c in codes if c in known]  # type: ignore[misc]
+
+
 class MaskAnnotator:
     """A class mask (RGB colour codes, e.g. SUIM) blended over the scene, with a legend of the
-    classes present (`classes`: `[{"code", "name", "rgb", "share"}]` as the SUIM models give)."""
+    classes present (`classes`: `[{"code", "name", "rgb", "share"}]` as the SUIM models give).
+    Classes in `hidden` (codes) are neither drawn nor listed: the scene shows through."""
 
     def __init__(self, opacity: float = 0.55, scale: float = 0.45) -> None:
         self.opacity, self.scale = opacity, scale
 
-    def annotate(self, scene: np.ndarray, mask: np.ndarray, classes: Sequence[Mapping[str, Any]] | None = None
-                 ) -> np.ndarray:
+    def annotate(self, scene: np.ndarray, mask: np.ndarray, classes: Sequence[Mapping[str, Any]] | None = None,
+                 hidden: Collection[str] = ()) -> np.ndarray:
         m = _fit(_u8_rgb(np.asarray(mask)), scene, cv2.INTER_NEAREST)
         coloured = m.any(axis=2, keepdims=True)  # black = background / no class: the scene shows through
+        for rgb in class_colours(classes, hidden):
+            coloured &= ~(m == np.array(rgb, np.uint8)).all(axis=2, keepdims=True)
         out = np.where(coloured, (1 - self.opacity) * scene + self.opacity * m, scene)
         out = np.clip(np.rint(out), 0, 255).astype(np.uint8)
-        return self.legend(out, classes or [])
+        return self.legend(out, [c for c in classes or [] if str(c.get("code")) not in set(hidden)])
 
     def legend(self, scene: np.ndarray, classes: Sequence[Mapping[str, Any]]) -> np.ndarray:
         """Swatch + code + share per class with a share ≥ 0.5 %, in the top-right corner."""
@@ -214,12 +227,13 @@ def _is_boxes(v: Any) -> bool:
 
 
 def annotate_results(scene: np.ndarray, outputs: Mapping[str, Any], specs: Mapping[str, Any] | None = None,
-                     layers: bool = True) -> tuple[np.ndarray, list[str]]:
+                     layers: bool = True, hidden: Collection[str] = ()) -> tuple[np.ndarray, list[str]]:
     """Draw every result of one processed frame on `scene` (`(H, W, 3) uint8` at the frame's size):
     masks with a legend and score maps (when `layers`), boxes with labels and scores, gesture tokens
     and servo commands. Returns the annotated copy and the names of the outputs drawn.
 
-    `specs` (output name → OutputSpec) gives the kinds; without it, kinds are guessed from values."""
+    `specs` (output name → OutputSpec) gives the kinds; without it, kinds are guessed from values.
+    `hidden`: mask class codes not drawn (the player's per-class toggles)."""
     specs = specs or {}
     kind = {k: getattr(specs.get(k), "kind", None) for k in outputs}
     out, drawn = scene, []
@@ -227,7 +241,7 @@ def annotate_results(scene: np.ndarray, outputs: Mapping[str, Any], specs: Mappi
         for k, v in outputs.items():
             if kind[k] == "mask" and isinstance(v, np.ndarray):
                 out = MaskAnnotator().annotate(out, v, outputs.get("classes") if isinstance(
-                    outputs.get("classes"), list) else None)
+                    outputs.get("classes"), list) else None, hidden=hidden)
                 drawn.append(k)
             elif kind[k] == "score_map" and isinstance(v, np.ndarray):
                 out = HeatAnnotator().annotate(out, v)
@@ -246,7 +260,7 @@ def annotate_results(scene: np.ndarray, outputs: Mapping[str, Any], specs: Mappi
         drawn.append("tokens")
     if all(isinstance(outputs.get(k), (int, float)) and not isinstance(outputs.get(k), bool) for k in SERVO_KEYS):
         state = outputs.get("state")
-        out = VectorAnnotator(text_scale).annotate(out, *(float(outputs[k]) for k in SERVO_KEYS),
-                                                   state=state if isinstance(state, str) else None)
+        yaw, pitch, surge = (float(outputs[k]) for k in SERVO_KEYS)
+        out = VectorAnnotator(text_scale).annotate(out, yaw, pitch, surge, state=state if isinstance(state, str) else None)
         drawn += list(SERVO_KEYS)
     return (out if drawn else scene.copy()), drawn

@@ -10,9 +10,9 @@ import hashlib
 import os
 import shutil
 import tempfile
-from typing import Any
 from collections.abc import AsyncIterator, Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 from sqlalchemy import select
 

@@ -49,5 +49,7 @@ def decoders() -> list:
     """Every system's named ONNX decoders (`app.inference.decoders.Decoder`); a card picks one by name."""
     from app.systems.diver_following.ddd import DECODER as ddd
     from app.systems.segmentation.decode import DECODER as suim
+    from app.systems.segmentation.derived import BOXES_DECODER as suim_boxes
+    from app.systems.segmentation.derived import SALIENCY_DECODER as suim_saliency
 
-    return [suim, ddd]
+    return [suim, suim_saliency, suim_boxes, ddd]

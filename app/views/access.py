@@ -49,7 +49,9 @@ def cookie_from_header(cookie_header: str | None, name: str = COOKIE) -> str | N
 
 
 def valid_session(cookie: str | None, token: str | None) -> bool:
-    return bool(token) and cookie is not None and hmac.compare_digest(cookie, session_value(token))
+    if not token or cookie is None:
+        return False
+    return hmac.compare_digest(cookie, session_value(token))
 
 
 def set_cookie_header(token: str) -> str:
@@ -90,7 +92,9 @@ def origin_allowed(origin: str | None, host_header: str | None, cors_origins: It
     allowed = {x.strip().rstrip("/").lower() for x in (*cors_origins, *extra_origins)}
     if "*" in allowed or o in allowed:
         return True
-    return bool(host_header) and parts.netloc == host_header.strip().lower()
+    if not host_header:
+        return False
+    return parts.netloc == host_header.strip().lower()
 
 
 class AccessPolicy:
@@ -216,7 +220,7 @@ def _install() -> None:
 
     def proxy(real, **overrides):
         mod = types.ModuleType(real.__name__)
-        mod.__getattr__ = lambda name: getattr(real, name)  # type: ignore[method-assign]
+        mod.__getattr__ = lambda name: getattr(real, name)  # type: ignore[method-assign]  # a module-level __getattr__ (PEP 562)
         mod.__dict__.update(overrides)
         return mod
 

@@ -20,7 +20,8 @@ def editor_iframe(api_base: str, item_id: str | None, dataset_id: str | None = N
     src = f"{api_base.rstrip('/')}/static/annotate/index.html?{q}"
     return (f'<iframe src="{html.escape(src)}" style="width:100%;height:{EDITOR_HEIGHT}px;border:0;'
             f'border-radius:6px;background:#0f1720" allow="clipboard-write"></iframe>'
-            f'<div style="font-size:11px;opacity:.7"><a href="{html.escape(src)}" target="_blank">open the editor in its own tab</a></div>')
+            f'<div style="font-size:11px;opacity:.7"><a href="{html.escape(src)}" target="_blank">'
+            'open the editor in its own tab</a></div>')
 
 
 def items_table(items, api_base: str, limit: int = 40) -> str:
@@ -185,7 +186,7 @@ class AnnotateView:
                 res = agreement.model_vs_annotations(self.ann, ds_id, self.gui_model.value)
             else:
                 res = agreement.annotator_agreement(self.ann, ds_id, self.gui_a.value.strip(), self.gui_b.value.strip())
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:  # noqa: BLE001 - shown to the user
             self.gui_agree_out.content = f"⚠️ {exc}"
             return
         keys = [k for k in ("items", "miou", "mean_f", "pixel_accuracy", "iou", "f_beta", "max_f_beta", "mae") if k in res]

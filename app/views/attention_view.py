@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import threading
 from contextlib import nullcontext
-from typing import Literal
+from typing import Any, Literal, cast
 
 import cv2
 import numpy as np
@@ -34,7 +34,8 @@ Mode = Literal["none", "saliency", "SUIM", "class-aware"]
 MODES: tuple[str, ...] = ("none", "saliency", "SUIM", "class-aware")
 SUIM_ORDER = ("suim-net-rsb", "suim-net-vgg")
 LABELS = {"svam-net": "SVAM-Net", "svam-net-light": "SVAM-Net Light", "spectral-residual": "spectral residual",
-          "suim-net-rsb": "SUIM-Net RSB", "suim-net-vgg": "SUIM-Net VGG", "suim-mobilenetv2": "SUIM MobileNetV2", "e-light": "E-Light", "uiqm": "UIQM"}
+          "suim-net-rsb": "SUIM-Net RSB", "suim-net-vgg": "SUIM-Net VGG", "suim-mobilenetv2": "SUIM MobileNetV2",
+          "e-light": "E-Light", "uiqm": "UIQM"}
 NO_SUIM = "no SUIM model installed"
 #: salient pixels sampled for the display RoIs (guided uses 4000; 1500 gives the same boxes on the
 #: sample footage at under half the cost, which matters at display rate)
@@ -45,7 +46,7 @@ CLASS_AWARE = ("HD", "RO", "FV", "WR")
 FIVE_CLASS = ("BW", "HD", "WR", "RO", "RI", "FV")
 #: gauge range per quality model: E-Light is a probability, UIQM has its own scale
 GAUGE_RANGE = {"e-light": (0.0, 1.0), "uiqm": (0.0, 5.0)}
-_D = OnDemandEnhance.defaults
+_D: dict[str, Any] = OnDemandEnhance.defaults
 #: (threshold, hysteresis half-band): E-Light the dissertation's 0.45–0.55 unless its card carries a
 #: measured operating threshold (then ± 0.05, as on-demand-enhance does); UIQM the stage's defaults
 QUALITY_DEFAULTS = {"e-light": (0.5, 0.05),
@@ -190,6 +191,7 @@ class AttentionEngine:
             self.enhancing = True
             return True
         q = self.quality(idx, image)
+        assert q is not None  # (a quality model is set)
         t, low, high = quality_band(self.quality_model, st.quality_threshold, self.registry)
         self.enhancing = hysteresis(self.enhancing, q, low, high)
         self.last.update(quality=q, threshold=t, enhancing=self.enhancing)
@@ -268,7 +270,7 @@ class AttentionView:
         self._sal = {_label(x): x for x in m.saliency}
         self._suim = {_label(x): x for x in m.suim}
         modes = [x for x in MODES if m.suim or x in ("none", "saliency")]
-        self._shown: dict[str, object] = {}
+        self._shown: dict[tuple[int, str], object] = {}
         qm = eng.quality_model or "uiqm"
         t, _, _ = quality_band(qm, None, services.registry)
         lo, hi = GAUGE_RANGE.get(qm, (0.0, 1.0))
@@ -324,6 +326,12 @@ class AttentionView:
 
     def _build_suim(self, gui) -> None:
         """The SUIM legend: model, head (8 | 5 classes), swatches + pixel shares, per-class checkboxes."""
+        # the SUIM handles (viser GUI handles), or None / {} when no SUIM model is installed
+        self.gui_suim: Any
+        self.gui_head: Any
+        self.gui_legend: Any
+        self.gui_classes: dict[str, Any]
+        self.gui_suim_folder: Any
         if not self._suim:
             self.gui_suim, self.gui_head, self.gui_legend, self.gui_classes = None, None, None, {}
             self.gui_suim_folder = None
@@ -345,7 +353,7 @@ class AttentionView:
             mode=self.gui_mode.value, saliency_model=self._sal.get(self.gui_sal.value),
             suim_model=self._suim.get(self.gui_suim.value) if self.gui_suim else None,
             opacity=float(self.gui_opacity.value), threshold=float(self.gui_thr.value), rois=bool(self.gui_rois.value),
-            visible=visible, suim_classes=int(self.gui_head.value) if self.gui_head else 8,
+            visible=visible, suim_classes=cast(Literal[5, 8], int(self.gui_head.value)) if self.gui_head else 8,
             on_demand=bool(self.gui_ondemand.value), quality_threshold=float(self.gui_qthr.value))
         self.gui_sal.visible = eng.settings.mode in ("saliency", "class-aware")
         self.gui_thr.visible = self.gui_rois.visible = self.gui_sal.visible
@@ -378,7 +386,7 @@ class AttentionView:
             self._set(self.gui_gauge, "image", A.quality_gauge(q, lo, hi, t), key=(round(q, 3), round(t, 3)))
             state = "**ON** (quality below threshold)" if last["enhancing"] else "off (quality ok)"
             self._set(self.gui_quality, "content",
-                      f"{_label(self.engine.quality_model)} **{q:.3f}** · threshold {t:.2f} · enhancer {state}")
+                      f"{_label(str(self.engine.quality_model))} **{q:.3f}** · threshold {t:.2f} · enhancer {state}")
 
     def _set(self, handle, attr: str, value, key=None) -> None:
         k = (id(handle), attr)

@@ -41,7 +41,7 @@ class Dashboard:
             dock_controls(client)
             results = ResultsDock(client)
             tabs = client.gui.add_tab_group()
-            with tabs.add_tab("Player", icon="player-play"):
+            with tabs.add_tab("Player", icon=viser.IconName("player-play")):
                 player = Player(client, self.svc, self.default_media)
                 self.zooms[client.client_id] = RoiZoom(client, self.svc, player, results=results)
                 from app.views.attention_view import AttentionView
@@ -61,19 +61,19 @@ class Dashboard:
                 fpanel = follow_view.build(client, self.svc, player)
                 player.on_result.append(fpanel.update)
                 player.on_reset.append(fpanel.reset)
-            with tabs.add_tab("Media", icon="movie"):
+            with tabs.add_tab("Media", icon=viser.IconName("movie")):
                 MediaBrowser(client, self.svc, api, on_change=player.refresh_media)
-            with tabs.add_tab("Jobs", icon="list-check"):
+            with tabs.add_tab("Jobs", icon=viser.IconName("list-check")):
                 self.panels[client.client_id] = JobsPanel(client, self.svc, player)
-            with tabs.add_tab("Annotate", icon="brush"):
+            with tabs.add_tab("Annotate", icon=viser.IconName("brush")):
                 from app.views import annotate_view
 
                 annotate_view.build(client, self.svc, api_base=api)
-            with tabs.add_tab("Pose 3D", icon="3d-cube-sphere"):
+            with tabs.add_tab("Pose 3D", icon=viser.IconName("3d-cube-sphere")):
                 from app.views import pose_view
 
                 self.pose_views[client.client_id] = pose_view.build(client, self.svc)
-            with tabs.add_tab("Synthetic", icon="cube"):
+            with tabs.add_tab("Synthetic", icon=viser.IconName("cube")):
                 try:
                     from app.views import synthetic
 
@@ -94,6 +94,20 @@ class Dashboard:
 
         self._ticker = threading.Thread(target=self._tick, name="dashboard-jobs", daemon=True)
         self._ticker.start()
+        threading.Thread(target=self._prepare_default_look, name="dashboard-default-look", daemon=True).start()
+
+    def _prepare_default_look(self) -> None:
+        """Prepare the default live look's models (backend selection, once per machine) before the
+        first browser asks for them, so a first visit rarely waits on 'preparing model'."""
+        from app.pipeline import model_prep
+        from app.pipeline.live_look import choose
+
+        try:
+            look = choose(self.svc.registry, self.svc.pipelines.ids())
+            for mid in model_prep.unprepared(self.svc.registry, [look.model] if look else []):
+                model_prep.prepare(self.svc.registry, mid)
+        except Exception:  # the player prepares (and reports) it on first use instead
+            log.debug("default look preparation failed", exc_info=True)
 
     def _tick(self) -> None:
         while not self._stop.wait(1.0):

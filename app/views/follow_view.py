@@ -6,7 +6,9 @@ the spatio-temporal volume (the dissertation's MDPM surface-plot figure).
 `FollowPanel`; register `panel.update` on the player's `on_result` callbacks — it reads
 `boxes`, `spectrum` / `trajectory` / `detected` (pipelines `mdpm`, `follow-mdpm`) and `yaw` /
 `pitch` / `surge` / `state` (pipelines `follow`, `follow-mdpm`) when present. The boxes on the
-frame itself are drawn by the generic overlay (`app/render/overlay.py`).
+frame itself are drawn by the generic overlay (`app/render/overlay.py`). The `detector` output of
+the `follow` pipelines (`{"id", "chosen"}`: the best-scored card's detector, or a pinned one such as
+`ddd`) is shown above the box table (`describe_detector`).
 
 The 3D scene lives under the node `/follow` (toggle "Show 3D trajectory"): x, y = image position
 (image width ↦ 4 units, y up), z = time (frames × 0.05). Each detection adds its flipper window
@@ -14,7 +16,7 @@ as a rectangle at its frame's time; consecutive rectangles are joined into a tub
 current winning trajectory (T windows) is drawn as line segments.
 
 Drawing is done by the pure functions `draw_spectrum`, `draw_gauges`, `draw_command_plot`,
-`trajectory_surface`, `describe_boxes` (tested without a browser).
+`trajectory_surface`, `describe_boxes`, `describe_detector` (tested without a browser).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import numpy as np
 
 BG = (24, 26, 30)
 NO_DETECTOR = "_No detections (the selected pipeline has no detector)._"
+NO_DETECTOR_ID = "**Detector:** —"
 Z_STEP = 0.05
 
 
@@ -180,6 +183,16 @@ def describe_boxes(boxes: list[dict[str, Any]] | None) -> str:
     return "\n".join(rows)
 
 
+def describe_detector(detector: dict[str, Any] | None, mdpm: bool = False) -> str:
+    """One markdown line naming the detector that made the boxes (the `detector` output)."""
+    if mdpm:
+        return "**Detector:** MDPM tracker (flipper periodic motion)"
+    if not isinstance(detector, dict) or not detector.get("id"):
+        return NO_DETECTOR_ID
+    chosen = str(detector.get("chosen") or "")
+    return f"**Detector:** `{detector['id']}` — {chosen or 'pinned'}"
+
+
 class FollowPanel:
     def __init__(self, client, services=None, player=None, history: int = 150) -> None:
         self.client, self.svc, self.player = client, services, player
@@ -190,6 +203,7 @@ class FollowPanel:
         self.frame = 0
         gui = client.gui
         with gui.add_folder("Diver following", expand_by_default=True):
+            self.gui_detector = gui.add_markdown(NO_DETECTOR_ID)
             self.gui_boxes = gui.add_markdown(describe_boxes(None))
             self.gui_spectrum = gui.add_image(draw_spectrum(None), label="MDPM spectrum")
             self.gui_gauges = gui.add_image(draw_gauges(None), label="servo")
@@ -213,6 +227,7 @@ class FollowPanel:
             boxes = outputs.get("boxes")
             # a pipeline without a detector must not leave another pipeline's detections in the table
             self.gui_boxes.content = describe_boxes(boxes) if isinstance(boxes, list) else NO_DETECTOR
+            self.gui_detector.content = describe_detector(outputs.get("detector"), mdpm="spectrum" in outputs)
             if "spectrum" in outputs:
                 self.gui_spectrum.image = draw_spectrum(outputs.get("spectrum"))
                 traj = outputs.get("trajectory") or []
@@ -244,6 +259,7 @@ class FollowPanel:
         """The player's pipeline or source changed: drop every result shown for the previous one."""
         with self._lock:
             self.gui_boxes.content = NO_DETECTOR
+            self.gui_detector.content = NO_DETECTOR_ID
             self.gui_spectrum.image = draw_spectrum(None)
             self.gui_gauges.image = draw_gauges(None)
             self.gui_plot.image = draw_command_plot([])

@@ -5,14 +5,10 @@ and source labels that fit the dropdown."""
 
 from __future__ import annotations
 
-from types import SimpleNamespace
-from typing import Any
-
 import numpy as np
 
-from app.pipeline.outputs import IMAGE_KINDS
-from app.render.compare import as_rgb, label
-from app.render.overlay import annotate_results
+from app.render.compare import label
+from app.render.processed import processed_view  # noqa: F401 - re-exported: the player's processed side
 
 
 def short_source(text: str, limit: int = 40) -> str:
@@ -35,39 +31,6 @@ def banner(image: np.ndarray, text: str) -> np.ndarray:
     y0 = h // 2 - band // 2
     out[y0 : y0 + band] = (out[y0 : y0 + band] * 0.3).astype(np.uint8)
     return label(out, text, org=(12, y0 + int(band * 0.65)), scale=scale)
-
-
-def processed_view(frame: np.ndarray, outputs: dict[str, Any], specs: dict[str, Any], choice: str | None = None
-                   ) -> tuple[np.ndarray | None, str | None, bool]:
-    """What the 'processed' side shows for one frame's results (pure; tested).
-
-    Returns `(image, name, is_image_output)`: an image output (the chosen one, else the first) with
-    boxes / tokens / servo vectors drawn on it when it has the frame's size; a mask or score map
-    as a layer over the frame (with its legend) unless explicitly chosen as the output; for
-    pipelines without image outputs (detectors, followers, gestures) the frame with their results.
-    `is_image_output` says whether the image is a picture the pipeline made (UIQM applies)."""
-    kinds = {n: getattr(specs.get(n), "kind", None) for n in outputs}
-    for n, v in outputs.items():  # a one-channel 'image' (a saliency map) is a map, not a picture
-        if kinds[n] == "image" and isinstance(v, np.ndarray) and v.ndim == 2:
-            kinds[n] = "score_map"
-    specs = {**specs, **{n: SimpleNamespace(kind=k) for n, k in kinds.items() if k is not None}}
-    images = {n: v for n, v in outputs.items() if kinds[n] in IMAGE_KINDS and isinstance(v, np.ndarray)
-              and v.ndim in (2, 3)}
-    others = {n: v for n, v in outputs.items() if n not in images}
-    name = choice if choice in images else next((n for n in images if kinds[n] == "image"), next(iter(images), None))
-    if name is None:
-        out, drawn = annotate_results(frame, others, specs, layers=False)
-        return (out, "results", False) if drawn else (None, None, False)
-    value = images[name]
-    same = value.shape[:2] == frame.shape[:2]
-    if kinds[name] == "image" or choice == name:
-        img = as_rgb(value)
-        if same:
-            img, _ = annotate_results(img, others, specs, layers=False)
-        return img, name, kinds[name] == "image"
-    layer = {name: value, **others}
-    out, _ = annotate_results(frame, layer, specs, layers=True)
-    return out, f"{name} overlay", False
 
 
 def timing_table(timings: dict, uiqm: dict, decode_ms: float, scalars: dict, prep: dict[str, float],

@@ -2,55 +2,37 @@
 seek slider, speed, fps readout, original / processed / side-by-side / split-slider views,
 per-stage timings and the UIQM of original vs processed.
 
-The frame is shown as the viewport background; all work runs in this client's player thread,
-callbacks only change state (viser-examples style). Every result type of the pipeline is drawn on
-the frame through `app.render.overlay.annotate_results` (boxes, masks with a legend, saliency,
-gesture tokens, servo commands); results belong to the frame and pipeline they came from, so a
-pipeline change clears the stage table and the panels that follow results (`on_reset`). A model's
-first use (backend selection) is shown as its own state with the elapsed time, never as inference.
+The frame is shown as the viewport background; all work (decoding, pipeline runs, UIQM, pacing)
+runs in this client's `app.pipeline.player_loop.PlayerLoop` thread, callbacks only change state
+(viser-examples style). The default pipeline is the default live look
+(`app.pipeline.live_look.choose`: the best real-dev-measured enhancer within the live budget), named
+in the panel and on the frame; a mask output gets one checkbox per SUIM class (unchecked: not drawn).
+Every result type of the pipeline is drawn on the frame through `app.render.overlay.annotate_results`
+(boxes, masks with a legend, saliency, gesture tokens, servo commands); results belong to the frame and
+pipeline they came from, so a pipeline change clears the stage table and the panels that follow results
+(`on_reset`). A model's first use (backend selection) is shown as its own state with the elapsed
+time, never as inference.
 """
 
 from __future__ import annotations
 
 import threading
-import time
-from dataclasses import dataclass, field
-from types import SimpleNamespace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from app.frames import Frame
-from app.media import open_media
-from app.pipeline.outputs import IMAGE_KINDS
+from app.metrics.segmentation import SUIM_CLASSES
+from app.pipeline.live_look import LiveLook, choose
+from app.pipeline.player_loop import BUSY_AFTER_S, NONE, FrameResult, PlayerLoop, PlayerState, results_for_media  # noqa: F401 - re-exported: the loop lived here
+from app.render.attention import legend_html
 from app.render.compare import as_rgb, fit_to_aspect, label, side_by_side, split_view
-from app.views import model_prep
 from app.views.frame_view import banner, processed_view, short_source, timing_table
 from app.views.timeline import Timeline
 
 VIEWS = ("split", "side-by-side", "processed", "original")
 LIVE = "● live"
 SPEEDS = ("0.25", "0.5", "1", "2", "4")
-NONE = "(none)"
-#: processing slower than this shows a 'running…' state with the elapsed time
-BUSY_AFTER_S = 0.4
-
-
-@dataclass
-class PlayerState:
-    media_id: str | None = None
-    live_id: str | None = None
-    pipeline: str = NONE
-    output: str | None = None
-    view: str = "split"
-    split: float = 0.5
-    index: int = 0
-    playing: bool = False
-    speed: float = 1.0
-    uiqm: bool = True
-    dirty: bool = True
-    stop: bool = False
-    lock: threading.Lock = field(default_factory=threading.Lock)
 
 
 def compose(original: np.ndarray, processed: np.ndarray | None, view: str, split: float,
@@ -113,33 +95,49 @@ class ViewGeometry:
 
 
 class Player:
+    """The player's widgets and short callbacks; the work runs in its `PlayerLoop` (app.pipeline)."""
+
     def __init__(self, client, services, default_media: str | None) -> None:
         self.client = client
         self.svc = services
         self.state = PlayerState(media_id=default_media)
-        self._src = None
-        self._src_id: str | None = None
-        self._run = None
-        self._run_key: tuple | None = None
+        self.loop = PlayerLoop(services, self.state, self, name=f"player-{client.client_id}")
         self.last_shown: dict[str, Any] = {}
         self.geometry: ViewGeometry | None = None
         self.roi_box: tuple[int, int, int, int] | None = None
         self.current: tuple[int, np.ndarray] | None = None
         self.on_result: list = []  # callbacks(outputs) for panels that follow per-frame results
         self.on_reset: list = []  # callbacks() when the pipeline or source changes: drop shown results
-        self.prep_times: dict[str, float] = {}  # model id → seconds its first-use preparation took
-        self.preparing: dict[str, Any] | None = None  # {"models", "since", "pipeline"} while preparing
-        self._cancel = threading.Event()
         self._previous = NONE  # the pipeline before the current one (where Cancel goes back to)
         self._aspect: float | None = None
         self._show_lock = threading.Lock()  # the player thread and a pipeline switch both send frames
-        self.gates: list = []  # callables(idx, image) -> bool; False skips the pipeline on this frame
+        self._legend = ""
         self.overlays: list = []  # callables(idx, image, processed, pname) -> same, drawn before composing
-        self.max_display_fps = 10.0
+        self.look: LiveLook | None = None  # the default live look (best measured enhancer in the budget)
         self.build()
         self.load_timeline()
-        self._thread = threading.Thread(target=self._loop, name=f"player-{client.client_id}", daemon=True)
-        self._thread.start()
+        self.loop.start()
+
+    # the loop's state, under the names the panels and tests use
+    @property
+    def gates(self) -> list:
+        return self.loop.gates
+
+    @property
+    def prep_times(self) -> dict[str, float]:
+        return self.loop.prep_times
+
+    @property
+    def preparing(self) -> dict[str, Any] | None:
+        return self.loop.preparing
+
+    @property
+    def max_display_fps(self) -> float:
+        return self.loop.max_display_fps
+
+    @max_display_fps.setter
+    def max_display_fps(self, v: float) -> None:
+        self.loop.max_display_fps = v
 
     # -- GUI ---------------------------------------------------------------------------------
     def build(self) -> None:
@@ -149,13 +147,16 @@ class Player:
         initial = next((o for o in media_opts if o.startswith(str(st.media_id))), media_opts[0])
         self._select(initial)
         pipelines = [NONE] + [p for p in self.svc.pipelines.ids()]
-        st.pipeline = "gw-clahe" if "gw-clahe" in pipelines else NONE
+        self.look = choose(self.svc.registry, pipelines)
+        st.pipeline = self.look.pipeline if self.look is not None else NONE
 
         with gui.add_folder("Player"):
             self.gui_media = gui.add_dropdown("Source", media_opts, initial_value=initial,
                                               hint=self._source_hint(initial))
             self.gui_pipeline = gui.add_dropdown("Pipeline", pipelines, initial_value=st.pipeline,
                                                  hint="model or pipeline applied to each frame")
+            self.gui_look = gui.add_markdown(self.look.markdown() if self.look is not None else
+                                             "_No enhancer card carries a real-dev measurement: no default look._")
             self.gui_output = gui.add_dropdown("Output", ["(auto)"], initial_value="(auto)")
             self.gui_view = gui.add_dropdown("View", VIEWS, initial_value=st.view)
             self.gui_split = gui.add_slider("Split", 0.0, 1.0, 0.01, st.split)
@@ -170,6 +171,10 @@ class Player:
                                              hint="go back to the previous pipeline; the preparation finishes "
                                                   "in the background and the model is ready next time")
             self.gui_timings = gui.add_markdown("")
+            with gui.add_folder("Mask classes", visible=False) as self.gui_mask_folder:
+                self.gui_mask_legend = gui.add_html(legend_html({}, [c.code for c in SUIM_CLASSES]))
+                self.gui_classes = {c.code: gui.add_checkbox(f"{c.code} {c.name}", True, hint=f"draw {c.name}")
+                                    for c in SUIM_CLASSES}
 
         with gui.add_folder("Live", expand_by_default=False):
             self.gui_url = gui.add_text("Stream URL", "", hint="rtsp://…, udp://@:5600, http://…/mjpeg, /dev/video0")
@@ -236,7 +241,6 @@ class Player:
                 rec = self.svc.start_recording(sid)
                 self.gui_record.label = f"Stop recording {rec.id}"
 
-
         @self.gui_pipeline.on_update
         def _(_e) -> None:
             with st.lock:
@@ -251,7 +255,7 @@ class Player:
 
         @self.gui_cancel.on_click
         def _(_e) -> None:
-            self._cancel.set()
+            self.loop.cancel.set()
             prev = self._previous
             back = prev if prev != self.state.pipeline and prev in self.gui_pipeline.options else NONE
             self.gui_pipeline.value = back
@@ -317,15 +321,29 @@ class Player:
             with st.lock:
                 st.uiqm, st.dirty = bool(self.gui_uiqm.value), True
 
+        for box in self.gui_classes.values():
+            box.on_update(lambda _e: self.set_hidden_classes())
+
+    def set_hidden_classes(self) -> None:
+        """A mask class checkbox changed: unchecked classes are not drawn (redraw the frame)."""
+        hidden = frozenset(code for code, box in self.gui_classes.items() if not box.value)
+        with self.state.lock:
+            self.state.hidden, self.state.dirty = hidden, True
+        self._update_legend(self.last_shown.get("shares", {}))
+
+    def _update_legend(self, shares: dict[str, float]) -> None:
+        html = legend_html(shares, [c for c in self.gui_classes if c not in self.state.hidden])
+        if html != self._legend:
+            self._legend = html
+            self.gui_mask_legend.content = html
+
     def _announce_preparation(self, pid: str) -> None:
         """Say 'preparing' the moment a pipeline whose models need it is chosen (the player thread
         then takes over with the elapsed time)."""
         if pid == NONE:
             return
-        reg = self.svc.registry
         try:
-            todo = model_prep.unprepared(reg, model_prep.run_models(
-                SimpleNamespace(spec=self.svc.pipelines.spec(pid), stages=[]), reg))
+            todo = self.loop.unprepared_models(pid)
         except Exception:  # noqa: BLE001 - an unknown pipeline is reported by the player thread
             return
         if todo:
@@ -335,13 +353,13 @@ class Player:
     def reset_results(self) -> None:
         """The pipeline or source changed: nothing shown may belong to the previous one."""
         self.last_shown = {}
-        self.prep_times = {}
+        self.loop.prep_times.clear()
         what = self.state.pipeline
         self.gui_timings.content = f"_waiting for the first frame of `{what}`…_" if what != NONE else ""
         for fn in list(self.on_reset):
             try:
                 fn()
-            except Exception:  # a panel must not stop the player
+            except Exception:  # noqa: BLE001 - a panel must not stop the player
                 pass
 
     def _source_options(self) -> list[str]:
@@ -387,179 +405,78 @@ class Player:
         ev = self.timeline.set_records(records, self._frame_count(), source)
         self.gui_frame.marks = tuple((f, t.split(": ", 1)[-1][:10]) for t, f in ev[:12]) or None
 
-    # -- work --------------------------------------------------------------------------------
-    def _source(self):
-        mid = self.state.media_id
-        if mid is None and self.state.live_id is not None:
-            return None
-        if mid != self._src_id:
-            if self._src is not None:
-                self._src.close()
-            self._src, self._src_id = None, mid
-            row = self.svc.media.get(mid) if mid else None
-            if row is not None:
-                self._src = open_media(row.path)
-        return self._src
-
     def _frame_count(self) -> int:
-        row = self.svc.media.get(self.state.media_id) if self.state.media_id else None
-        return row.frame_count if row else 1
-
-    def _pipeline_run(self):
-        key = (self.state.pipeline,)
-        if key != self._run_key:
-            self._run_key = key
-            self._run = None if self.state.pipeline == NONE else self.svc.pipelines.build(self.state.pipeline)
-            names = [n for n, s in (self._run.specs.items() if self._run else []) if s.kind in IMAGE_KINDS]
-            self.gui_output.options = ["(auto)"] + names
-            self.gui_output.value = "(auto)"
-        return self._run
+        return self.loop.frame_count()
 
     def render_once(self) -> dict[str, Any]:
-        """Decode, process and show the current frame; returns what was shown (for tests/HUD)."""
-        st = self.state
-        src = self._source()
-        if src is None:
-            self.gui_status.content = "No media — upload a video or image in the **Media** tab."
-            return {}
-        idx = int(np.clip(st.index, 0, len(src) - 1))
-        t0 = time.perf_counter()
-        image = src.read(idx)
-        decode_ms = (time.perf_counter() - t0) * 1000
-        pipeline = st.pipeline
-        run = self._pipeline_run()
-        if run is not None and not self._prepare_models(run, idx, image, len(src), src):
-            return {}  # cancelled or the pipeline changed while its models were being prepared
-        if not all([g(idx, image) for g in self.gates]):
-            run = None  # 'enhance only when needed' (Attention panel): quality is good enough
-        processed, pname, timings, uiqm, scalars, first_use = None, "processed", {}, {}, {}, []
-        is_image = False
-        if run is not None:
-            res, first_use = self._process(run, Frame(image, idx, src.timestamp(idx), st.media_id or "",
-                                                      src.info.fps), idx, pipeline)
-            if st.pipeline != pipeline:  # switched while this frame ran: its results are stale
-                return {}
-            timings = res.timings_ms
-            processed, pname, is_image = processed_view(image, res.outputs, res.specs, st.output)
-            pname = pname or "processed"
-            scalars = {k: float(v) for k, v in res.outputs.items()
-                       if isinstance(v, (int, float)) and not isinstance(v, bool)}
-            self._notify(res.outputs)
-        if st.uiqm:
-            q = self.svc.registry.get("uiqm")
-            if "uiqm_original" not in scalars:  # enhance-uiqm measures both itself: no second row
-                uiqm["original"] = q.predict(image)["uiqm"]
-            if is_image and processed is not None and processed.ndim == 3 and not any(
-                    k.startswith("uiqm_") and k != "uiqm_original" for k in scalars):
-                uiqm["processed"] = q.predict(as_rgb(processed))["uiqm"]
-        if st.pipeline != pipeline:  # switched meanwhile: never show this frame's results for the new one
-            return {}
-        shown = self._show(idx, image, processed, pname)
-        self.last_shown = {"index": idx, "image": shown, "timings": timings, "uiqm": uiqm, "decode_ms": decode_ms,
-                           "pipeline": pipeline, "processed_name": pname if processed is not None else None,
-                           "first_use": first_use}
-        self._hud(idx, len(src), src, timings, uiqm, decode_ms, scalars, first_use)
-        self.timeline.set_playhead(idx)
-        if first_use and not st.playing:
-            with st.lock:
-                st.dirty = True  # run the frame again so the table shows inference time, not preparation
-        return self.last_shown
+        """Decode, process and show the current frame (in the loop); returns what was shown."""
+        return self.last_shown if self.loop.render_once() is not None else {}
 
-    def _prepare_models(self, run, idx: int, image: np.ndarray, n: int, src) -> bool:
-        """Prepare (backend selection + compile) the run's ONNX models that are used for the first
-        time, in a worker thread, while the frame and the status show 'preparing model … (measuring
-        backends…)' with the elapsed time. False when cancelled or the pipeline changed meanwhile."""
-        reg = self.svc.registry
-        todo = model_prep.unprepared(reg, model_prep.run_models(run, reg))
-        if not todo:
-            return True
-        st, pipeline = self.state, self.state.pipeline
-        self._cancel.clear()
-        t0 = time.perf_counter()
-        errors: list[BaseException] = []
+    # -- what the loop reports (`app.pipeline.player_loop.PlayerView`) ------------------------
+    def status(self, text: str) -> None:
+        self.gui_status.content = text
 
-        def work() -> None:
-            for mid in todo:
-                try:
-                    self.prep_times[mid] = model_prep.prepare(reg, mid)
-                except BaseException as exc:  # noqa: BLE001 - reported by the player thread
-                    errors.append(exc)
-                    return
+    def show_preparing(self, models: list[str], elapsed: float, index: int, count: int, image: np.ndarray,
+                       frame_too: bool) -> None:
+        if not self.gui_cancel.visible:
+            self.gui_cancel.visible = True
+            self.gui_timings.content = ""
+        self.gui_status.content = (f"⏳ **Preparing model** `{'`, `'.join(models)}` (measuring backends…) · "
+                                   f"**{elapsed:.1f} s** · frame {index + 1}/{count} · first use of this model on "
+                                   "this machine; later uses start at once")
+        if frame_too:  # the frame itself says so too (the panel may be collapsed)
+            text = f"preparing model {', '.join(models)} (measuring backends…) {elapsed:.1f} s"
+            self._show(index, banner(image, text), None, None, raw=image)
 
-        worker = threading.Thread(target=work, name=f"prepare-{'-'.join(todo)}", daemon=True)
-        worker.start()
-        self.preparing = {"models": todo, "since": t0, "pipeline": pipeline}
-        self.gui_cancel.visible = True
-        self.gui_timings.content = ""
-        shown_at = -1.0
-        try:
-            while worker.is_alive():
-                el = time.perf_counter() - t0
-                text = f"preparing model {', '.join(todo)} (measuring backends…) {el:.1f} s"
-                self.gui_status.content = (f"⏳ **Preparing model** `{'`, `'.join(todo)}` (measuring backends…) · "
-                                           f"**{el:.1f} s** · frame {idx + 1}/{n} · first use of this model on "
-                                           "this machine; later uses start at once")
-                if el - shown_at >= 1.0:  # the frame itself says so too (the panel may be collapsed)
-                    self._show(idx, banner(image, text), None, None, raw=image)
-                    shown_at = el
-                worker.join(timeout=0.2)
-                if self._cancel.is_set() or st.pipeline != pipeline or st.stop:
-                    return False
-        finally:
-            self.preparing = None
-            self.gui_cancel.visible = False
-        if errors:
-            raise errors[0]
-        return True
+    def preparing_done(self) -> None:
+        self.gui_cancel.visible = False
 
-    def _process(self, run, frame: Frame, idx: int, pipeline: str):
-        """`run.process(frame)`; slow frames show 'running…' with the elapsed time, and a model that
-        a stage loads by itself for the first time shows as being prepared. Returns the result and
-        the models first prepared during this frame (its timings include that preparation)."""
-        reg = self.svc.registry
-        before = {m for m in reg.ids() if model_prep.is_onnx(reg, m) and not model_prep.is_ready(reg, m)}
-        done = threading.Event()
-        t0 = time.perf_counter()
+    def outputs_changed(self, kinds: dict[str, str]) -> None:
+        from app.pipeline.outputs import IMAGE_KINDS
 
-        def watch() -> None:
-            while not done.wait(0.25):
-                el = time.perf_counter() - t0
-                if el < BUSY_AFTER_S:
-                    continue
-                busy = model_prep.preparing_now(reg)
-                self.gui_status.content = (
-                    f"⏳ **Preparing model** `{'`, `'.join(busy)}` (measuring backends…) · **{el:.1f} s**" if busy
-                    else f"⏳ running `{pipeline}` on frame {idx + 1}… **{el:.1f} s**")
+        self.gui_output.options = ["(auto)"] + [n for n, k in kinds.items() if k in IMAGE_KINDS]
+        self.gui_output.value = "(auto)"
+        self.gui_mask_folder.visible = "mask" in kinds.values()  # the per-class toggles of a mask output
 
-        watcher = threading.Thread(target=watch, daemon=True)
-        watcher.start()
-        try:
-            res = run.process(frame)
-        finally:
-            done.set()
-            watcher.join(timeout=1.0)  # its last 'running…' line must not land after the real status
-        first = sorted(m for m in before if model_prep.is_ready(reg, m))
-        for m in first:
-            self.prep_times.setdefault(m, (time.perf_counter() - t0))
-        return res, first
+    def set_frame(self, index: int) -> None:
+        self.gui_frame.value = index
+
+    def show_result(self, r: FrameResult) -> None:
+        if r.outputs is not None:
+            self._notify(r.outputs)
+        shown = self._show(r.index, r.image, r.processed, r.pname, tag=r.pipeline)
+        shares = {}
+        if r.outputs is not None and isinstance(r.outputs.get("classes"), list):
+            shares = {str(c.get("code")): float(c.get("share", 0.0)) for c in r.outputs["classes"]
+                      if isinstance(c, dict)}
+        self.last_shown = {"index": r.index, "image": shown, "timings": r.timings, "uiqm": r.uiqm,
+                           "decode_ms": r.decode_ms, "pipeline": r.pipeline,
+                           "processed_name": r.pname if r.processed is not None else None,
+                           "first_use": r.first_use, "shares": shares}
+        if self.gui_mask_folder.visible:
+            self._update_legend(shares)
+        self._hud(r)
+        self.timeline.set_playhead(r.index)
 
     def _show(self, idx: int, image: np.ndarray, processed: np.ndarray | None, pname: str | None,
-              overlays: bool = True, raw: np.ndarray | None = None) -> np.ndarray:
-        """Compose, outline the zoomed RoI, letterbox to the viewport and send; remember the geometry."""
+              overlays: bool = True, raw: np.ndarray | None = None, tag: str | None = None) -> np.ndarray:
+        """Compose, outline the zoomed RoI, letterbox to the viewport and send; remember the geometry.
+        `tag` (the pipeline) prefixes the processed side's label, so the look's name is on the frame."""
         with self._show_lock:
-            return self._show_locked(idx, image, processed, pname, overlays, raw)
+            return self._show_locked(idx, image, processed, pname, overlays, raw, tag)
 
-    def _show_locked(self, idx, image, processed, pname, overlays, raw) -> np.ndarray:
+    def _show_locked(self, idx, image, processed, pname, overlays, raw, tag) -> np.ndarray:
         st = self.state
         raw = image if raw is None else raw
         for fn in self.overlays if overlays else ():  # attention overlays (saliency, SUIM, RoIs)
             image, processed, pname = fn(idx, image, processed, pname)
-        shown = compose(image, processed, st.view, st.split, ("original", pname or "processed"))
+        name = pname or "processed"
+        shown = compose(image, processed, st.view, st.split, ("original", f"{tag}: {name}" if tag else name))
         if self.roi_box is not None:
             shown = draw_roi(shown, self.roi_box, st.view, image.shape[1])
         try:
             aspect = float(self.client.camera.aspect)
-        except Exception:  # camera state not received yet
+        except Exception:  # noqa: BLE001 - camera state not received yet
             aspect = shown.shape[1] / shown.shape[0]
         self._aspect = aspect
         framed, offset = fit_to_aspect(shown, aspect)
@@ -573,16 +490,17 @@ class Player:
         for fn in list(self.on_result):
             try:
                 fn(outputs)
-            except Exception:  # a panel must not stop the player
+            except Exception:  # noqa: BLE001 - a panel must not stop the player
                 pass
 
-    def render_live(self, p, stream) -> None:
+    def show_live(self, p, stream) -> None:
         """Show the newest processed frame of a live stream with its latency HUD."""
         self._notify(p.result.outputs)
         raw = p.raw
         if stream.state != "running":  # say so on the last good frame instead of a black screen
             raw = label(raw, f"{stream.state.upper()}...", org=(8, 28), scale=0.9)
-        processed, pname, _ = processed_view(p.raw, p.result.outputs, p.result.specs, self.state.output)
+        processed, pname, _ = processed_view(p.raw, p.result.outputs, p.result.specs, self.state.output,
+                                             self.state.hidden)
         if processed is None:
             processed, pname = p.display, p.display_name
         shown = self._show(p.seq, raw, processed, pname)
@@ -600,95 +518,17 @@ class Player:
         self.gui_live.content = f"`{s['url']}` · reconnects {s['reconnects']}" + (
             f" · last error: {s['last_error']}" if s["last_error"] else "")
 
-    def _hud(self, idx: int, n: int, src, timings: dict, uiqm: dict, decode_ms: float, scalars: dict,
-             first_use: list[str] | None = None) -> None:
-        info = src.info
-        status = (f"**Frame** {idx + 1}/{n} · t = {src.timestamp(idx):.2f} s · {info.width}×{info.height} "
+    render_live = show_live
+
+    def _hud(self, r: FrameResult) -> None:
+        info = r.info
+        status = (f"**Frame** {r.index + 1}/{r.count} · t = {r.timestamp:.2f} s · {info.width}×{info.height} "
                   f"· source {info.fps:.2f} fps")
         if self.state.playing:  # a rate only means something while frames are being played
-            status += f" · shown **{getattr(self, '_measured_fps', 0.0):.1f} fps**"
+            status += f" · shown **{self.loop.measured_fps:.1f} fps**"
         self.gui_status.content = status
-        self.gui_timings.content = timing_table(timings, uiqm, decode_ms, scalars, self.prep_times, first_use or [])
-
-    def _loop(self) -> None:
-        st = self.state
-        last_tick = time.perf_counter()
-        shown_times: list[float] = []
-        live_seq = 0
-        while not st.stop:
-            try:
-                if st.live_id is not None:
-                    stream = self.svc.streams.get(st.live_id)
-                    if stream is None:
-                        self.gui_status.content = "⚠️ stream stopped"
-                        time.sleep(0.5)
-                        continue
-                    p = stream.wait_newer(live_seq, timeout=0.5)
-                    if p is not None:
-                        live_seq = p.seq
-                        t_render = time.perf_counter()
-                        self.render_live(p, stream)
-                        # cap the display rate: a browser that receives frames faster than it can decode
-                        # them shows none (each new background image replaces the one being decoded)
-                        time.sleep(max(0.0, 1.0 / self.max_display_fps - (time.perf_counter() - t_render)))
-                    elif stream.latest is not None and stream.state != "running":
-                        self.render_live(stream.latest, stream)
-                        time.sleep(0.5)
-                    continue
-                live_seq = 0
-                if st.playing:
-                    src = self._source()
-                    if src is not None:
-                        with st.lock:
-                            st.index = (st.index + 1) % len(src)
-                        self.gui_frame.value = st.index
-                        self.render_once()
-                        now = time.perf_counter()
-                        shown_times = [t for t in shown_times if now - t < 2.0] + [now]
-                        self._measured_fps = (len(shown_times) - 1) / max(1e-6, now - shown_times[0]) if len(shown_times) > 1 else 0.0
-                        fps = (src.info.fps or 15.0) * st.speed
-                        wait = 1.0 / fps - (now - last_tick)
-                        if wait > 0:
-                            time.sleep(wait)
-                        last_tick = time.perf_counter()
-                        continue
-                if st.dirty:
-                    with st.lock:
-                        st.dirty = False
-                    self._measured_fps = 0.0
-                    self.render_once()
-                time.sleep(0.03)
-            except Exception as exc:  # show, don't die
-                self.gui_status.content = f"⚠️ {type(exc).__name__}: {exc}"
-                with st.lock:
-                    st.playing = False
-                time.sleep(0.5)
+        self.gui_timings.content = timing_table(r.timings, r.uiqm, r.decode_ms, r.scalars, self.loop.prep_times,
+                                                r.first_use)
 
     def close(self) -> None:
-        self.state.stop = True
-        if self._src is not None:
-            self._src.close()
-
-
-def results_for_media(svc, media_id: str) -> tuple[list[dict[str, Any]], str]:
-    """Per-frame records for a media item: a recording's sidecar, else its latest finished job."""
-    import json
-    from pathlib import Path
-
-    from sqlalchemy import select
-
-    from app.store.db import JobRow, RecordingRow
-
-    with svc.db.session() as s:
-        rec = s.scalars(select(RecordingRow).where(RecordingRow.media_id == media_id)
-                        .order_by(RecordingRow.created_at.desc())).first()
-        job = s.scalars(select(JobRow).where(JobRow.media_id == media_id, JobRow.status == "done")
-                        .order_by(JobRow.finished_at.desc())).first()
-    if rec is not None and (Path(rec.folder) / "sidecar.json").is_file():
-        data = json.loads((Path(rec.folder) / "sidecar.json").read_text())
-        return data.get("results", []), f"recording `{rec.id}` ({data.get('pipeline')})"
-    if job is not None:
-        rows = svc.jobs.results(job.id, limit=100000)
-        return ([{"frame_index": r.frame_index, "timestamp": r.timestamp, "outputs": r.data.get("outputs", {})}
-                 for r in rows], f"job `{job.id}` ({job.pipeline})")
-    return [], ""
+        self.loop.close()

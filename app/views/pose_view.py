@@ -11,7 +11,10 @@ REST endpoint's pipeline, a stream loop, …):
 - triangulated 3D key-points and skeleton bones per leader person, coloured by ReId identity;
 - follower trajectories over successive estimates; ground-truth follower frustums when known;
 - a ReId table (follower person → leader person, SSIM per mutually visible part, verification) and
-  the refined correspondences; export of the reconstruction as PLY or GLB (trimesh).
+  the refined correspondences; export of the reconstruction as PLY or GLB (trimesh);
+- the association across views: every camera's thumbnail shows its 2D skeletons in the colour of
+  the leader person they were associated with (`L<id>`, grey `?` = not associated), the same
+  colours as the 3D skeletons (`annotate_view`, `association_ids`).
 
 Rendering helpers (`reid_table_html`, `skeleton_segments`, `reconstruction_scene`, `export_bytes`)
 are pure functions, tested without a browser.
@@ -53,6 +56,44 @@ def skeleton_segments(points_3d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if not segs:
         return np.zeros((0, 2, 3), np.float32), np.zeros((0, 2, 3), np.uint8)
     return np.asarray(segs, np.float32), np.asarray(cols, np.uint8)
+
+
+UNMATCHED = (150, 150, 150)
+
+
+def annotate_view(img: np.ndarray, kps: np.ndarray, ids: list[int | None], thickness: int = 2) -> np.ndarray:
+    """Copy of `img` with each person's 2D skeleton drawn in the colour of its associated leader
+    person (`ids[i]`; None = not associated, grey) and labelled `L<id>` — the association made visible
+    across views."""
+    import cv2
+
+    from app.systems.relative_pose.keypoints import OPENPOSE_PAIRS, valid_mask
+
+    out = np.ascontiguousarray(img).copy()
+    for kp, pid in zip(np.asarray(kps, float), ids):
+        col = UNMATCHED if pid is None else person_color(int(pid))
+        ok = valid_mask(kp)
+        for a, b in OPENPOSE_PAIRS:
+            if ok[a] and ok[b]:
+                cv2.line(out, tuple(int(round(v)) for v in kp[a]), tuple(int(round(v)) for v in kp[b]), col, thickness,
+                         cv2.LINE_AA)
+        if ok.any():
+            x, y = kp[ok].min(0)
+            cv2.putText(out, "?" if pid is None else f"L{pid}", (int(x), max(12, int(y) - 4)), cv2.FONT_HERSHEY_SIMPLEX,
+                        0.5, col, 2, cv2.LINE_AA)
+    return out
+
+
+def association_ids(result) -> dict[str, list[list[int | None]]]:
+    """Leader-person id of every detected person per view: `leader_left` (itself), `leader_right`
+    (stereo association), `followers` (one list per follower image)."""
+    ids_r = [m.leader for m in sorted(result.stereo_matches, key=lambda m: m.follower)]
+    ids_f = []
+    for k, f in enumerate(result.followers):
+        n = len(result.keypoints_followers[k]) if k < len(result.keypoints_followers) else len(f.matches)
+        by = {m.follower: m.leader for m in f.matches}
+        ids_f.append([by.get(i) for i in range(n)])
+    return {"leader_left": list(range(len(result.keypoints_left))), "leader_right": ids_r, "followers": ids_f}
 
 
 def reid_table_html(result) -> str:
@@ -188,6 +229,7 @@ class PoseView:
             self.gui_detect = gui.add_checkbox("BlazePose detection", initial_value=False)
             self.gui_refine = gui.add_checkbox("Refine key-points", initial_value=True)
             self.gui_gt = gui.add_checkbox("Show ground truth", initial_value=True)
+            self.gui_assoc = gui.add_checkbox("Association on images", initial_value=True)
             self.gui_run = gui.add_button("Estimate", disabled=not scenes)
             self.gui_status = gui.add_markdown("_Pick a scene and press Estimate._")
             with gui.add_folder("ReId", expand_by_default=True):
@@ -263,6 +305,13 @@ class PoseView:
         with self._lock, self.client.atomic():
             self.result = result
             h, w = leader_left.shape[:2]
+            if bool(getattr(self.gui_assoc, "value", True)):
+                ids = association_ids(result)
+                leader_left = annotate_view(leader_left, result.keypoints_left, ids["leader_left"])
+                if leader_right is not None and result.keypoints_right is not None:
+                    leader_right = annotate_view(leader_right, result.keypoints_right, ids["leader_right"])
+                followers = [annotate_view(im, result.keypoints_followers[k], ids["followers"][k])
+                             if k < len(result.keypoints_followers) else im for k, im in enumerate(followers)]
             self._frustum("/pose/leader_left", np.eye(4), calibration.K_left, leader_left, (255, 255, 255))
             if leader_right is not None:
                 self._frustum("/pose/leader_right", calibration.T_left_right, calibration.K_right, leader_right, (200, 200, 200))

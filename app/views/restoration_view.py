@@ -1,8 +1,12 @@
-"""Restoration panel of the player: FUnIE-GAN vs a classical enhancer side by side (Ch. 5) and the
-SESR view (Ch. 6: LR-enhanced image, 2×/3×/4× SESR output and the AAN saliency map of Deep SESR).
+"""Restoration panel of the player: FUnIE-GAN vs a classical enhancer side by side (Ch. 5), the
+comparison of every enhancer on the current frame (the input, the five classical methods and the
+learned enhancers with UIQM, + PSNR/SSIM when the frame has a paired reference; the same table as
+`seascope eval-restoration enhance`) and the SESR view (Ch. 6: LR-enhanced image, 2×/3×/4× SESR
+output and the AAN saliency map of Deep SESR).
 
-Both run on demand on the player's current raw frame. The pure functions (`compare_enhancers`,
-`sesr_outputs`) take the pipelines service and a frame, so they are usable without a browser.
+All run on demand on the player's current raw frame. The pure functions (`compare_enhancers`,
+`compare_all`, `sesr_outputs`) take the pipelines service and a frame, so they are usable without a
+browser.
 """
 
 from __future__ import annotations
@@ -10,6 +14,8 @@ from __future__ import annotations
 import threading
 import time
 from contextlib import nullcontext
+from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -57,6 +63,76 @@ def compare_enhancers(pipelines, frame: np.ndarray, a: str, b: str, idx: int = 0
             "input_uiqm": round(float(uiqm(frame)["uiqm"]), 3)}
 
 
+#: paired-folder layouts: a frame in `<dir>/<a>/name` has its reference in `<dir>/<b>/name` (EUVP, UFO-120)
+REFERENCE_LAYOUTS = (("distorted", "reference"), ("lrd", "hr"), ("input", "reference"))
+
+
+def reference_for(path: str | Path | None) -> Path | None:
+    """The paired reference of a media file laid out like EUVP (`distorted/` → `reference/`) or
+    UFO-120 (`lrd/` → `hr/`), else None."""
+    if not path:
+        return None
+    p = Path(path)
+    for a, b in REFERENCE_LAYOUTS:
+        if p.parent.name == a:
+            ref = p.parent.parent / b / p.name
+            if ref.is_file():
+                return ref
+    return None
+
+
+def compare_all(pipelines, frame: np.ndarray, reference: np.ndarray | None = None, sesr: bool = False,
+                idx: int = 0, thumb: int = 160) -> dict:
+    """The input, every classical and every learned enhancer (+ Deep SESR's LR-enhanced output when
+    `sesr`) on `frame`: rows ``{id: {kind, ms, uiqm[, psnr, ssim]}}`` (UIQM of the output, Appendix
+    Eq. UIQM; PSNR/SSIM on RGB against `reference`, resized to the frame, as in
+    `eval-restoration enhance`), a markdown table and a labelled contact sheet of all outputs."""
+    from app.metrics.image_quality import psnr, ssim
+
+    learned, classical = enhancers(pipelines.registry)
+    todo = [("input", "input", None, None)] + [(m, "classical", m, "enhanced") for m in classical]
+    todo += [(m, "learned", m, "enhanced") for m in learned]
+    if sesr:
+        todo += [(f"{m}:enhanced_lr", "learned", m, "enhanced_lr") for m in sesr_models(pipelines.registry)]
+    h, w = frame.shape[:2]
+    ref = None
+    if reference is not None:
+        ref = as_rgb(reference)
+        if ref.shape[:2] != (h, w):
+            ref = cv2.resize(ref, (w, h), interpolation=cv2.INTER_AREA if ref.shape[0] > h else cv2.INTER_CUBIC)
+    rows: dict[str, dict[str, Any]] = {}
+    tiles: list[np.ndarray] = []
+    for rid, kind, mid, key in todo:
+        if mid is None:
+            img, ms = np.ascontiguousarray(frame), 0.0
+        else:
+            out, ms = _run(pipelines, mid, frame, idx)
+            img = as_rgb(out[key])
+        if img.shape[:2] != (h, w):
+            img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+        r = {"kind": kind, "ms": round(ms, 1), "uiqm": round(float(uiqm(img)["uiqm"]), 3)}
+        if ref is not None:
+            r.update(psnr=round(min(100.0, psnr(img, ref)), 2), ssim=round(float(ssim(img, ref)), 3))
+        rows[rid] = r
+        tw = max(1, round(w * thumb / max(h, 1)))
+        tiles.append(label(cv2.resize(img, (tw, thumb), interpolation=cv2.INTER_AREA), rid.replace(":enhanced_lr", " LR"),
+                           scale=0.4))
+    cols = ["uiqm"] + (["psnr", "ssim"] if ref is not None else [])
+    best = {c: max(v[c] for k, v in rows.items() if k != "input") if len(rows) > 1 else None for c in cols}
+    lines = ["| method | kind | " + " | ".join(c.upper() for c in cols) + " | ms |", "|---|---|" + "---|" * (len(cols) + 1)]
+    for rid, v in rows.items():
+        cells = [(f"**{v[c]}**" if rid != "input" and v[c] == best[c] else f"{v[c]}") for c in cols]
+        lines.append(f"| {rid} | {v['kind']} | " + " | ".join(cells) + f" | {v['ms']:.0f} |")
+    per_row = 4
+    sheet_rows = []
+    for i in range(0, len(tiles), per_row):
+        chunk = tiles[i : i + per_row]
+        chunk += [np.zeros_like(tiles[0])] * (per_row - len(chunk))
+        sheet_rows.append(np.concatenate([np.pad(t, ((2, 2), (2, 2), (0, 0))) for t in chunk], axis=1))
+    return {"rows": rows, "table": "\n".join(lines), "image": np.concatenate(sheet_rows, axis=0),
+            "reference": ref is not None}
+
+
 def saliency_heat(sal: np.ndarray) -> np.ndarray:
     """A [0, 1] (or 8-bit) saliency map as a colour image (JET) for display."""
     s = np.asarray(sal)
@@ -91,6 +167,11 @@ class RestorationPanel:
             self.gui_cmp_info = gui.add_markdown("")
             with self._dock():
                 self.gui_cmp_img = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="A | B", visible=False)
+            self.gui_all_sesr = gui.add_checkbox("include Deep SESR (slow)", initial_value=False)
+            self.gui_all = gui.add_button("Compare all enhancers on current frame", disabled=not both)
+            self.gui_all_info = gui.add_markdown("")
+            with self._dock():
+                self.gui_all_img = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="all enhancers", visible=False)
             sesr = sesr_models(self.svc.registry)
             self.gui_sesr_model = gui.add_dropdown("SESR model", sesr or ["(no Deep SESR installed)"],
                                                    initial_value=(sesr or ["(no Deep SESR installed)"])[0])
@@ -102,6 +183,7 @@ class RestorationPanel:
                 self.gui_sal = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="saliency (AAN)", visible=False)
 
         self.gui_cmp.on_click(lambda _e: threading.Thread(target=self.compare, daemon=True).start())
+        self.gui_all.on_click(lambda _e: threading.Thread(target=self.compare_all, daemon=True).start())
         self.gui_sesr.on_click(lambda _e: threading.Thread(target=self.sesr, daemon=True).start())
 
     def _dock(self):
@@ -139,6 +221,35 @@ class RestorationPanel:
                                          + " · ".join(f"**{m}** UIQM {v['uiqm']:.2f} ({v['ms']:.0f} ms)"
                                                       for m, v in r["models"].items()))
             self.last["compare"] = r
+        return r
+
+    def _reference(self) -> np.ndarray | None:
+        """The current media's paired reference image (EUVP / UFO-120 folder layout), if any."""
+        try:
+            mid = self.player.state.media_id
+            row = self.svc.media.get(mid) if mid else None
+            ref = reference_for(getattr(row, "path", None))
+        except AttributeError:  # a player / services double without media
+            return None
+        if ref is None:
+            return None
+        from app.metrics.folders import read_rgb
+
+        return read_rgb(ref)
+
+    def compare_all(self) -> dict | None:
+        with self._lock:
+            got = self._run_on_current(self.gui_all_info, lambda frame, idx: compare_all(
+                self.svc.pipelines, frame, self._reference(), bool(self.gui_all_sesr.value), idx))
+            if got is None:
+                return None
+            idx, r = got
+            self.gui_all_img.image = r["image"]
+            self.gui_all_img.visible = True
+            self._reveal()
+            src = "PSNR/SSIM vs the paired reference" if r["reference"] else "no reference: UIQM only"
+            self.gui_all_info.content = f"frame {idx} · {src}\n\n" + r["table"]
+            self.last["compare_all"] = r
         return r
 
     def sesr(self) -> dict | None:

@@ -34,7 +34,7 @@ def describe_action(a: dict[str, Any]) -> str:
     if task == "EXEC":
         name = a.get("program_name")
         return f"execute program #{a.get('program')}" + (f" ({name})" if name else "")
-    verb = _TASK_VERBS.get(task, str(task).lower())
+    verb = _TASK_VERBS.get(str(task), str(task).lower())
     dur = a.get("duration_s")
     return verb + (f" for {dur} s" if dur else " until further notice")
 
@@ -45,7 +45,7 @@ def describe_instruction(ins: dict[str, Any] | None) -> str:
         return "_No instruction decoded yet._"
     mode = ins.get("mode")
     head = {"STOP": "**STOP** the current program, then:", "CONTD": "**CONTINUE** the current program and:",
-            "MENU": "**MENU**:"}.get(mode, f"**{mode}**")
+            "MENU": "**MENU**:"}.get(str(mode), f"**{mode}**")
     lines = [head] + [f"{i + 1}. {describe_action(a)}" for i, a in enumerate(ins.get("actions", []))]
     span = f"frames {ins.get('start_frame')}–{ins.get('end_frame')}"
     if ins.get("start_s") is not None and ins.get("end_s") is not None:

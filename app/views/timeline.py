@@ -16,13 +16,12 @@ from typing import Any
 import cv2
 import numpy as np
 
-from app.pipeline.lanes import (LANE_BUILDERS, Lane, LaneBuilder, Segment, build_lanes, events, runs,  # noqa: F401
-                                scalar_lanes)
+from app.pipeline.lanes import LANE_BUILDERS, Lane, LaneBuilder, Segment, build_lanes, events, runs, scalar_lanes  # noqa: F401 - re-exported from the model's old home
 
 
 def color_for(label: str) -> tuple[int, int, int]:
     h = int(hashlib.md5(label.encode()).hexdigest()[:6], 16)
-    hsv = np.uint8([[[h % 180, 160 + (h >> 8) % 80, 200 + (h >> 16) % 55]]])
+    hsv = np.array([[[h % 180, 160 + (h >> 8) % 80, 200 + (h >> 16) % 55]]], np.uint8)
     r, g, b = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0, 0]
     return int(r), int(g), int(b)
 

@@ -17,8 +17,8 @@ from contextlib import nullcontext
 import numpy as np
 
 from app.frames import Frame
+from app.pipeline import model_prep
 from app.systems.superres.roi import pick_zoom_model, zoom_models
-from app.views import model_prep
 
 AUTO = "auto (by RoI size)"
 

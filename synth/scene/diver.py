@@ -166,7 +166,7 @@ def diver_mesh(state: DiverState) -> tuple[Mesh, np.ndarray]:
         parts.append(capsule(J[a], J[b], r * s, suit))
     for w in (4, 7):
         parts.append(sphere(0.05 * s, J[w], skin * 0.3 + 0.05 * suit, sub=1))  # gloves
-    for side, (ank, Rf) in fins.items():
+    for _side, (ank, Rf) in fins.items():
         parts.append(box((0.55 * s, 0.20 * s, 0.018 * s), ank + Rf @ np.array([-0.28 * s, 0, -0.03 * s]), Rf, st.fins))
         parts.append(capsule(ank, ank + Rf @ np.array([-0.12 * s, 0, -0.02 * s]), 0.055 * s, st.fins))
     body = concat(parts)

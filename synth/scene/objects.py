@@ -12,8 +12,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from synth.scene.mesh import (Mesh, blob, box, capsule, concat, cylinder, ellipsoid, rot_z, rotation,
-                              sphere, transform, vertex_normals)
+from synth.scene.mesh import (
+    Mesh,
+    blob,
+    box,
+    capsule,
+    concat,
+    cylinder,
+    ellipsoid,
+    rot_z,
+    rotation,
+    sphere,
+    transform,
+    vertex_normals,
+)
 
 __all__ = ["Seabed", "rock", "reef_cluster", "seagrass_cluster", "wreck", "robot", "fish",
            "palette_jitter"]
@@ -239,7 +251,8 @@ def wreck(rng: np.random.Generator, pos, size: float) -> Mesh:
                 parts.append(box((r * 2.6, r * 2.6, r * 0.6), o + [0, 0, h], rot_z(rng.uniform(0, 1)), col))
         for _ in range(rng.integers(1, 4)):
             o = p + np.r_[rng.normal(0, size * 0.8, 2), size * 0.1]
-            parts.append(box(size * rng.uniform(0.2, 0.6, 3), o, rotation(rng.uniform(0, 3), rng.normal(0, 0.2), rng.normal(0, 0.2)), col * 0.9))
+            parts.append(box(size * rng.uniform(0.2, 0.6, 3), o,
+                             rotation(rng.uniform(0, 3), rng.normal(0, 0.2), rng.normal(0, 0.2)), col * 0.9))
     else:
         col = palette_jitter(rng, (0.55, 0.32, 0.20), 0.15)
         for _ in range(rng.integers(2, 6)):
@@ -293,7 +306,8 @@ def robot(rng: np.random.Generator, pos, size: float, yaw: float | None = None, 
         foot = p - [0, 0, size * 0.6]
         for a in range(3):
             ang = yaw + a * 2 * np.pi / 3
-            parts.append(cylinder(p, foot + [np.cos(ang) * size * 0.5, np.sin(ang) * size * 0.5, 0], size * 0.025, (0.6, 0.6, 0.62), 5))
+            parts.append(cylinder(p, foot + [np.cos(ang) * size * 0.5, np.sin(ang) * size * 0.5, 0], size * 0.025,
+                                  (0.6, 0.6, 0.62), 5))
         parts.append(cylinder(p, p + [0, 0, size * 0.6], size * 0.12, col, 12))
         parts.append(box((size * 0.3, size * 0.3, size * 0.15), p + [0, 0, size * 0.65], R, dark))
     return concat(parts)

@@ -202,7 +202,7 @@ def build_world(seed: int, spec: SceneSpec | None = None, anchor_yaw: float | No
 
     divers = []
     motions = ["straight-on", "sideways", "toward", "arbitrary"]
-    for k in range(_rint(rng, spec.divers)):
+    for _k in range(_rint(rng, spec.divers)):
         g = ground_spot(*spec.diver_range)
         motion = spec.diver_motion if spec.diver_motion != "any" else str(rng.choice(motions))
         dyaw = {"straight-on": yaw, "toward": yaw + np.pi, "sideways": yaw + np.pi / 2 * (1 if rng.random() < 0.5 else -1),

@@ -175,7 +175,8 @@ def test_dataset_from_video_frames_and_copy(client, tmp_path):
     assert client.post("/v1/datasets", json={"name": "x", "media_id": "nope"}).status_code == 404
     m = np.zeros((48, 64), np.uint8)
     m[10:20, 10:20] = 5
-    client.put(f"/v1/items/{items[0]['id']}/annotations", content=png(m), headers={"If-Match": '"v0"', "Content-Type": "image/png"})
+    client.put(f"/v1/items/{items[0]['id']}/annotations", content=png(m),
+               headers={"If-Match": '"v0"', "Content-Type": "image/png"})
     cp = client.post("/v1/datasets", json={"name": "copy", "task": "suim", "source_dataset": r.json()["id"]}).json()
     first = client.get(f"/v1/datasets/{cp['id']}/items").json()["data"][0]
     assert np.array_equal(decode(client.get(f"/v1/items/{first['id']}/annotations/head")), m)

@@ -12,7 +12,6 @@ import cv2
 import httpx
 import numpy as np
 import pytest
-
 from ann_serve import ROOT, Server
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
@@ -172,8 +171,9 @@ def test_editor_paint_undo_polygon_superpixel_save_reload(env, browser):
     assert int((m == 1).sum()) == poly and int((m == 3).sum()) == wr
     stroke = np.array(metrics["stroke"])  # brush / eraser pointer handlers only
     frame = np.array(metrics["frame"])
-    report = {"frame": "1920x1080", "stroke_handler_ms": {"median": float(np.median(stroke)), "p95": float(np.percentile(stroke, 95)),
-                                                          "max": float(stroke.max()), "n": int(stroke.size)},
+    report = {"frame": "1920x1080",
+              "stroke_handler_ms": {"median": float(np.median(stroke)), "p95": float(np.percentile(stroke, 95)),
+                                    "max": float(stroke.max()), "n": int(stroke.size)},
               "event_to_next_frame_ms": {"median": float(np.median(frame)), "p95": float(np.percentile(frame, 95))},
               "tool_ops_ms": {"median": float(np.median(metrics["op"])), "max": float(np.max(metrics["op"])),
                               "n": len(metrics["op"])},

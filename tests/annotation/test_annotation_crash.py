@@ -14,7 +14,6 @@ import cv2
 import httpx
 import numpy as np
 import pytest
-
 from ann_serve import Server
 
 

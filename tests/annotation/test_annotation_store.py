@@ -9,8 +9,8 @@ import threading
 import numpy as np
 import pytest
 
-from app.annotation.assist import interpolate, interpolate_masks, propagate, warp_mask
 from app.annotation.agreement import annotator_agreement
+from app.annotation.assist import interpolate, interpolate_masks, propagate, warp_mask
 from app.annotation.masks import MaskError, decode_payload, encode_png, rle_decode, rle_encode
 from app.annotation.service import AnnotationService, Conflict, NotFound
 from app.store.db import Database

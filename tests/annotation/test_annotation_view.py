@@ -6,8 +6,8 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-
 from ann_serve import free_port
+
 from app.annotation.service import AnnotationService
 from app.store.db import Database
 

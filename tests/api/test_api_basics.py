@@ -7,7 +7,6 @@ import json
 
 import cv2
 import numpy as np
-
 from conftest import jpeg_bytes, underwater_image
 
 

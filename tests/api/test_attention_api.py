@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from attention_fakes import object_box, register_fakes  # noqa: E402
-from conftest import jpeg_bytes, underwater_image  # noqa: E402
+from attention_fakes import object_box, register_fakes
+from conftest import jpeg_bytes, underwater_image
 
-from app.metrics.segmentation import SUIM_CODES, rgb_to_suim  # noqa: E402
+from app.metrics.segmentation import SUIM_CODES, rgb_to_suim
 
 PROBLEM = "application/problem+json"
 

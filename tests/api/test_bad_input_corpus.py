@@ -10,11 +10,9 @@ import zlib
 from pathlib import Path
 
 import cv2
-import numpy as np
 import pytest
-from fastapi.testclient import TestClient
-
 from conftest import jpeg_bytes, underwater_image
+from fastapi.testclient import TestClient
 
 HWM = Path("/proc/self/status")
 CLEAR_REFS = Path("/proc/self/clear_refs")

@@ -8,9 +8,8 @@ import tempfile
 import cv2
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
-
 from conftest import underwater_image
+from fastapi.testclient import TestClient
 
 BOUNDARY = "limitboundary"
 

@@ -6,9 +6,8 @@ from __future__ import annotations
 import threading
 
 import pytest
-from fastapi.testclient import TestClient
-
 from conftest import jpeg_bytes, underwater_image
+from fastapi.testclient import TestClient
 
 
 def _client(tmp_path, **kw):

@@ -9,9 +9,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from conftest import index_clip, jpeg_bytes, underwater_image
 
 from app.pipeline.core import STAGE_TYPES, PipelineSpec, StageSpec
-from conftest import index_clip, jpeg_bytes, underwater_image
 
 
 def _leftovers(settings) -> list[Path]:

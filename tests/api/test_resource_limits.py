@@ -8,9 +8,8 @@ import zipfile
 import cv2
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
-
 from conftest import index_clip, underwater_image
+from fastapi.testclient import TestClient
 
 
 @pytest.fixture(autouse=True)

@@ -10,9 +10,9 @@ import time
 import cv2
 import numpy as np
 import pytest
+from live_fixtures import MjpegServer, start_udp_sender
 
 from app.pipeline.core import STAGE_TYPES, PipelineSpec, StageSpec
-from live_fixtures import MjpegServer, start_udp_sender
 
 
 def free_udp_port() -> int:

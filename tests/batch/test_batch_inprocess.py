@@ -7,6 +7,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from batch_helpers import assert_folder_matches, assert_video_matches, index_rows, reference_run
+from conftest import index_clip, underwater_image
 from typer.testing import CliRunner
 
 from app.batch.inprocess import InProcessExecutor
@@ -15,8 +17,6 @@ from app.batch.runner import run_batch
 from app.batch.store import StoreMismatch
 from app.cli import _mount_plugins, cli
 from app.media import write_image
-from batch_helpers import assert_folder_matches, assert_video_matches, index_rows, reference_run
-from conftest import index_clip, underwater_image
 
 _mount_plugins()
 

@@ -15,10 +15,11 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from app.batch.ray_executor import RayExecutor, seascope_env  # noqa: E402
-from app.batch.runner import run_batch  # noqa: E402
 from batch_helpers import assert_folder_matches, assert_video_matches, index_rows, reference_run  # noqa: E402
 from conftest import SHARED, index_clip  # noqa: E402
+
+from app.batch.ray_executor import RayExecutor, seascope_env  # noqa: E402
+from app.batch.runner import run_batch  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 

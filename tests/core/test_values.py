@@ -5,8 +5,17 @@ import json
 import numpy as np
 import pytest
 
-from app.core.values import (Boxes, Keypoints, Mask, SaliencyMap, box_iou, nms_indices, normalize_saliency,
-                             xywh_to_xyxy, xyxy_to_xywh)
+from app.core.values import (
+    Boxes,
+    Keypoints,
+    Mask,
+    SaliencyMap,
+    box_iou,
+    nms_indices,
+    normalize_saliency,
+    xywh_to_xyxy,
+    xyxy_to_xywh,
+)
 
 
 def test_box_iou_known_values():

@@ -423,7 +423,7 @@ def test_deep_sesr_card_and_sibling_json(tmp_path: Path) -> None:
     from app.inference.registry import Registry
 
     rc = Registry(user_dir=tmp_path / "models", builtin=False).card("deep-sesr-2x-official")
-    assert rc.task == "sesr" and rc.parameters == 2_457_479 and getattr(rc, "scale") == 2
+    assert rc.task == "sesr" and rc.parameters == 2_457_479 and rc.scale == 2
     assert [(o.name, o.kind, o.onnx_output) for o in rc.outputs] == [
         ("enhanced_lr", "image", 0), ("sesr", "image", 1), ("saliency", "score_map", 2)]
     assert tuple(rc.outputs[2].value_range) == (0.0, 1.0) and rc.inputs[0].network_size == (320, 240)

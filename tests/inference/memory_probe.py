@@ -13,7 +13,7 @@ import sys
 os.environ.setdefault("SEASCOPE_BACKEND", "onnxruntime:fp32")
 
 
-from probe_rss import peak_rss_mb  # noqa: E402 (a sibling module: the probes run as scripts)
+from probe_rss import peak_rss_mb
 
 
 def main() -> None:
@@ -37,14 +37,15 @@ def main() -> None:
     img = (np.random.default_rng(0).random((h, w, 3)) * 255).astype(np.uint8)
     base = rss_mb()
     after = []
-    shape = None
+    shape, shapes = None, {}
     for _ in range(n):
         out = model.predict(img)
         shape = list(next(iter(out.values())).shape)
+        shapes = {k: list(v.shape) for k, v in out.items() if hasattr(v, "shape")}
         del out
         after.append(rss_mb())
     peak = peak_rss_mb()
-    print(json.dumps({"base_mb": base, "after_mb": after, "peak_mb": peak, "shape": shape}))
+    print(json.dumps({"base_mb": base, "after_mb": after, "peak_mb": peak, "shape": shape, "shapes": shapes}))
 
 
 if __name__ == "__main__":

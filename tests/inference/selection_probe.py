@@ -10,8 +10,7 @@ import tempfile
 import weakref
 from pathlib import Path
 
-
-from probe_rss import peak_rss_mb  # noqa: E402 (a sibling module: the probes run as scripts)
+from probe_rss import peak_rss_mb
 
 
 def main() -> None:

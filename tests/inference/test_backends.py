@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import underwater_image
 
 from app.inference import backends as bk
 from app.inference import selection as sl
@@ -16,7 +17,6 @@ from app.inference.backends import openvino as ovb
 from app.inference.backends.base import BudgetedRunner, MissingBackend, ThreadBudget, UnknownBackend
 from app.inference.card import ModelCard
 from app.inference.onnx_model import OnnxModel
-from conftest import underwater_image
 
 HAVE_OV = ovb.installed() and bool(ovb.capabilities())
 SIZE = 32
@@ -284,3 +284,21 @@ def test_models_endpoint_shows_runtime(tmp_path, settings, client):
         assert listed["rghs"]["runtime"] is None
     finally:
         sl.set_default_selector(None)
+
+
+def test_spinning_follows_the_core_count_and_the_override(tmp_path, model_path, monkeypatch):
+    """Idle onnxruntime pool threads do not spin on ≤ 4 physical cores (live stages run beside a
+    network there); SEASCOPE_ORT_SPINNING overrides both ways and reaches the session options."""
+    from app.core import config
+    from app.inference.backends import ort as ortb
+
+    monkeypatch.delenv("SEASCOPE_ORT_SPINNING", raising=False)
+    monkeypatch.setattr(config, "physical_cores", lambda: 2)
+    assert bk.make("onnxruntime", "fp32").spinning is False
+    monkeypatch.setattr(config, "physical_cores", lambda: 16)
+    assert bk.make("onnxruntime", "fp32").spinning is True
+    monkeypatch.setenv("SEASCOPE_ORT_SPINNING", "0")
+    runner = bk.make("onnxruntime", "fp32").compile(model_path, 1)
+    assert runner.session.get_session_options().get_session_config_entry("session.intra_op.allow_spinning") == "0"
+    monkeypatch.setenv("SEASCOPE_ORT_SPINNING", "1")
+    assert ortb.default_spinning() is True and bk.make("onnxruntime", "fp32").spinning is True

@@ -17,7 +17,10 @@ CARDS = sorted(SHIPPED_MODELS_DIR.glob("*/card.json"))
 
 def test_every_model_folder_has_a_card():
     folders = sorted(p for p in SHIPPED_MODELS_DIR.iterdir() if p.is_dir() and (p / "model.onnx").is_file())
-    assert folders and [p.parent for p in CARDS] == folders
+    # a card that runs another model's weights file (weights_from) has no file of its own
+    sharing = [p.parent for p in CARDS if json.loads(p.read_text(encoding="utf-8")).get("weights_from")]
+    assert folders and [p.parent for p in CARDS] == sorted(folders + sharing)
+    assert not set(sharing) & set(folders)
 
 
 @pytest.mark.parametrize("path", CARDS, ids=lambda p: p.parent.name)

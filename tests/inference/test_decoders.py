@@ -7,12 +7,12 @@ import json
 
 import numpy as np
 import pytest
+from onnx_fixtures import invert_upsample_model, write_card
 
 from app.core.values import Boxes
 from app.inference.decoders import Decoder, UnknownDecoder, decoders, get_decoder, register_decoder, unregister_decoder
 from app.inference.onnx_model import OnnxModel
 from app.inference.registry import Registry
-from onnx_fixtures import invert_upsample_model, write_card
 
 
 def _dark_boxes(raw, card, inp):

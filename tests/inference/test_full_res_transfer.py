@@ -9,16 +9,16 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from conftest import shared_path, underwater_image
 
 from app.inference.base import ParamError
 from app.inference.onnx_model import OnnxModel, full_res_eligible, with_full_res_param
 from app.inference.selection import Selector
 from app.metrics.image_quality import psnr
 from app.systems.enhancement.transfer import transfer
-from conftest import shared_path, underwater_image
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_backends import card, conv_net  # noqa: E402
+from test_backends import card, conv_net
 
 M = np.array([[0.7, 0.2, 0.05], [0.05, 0.9, 0.1], [0.0, 0.1, 1.1]], np.float32)
 B = np.array([40.0, 5.0, -10.0], np.float32)
@@ -100,3 +100,25 @@ def test_transfer_is_within_0_3_db_of_tiling_on_real_dev_ufo120():
     assert res["size"] == [640, 480] and res["n"] == 3
     assert res["transfer"]["psnr"] >= res["tile"]["psnr"] - 0.3, res
     assert res["transfer"]["psnr"] > res["raw"]["psnr"], res
+
+
+def test_uint8_apply_matches_the_float_model_to_one_level():
+    """The fused uint8 path (`apply_affine_u8`: A scale-free, b × 255, OpenCV rounding) equals
+    clip(rint(255 · (up(A)·x/255 + up(b)))) computed directly in float64, within one grey level."""
+    from app.systems.enhancement.transfer import AffineField, apply_affine, apply_affine_u8
+
+    rng = np.random.default_rng(7)
+    h, w, H, W = 12, 16, 61, 83
+    A = (np.eye(3, dtype=np.float32)[:, :, None, None] + rng.normal(0, 0.3, (3, 3, h, w))).astype(np.float32)
+    b = rng.normal(0, 0.2, (3, h, w)).astype(np.float32)
+    img = (rng.random((H, W, 3)) * 255).astype(np.uint8)
+    up = [[cv2.resize(A[c, i], (W, H), interpolation=cv2.INTER_LINEAR) for i in range(3)] for c in range(3)]
+    x = img.astype(np.float64) / 255.0
+    want = np.stack([cv2.resize(b[c], (W, H), interpolation=cv2.INTER_LINEAR)
+                     + sum(up[c][i] * x[..., i] for i in range(3)) for c in range(3)], -1)
+    got = apply_affine_u8(AffineField(A, b), img)
+    ref = np.clip(np.rint(want * 255.0), 0, 255)
+    assert got.dtype == np.uint8 and got.shape == (H, W, 3)
+    assert np.abs(got.astype(np.int16) - ref).max() <= 1
+    assert (got == 0).any() and (got == 255).any()  # saturation at both ends was exercised
+    assert np.allclose(apply_affine(AffineField(A, b), x.astype(np.float32)), want, atol=1e-4)

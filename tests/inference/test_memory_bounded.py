@@ -7,6 +7,7 @@ arena for dynamic shapes (`backends.ort.OrtRunner`)."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -45,9 +46,9 @@ def sr_net(path: Path, scale: int = 2) -> Path:
     return path
 
 
-def probe(target: str, w: int, h: int, n: int) -> dict:
+def probe(target: str, w: int, h: int, n: int, timeout: float = 600) -> dict:
     out = subprocess.run([sys.executable, str(PROBE), target, str(w), str(h), str(n)], cwd=ROOT,
-                         capture_output=True, text=True, timeout=600)
+                         capture_output=True, text=True, timeout=timeout)
     assert out.returncode == 0, out.stderr[-2000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -68,10 +69,36 @@ def test_shipped_sr_model_memory_is_bounded():
     assert max(res["after_mb"][1:]) - res["after_mb"][0] <= 200, res
 
 
+#: the shipped SR / SESR models, largest scale of each family first (issue 19 acceptance)
+SR_MODELS = ("srdrm-4x", "srdrm-8x", "srdrm-gan-4x", "deep-sesr-4x", "srdrm-2x", "srdrm-gan-2x", "deep-sesr-2x",
+             "deep-sesr-3x")
+#: requests per model on the 1080p frame (the issue says twenty; 1 + 2 show any growth)
+REQUESTS_1080P = int(os.environ.get("SEASCOPE_MEMORY_REQUESTS", "3"))
+
+
+@pytest.mark.skipif(os.environ.get("SEASCOPE_MEMORY_1080P", "") in ("", "0"),
+                    reason="minutes per model on 2 cores: SEASCOPE_MEMORY_1080P=1 runs it (the suite enforces the "
+                           "bound with the any-size SR graph on 1080p above and srdrm-2x on 640x480)")
+@pytest.mark.parametrize("model", SR_MODELS)
+def test_shipped_sr_models_on_a_1080p_frame_are_bounded_and_flat(model):
+    """Issue 19 acceptance, on the shipped weights: a 1920×1080 frame raises RSS by ≤ 1.5 GB at peak
+    (session build and first run included) and repeated requests do not grow it (± 200 MB). Opt-in:
+    srdrm-2x, the cheapest, took 7 min 15 s for two requests on 2 loaded cores (peak +224 MB, +7 MB
+    over the second request); srdrm-4x did not finish three in 10 min."""
+    if not (SHIPPED_MODELS_DIR / model).is_dir():
+        pytest.skip(f"{model} not shipped")
+    scale = int(json.loads((SHIPPED_MODELS_DIR / model / "card.json").read_text())["scale"])
+    res = probe(model, 1920, 1080, max(2, REQUESTS_1080P), timeout=3600)
+    out = "sesr" if model.startswith("deep-sesr") else "sr"
+    assert res["shapes"][out] == [1080 * scale, 1920 * scale, 3], res
+    assert res["peak_mb"] - res["base_mb"] <= 1500, res
+    assert max(res["after_mb"][1:]) - res["after_mb"][0] <= 200, res
+
+
 def test_tiled_sr_matches_a_whole_frame_run(tmp_path):
     """The bounded tiles (cut in the middle of each overlap) reproduce the whole-frame output."""
-    from app.inference.card import ModelCard
     from app.inference import preprocess as pp
+    from app.inference.card import ModelCard
     from app.inference.onnx_model import OnnxModel, bounded_tile
 
     card = ModelCard(id="sr4", name="sr4", task="superres", kind="onnx", scale=4,

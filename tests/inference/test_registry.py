@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import underwater_image
+from onnx_fixtures import invert_upsample_model, reference, write_card
 
 from app.inference.card import TASKS
 from app.inference.registry import ModelLoadError, Registry, UnknownModel
-from conftest import underwater_image
-from onnx_fixtures import invert_upsample_model, reference, write_card
 
 REQUIRED = ("id", "name", "task", "version", "license", "outputs", "architecture", "parameters", "inputs",
             "training", "metrics", "references")

@@ -20,7 +20,7 @@ from app.inference.onnx_model import OnnxModel
 from app.inference.registry import SHIPPED_MODELS_DIR
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_backends import card, conv_net  # noqa: E402
+from test_backends import card, conv_net
 
 ROOT = Path(__file__).resolve().parents[2]
 PROBE = Path(__file__).with_name("selection_probe.py")
@@ -124,3 +124,25 @@ def test_least_recently_used_sessions_are_closed_over_the_budget(tmp_path):
     reg.get("b").predict(img)
     assert not a.loaded and reg.get("b").loaded and reg.evictions >= 1  # a was least recently used
     assert np.array_equal(reg.get("a").predict(img)["enhanced"], first)  # reloads on next use
+
+
+def test_pending_selections_can_be_cancelled_while_one_measures(tmp_path):
+    gate = threading.Event()
+    selector = sl.Selector(data_dir=tmp_path / "engine", n_calib=2, n_eval=1, warmup=1, repeats=2,
+                           background=True, extra_backends=[SlowBackend(30.0, gate)])
+    a = OnnxModel(card("a"), conv_net(tmp_path / "a.onnx", seed=1), 1, selector=selector)
+    b = OnnxModel(card("b"), conv_net(tmp_path / "b.onnx", seed=2), 1, selector=selector)
+    a.runner()
+    t_end = time.monotonic() + 30
+    while selector.selection_state("a") != "measuring" and time.monotonic() < t_end:
+        time.sleep(0.02)
+    b.runner()
+    assert (selector.selection_state("a"), selector.selection_state("b")) == ("measuring", "pending")
+    assert selector.cancel_pending() == ["b"]
+    assert selector.selection_state("b") is None  # never measured: asked again on its next first use
+    gate.set()
+    assert selector.wait("a", 60) == "done"  # the one measuring finishes and is handed over
+    assert a.runtime()["selected_by"] in ("auto", "default")
+    assert b.runtime()["selected_by"] == "interim" and selector.cached("b") is None
+    img = (np.random.default_rng(0).random((32, 32, 3)) * 255).astype(np.uint8)
+    assert b.predict(img)["enhanced"].shape == (32, 32, 3)  # still answers on onnxruntime fp32

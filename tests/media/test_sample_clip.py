@@ -27,7 +27,10 @@ def test_looks_underwater():
     r, g, b = (deg[..., k].mean() for k in range(3))
     assert g > r + 20 and b > r + 20  # red is lost, blue-green cast
     assert clean[..., 0].mean() > r + 30  # the clean render keeps its reds
-    gray = (lambda x: x.astype(float) @ [0.299, 0.587, 0.114])
+
+    def gray(x):
+        return x.astype(float) @ [0.299, 0.587, 0.114]
+
     assert gray(deg).std() < gray(clean).std()  # veiling light lowers contrast
 
 

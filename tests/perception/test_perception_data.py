@@ -7,7 +7,6 @@ import json
 import cv2
 import numpy as np
 import pytest
-
 from conftest import shared_path, underwater_image
 
 from app.metrics.detect_eval import boxes_from_suim_mask, evaluate_detections, operating_point

@@ -6,8 +6,7 @@ import json
 
 import numpy as np
 import pytest
-
-from conftest import shared_path, underwater_image
+from conftest import underwater_image
 
 from app.inference.card import ModelCard, OutputSpec
 from app.inference.registry import Registry

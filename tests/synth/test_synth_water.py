@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from synth.water import (COASTAL, OPEN_OCEAN, WATER_TYPES, Optics, WaterParams, parse_water, random_water)
+from synth.water import COASTAL, OPEN_OCEAN, WATER_TYPES, Optics, WaterParams, parse_water, random_water
 
 
 @pytest.mark.parametrize("wt", WATER_TYPES)

@@ -5,8 +5,15 @@ import itertools
 import numpy as np
 import pytest
 
-from app.systems.diver_following.mdpm import (MDPMConfig, MDPMTracker, band_spectrum, kbest_step, mu_star,
-                                              transition_log_matrix, window_means)
+from app.systems.diver_following.mdpm import (
+    MDPMConfig,
+    MDPMTracker,
+    band_spectrum,
+    kbest_step,
+    mu_star,
+    transition_log_matrix,
+    window_means,
+)
 
 
 def _frames(n, fps, hz, periodic=True, seed=0, size=(240, 320)):

@@ -73,8 +73,14 @@ def test_timeline_lanes():
 
 
 def test_panel_drawing_functions():
-    from app.views.follow_view import (describe_boxes, draw_command_plot, draw_gauges, draw_spectrum,
-                                       trajectory_segments, trajectory_surface)
+    from app.views.follow_view import (
+        describe_boxes,
+        draw_command_plot,
+        draw_gauges,
+        draw_spectrum,
+        trajectory_segments,
+        trajectory_surface,
+    )
 
     run = _pipelines().build("follow-mdpm")
     outs = [run.process(f).outputs for f in _frames()]

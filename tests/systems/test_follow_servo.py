@@ -2,8 +2,15 @@
 
 import pytest
 
-from app.systems.diver_following.servo import (PID, PIDGains, ServoConfig, ServoController, box_errors,
-                                               controller_state, load_controller_state)
+from app.systems.diver_following.servo import (
+    PID,
+    PIDGains,
+    ServoConfig,
+    ServoController,
+    box_errors,
+    controller_state,
+    load_controller_state,
+)
 
 W, H = 640, 480
 

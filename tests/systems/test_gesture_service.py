@@ -7,7 +7,6 @@ import json
 from pathlib import Path
 
 import pytest
-
 from conftest import jpeg_bytes, underwater_image
 
 SHARED = Path(__file__).resolve().parents[2].parent / "shared"
@@ -16,7 +15,7 @@ N1 = [["0", "0"], ["5", "5"], ["ok", "5"], ["ok", "0"], ["ok", "ok"]]
 
 
 def test_rest_decode(client):
-    frames = [{"left": l, "right": r, "repeat": 4} for l, r in N1]
+    frames = [{"left": lt, "right": rt, "repeat": 4} for lt, rt in N1]
     res = client.post("/v1/gestures/decode", json={"frames": frames, "consecutive": 3, "fps": 10})
     assert res.status_code == 200, res.text
     body = res.json()
@@ -71,8 +70,8 @@ def test_fsm_stage_and_pipeline_spec():
     stage = STAGE_TYPES["gesture-fsm"](StageSpec(model="gesture-fsm", name="decode", params={"consecutive": 2}), None)
     img = underwater_image(32, 24)
     outs = []
-    for i, (l, r) in enumerate(pr for pr in N1 for _ in range(2)):
-        ctx = {"tokens": {"left": {"token": l, "confidence": 1.0}, "right": {"token": r, "confidence": 1.0}}}
+    for i, (lt, rt) in enumerate(pr for pr in N1 for _ in range(2)):
+        ctx = {"tokens": {"left": {"token": lt, "confidence": 1.0}, "right": {"token": rt, "confidence": 1.0}}}
         outs.append(stage(Frame(img, i, i / 5.0), ctx))
     done = [o["instruction"] for o in outs if o["instruction"]]
     assert [d["text"] for d in done] == ["STOP HOVER 5 0 GO"] and done[0]["end_s"] == pytest.approx(1.8)

@@ -3,8 +3,12 @@
 import numpy as np
 import pytest
 
-from app.systems.relative_pose.keypoints import (BLAZEPOSE_TO_OPENPOSE, OPENPOSE_18, blazepose_to_openpose,
-                                                 sort_left_to_right)
+from app.systems.relative_pose.keypoints import (
+    BLAZEPOSE_TO_OPENPOSE,
+    OPENPOSE_18,
+    blazepose_to_openpose,
+    sort_left_to_right,
+)
 
 
 def test_mapping_indices():

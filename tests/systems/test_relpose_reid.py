@@ -16,7 +16,7 @@ def _person(x0, y0, scale=1.0):
 def _scene(kps, seed):
     rng = np.random.default_rng(seed)
     img = np.full((200, 320, 3), 90, np.uint8)
-    for i, kp in enumerate(kps):  # each person gets its own texture
+    for kp in kps:  # each person gets its own texture
         x0, y0 = np.floor(kp.min(0)).astype(int)
         x1, y1 = np.ceil(kp.max(0)).astype(int)
         img[y0:y1 + 1, x0:x1 + 1] = rng.integers(0, 256, (y1 - y0 + 1, x1 - x0 + 1, 3))

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from app.inference.base import ParamError
-from app.metrics.segmentation import SUIM_CLASSES, rgb_to_suim, suim_to_rgb
-from app.systems.segmentation import suim
 from app.inference.registry import SHIPPED_MODELS_DIR as MODELS_DIR
 from app.inference.registry import Registry
+from app.metrics.segmentation import SUIM_CLASSES, rgb_to_suim, suim_to_rgb
+from app.systems.segmentation import suim
 
 PALETTE = {c.rgb for c in SUIM_CLASSES}
 

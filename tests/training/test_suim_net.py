@@ -6,8 +6,15 @@ import numpy as np
 import pytest
 import torch
 
-from training.models.suim_net import (FIVE, FIVE_INDEX, SuimExport, SuimNet, five_class_target, param_count,
-                                      saliency_target)
+from training.models.suim_net import (
+    FIVE,
+    FIVE_INDEX,
+    SuimExport,
+    SuimNet,
+    five_class_target,
+    param_count,
+    saliency_target,
+)
 
 
 @pytest.mark.parametrize("arch,counts", [

@@ -13,7 +13,8 @@ def test_train_smoke_and_resume(tmp_path, monkeypatch):
     out = tmp_path / "run"
     kw = dict(batch=2, patch=16, data="synth", out=out, seed=0, bf16=False, vgg_weights=None, val_every=0,
               width=0.25, lr=0.0, init=None, adv_weight=-1.0, ckpt_every=2, threads=1, max_minutes=0.0, interp_init=True,
-              residual=False, content_weight=-1.0, substitute="ssim+grad", warmup=-1, ema=0.0, identity_weight=0.4, shallow="mild")
+              residual=False, content_weight=-1.0, substitute="ssim+grad", warmup=-1, ema=0.0, identity_weight=0.4,
+              shallow="mild")
     train("srdrm-2x", steps=2, resume=False, **kw)
     assert (out / "ckpt.pt").exists() and (out / "final.pt").exists() and (out / "loss.png").exists()
     train("srdrm-2x", steps=4, resume=True, **kw)

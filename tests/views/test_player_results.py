@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from app.inference.card import ModelCard, OutputSpec
-from app.render.overlay import (MaskAnnotator, TokenAnnotator, VectorAnnotator, annotate_results)
+from app.render.overlay import MaskAnnotator, TokenAnnotator, VectorAnnotator, annotate_results
 from app.views import model_prep
 from app.views.frame_view import processed_view, short_source, timing_table
 

@@ -103,3 +103,60 @@ def test_panel_buttons_report_no_media_errors_and_results(pipes):
 
     p.gui_sesr_model.value = "no-such-model"
     assert p.sesr() is None and p.gui_sesr_info.content.startswith("⚠️")
+
+
+def test_compare_all_has_input_classical_and_learned_rows_with_uiqm(pipes):
+    from app.views.restoration_view import compare_all
+
+    img = underwater_image(48, 36)
+    r = compare_all(pipes, img)
+    learned, classical = enhancers(pipes.registry)
+    assert list(r["rows"]) == ["input", *classical, *learned]
+    assert r["reference"] is False and "psnr" not in r["rows"]["input"]
+    assert r["rows"]["input"]["uiqm"] == round(float(uiqm_of(img)), 3)
+    for rid in ["input", *classical, *learned]:
+        assert f"| {rid} |" in r["table"]
+    n = len(r["rows"])
+    assert r["image"].shape[1] == 4 * (round(48 * 160 / 36) + 4) and r["image"].shape[0] == -(-n // 4) * 164
+
+
+def test_compare_all_with_a_reference_scores_psnr_ssim_and_sesr_lr(pipes):
+    from app.views.restoration_view import compare_all
+
+    img = underwater_image(40, 30)
+    r = compare_all(pipes, img, reference=img, sesr=True)
+    assert r["reference"] and r["rows"]["input"]["psnr"] == 100.0 and r["rows"]["input"]["ssim"] == 1.0
+    # the fake SESR's LR output is the negative image: far from the reference
+    assert r["rows"]["fake-sesr-2x:enhanced_lr"]["psnr"] < 15 and "PSNR" in r["table"]
+    assert r["rows"]["gw-clahe"]["psnr"] < 100.0
+
+
+def test_reference_for_paired_layouts(tmp_path):
+    from app.views.restoration_view import reference_for
+
+    for a, b in (("distorted", "reference"), ("lrd", "hr")):
+        (tmp_path / a).mkdir()
+        (tmp_path / b).mkdir()
+        (tmp_path / a / "x.jpg").write_bytes(b"x")
+        assert reference_for(tmp_path / a / "x.jpg") is None  # no partner yet
+        (tmp_path / b / "x.jpg").write_bytes(b"x")
+        assert reference_for(tmp_path / a / "x.jpg") == tmp_path / b / "x.jpg"
+    assert reference_for(tmp_path / "x.jpg") is None and reference_for(None) is None
+
+
+def test_panel_compare_all_button(pipes):
+    frame = underwater_image(40, 30)
+    p = _panel(pipes, (3, frame))
+    p.gui_all_sesr, p.gui_all_info, p.gui_all_img = _Handle(False), _Handle(), _Handle()
+    r = p.compare_all()
+    assert r is not None and p.gui_all_img.visible
+    assert p.gui_all_info.content.startswith("frame 3 · no reference") and "| ucm |" in p.gui_all_info.content
+    p = _panel(pipes, None)
+    p.gui_all_sesr, p.gui_all_info, p.gui_all_img = _Handle(False), _Handle(), _Handle()
+    assert p.compare_all() is None and "Open a media item" in p.gui_all_info.content
+
+
+def uiqm_of(img):
+    from app.metrics.uiqm import uiqm
+
+    return uiqm(img)["uiqm"]

@@ -11,10 +11,9 @@ output exactly 2^n × the input size.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
-
-import numpy as np
 
 from .common import ch, same_conv
 
@@ -127,9 +126,10 @@ def interpolation_init(model: SRDRM) -> SRDRM:
     residual blocks and the post block start at zero through zero BN gains), each nearest Up2 is
     followed by a [1,2,1]²/16 tent (= bilinear, half-pixel centres), the last up-conv adds ReLU
     ramps relu(x − t) so the output conv can undo the tanh (piecewise-linear atanh), and the output
-    conv reads only those channels at first (the first 48 up-sampling channels are used), through a 5×5 sharpening kernel that turns the
-    bilinear cascade into PIL bicubic (exact for 2×, least squares for 4×/8×). Every other weight keeps its random init, so training
-    learns the residual detail on top of interpolation. Needs ≥ 48 up-sampling channels (width ≥ 0.1875).
+    conv reads only those channels at first (the first 48 up-sampling channels are used), through a 5×5
+    sharpening kernel that turns the bilinear cascade into PIL bicubic (exact for 2×, least squares for
+    4×/8×). Every other weight keeps its random init, so training learns the residual detail on top of
+    interpolation. Needs ≥ 48 up-sampling channels (width ≥ 0.1875).
     """
     tent = torch.tensor([1.0, 2.0, 1.0])
     tent = torch.outer(tent, tent) / 16.0

@@ -1,15 +1,19 @@
 """Diver-following endpoints (`/v1/follow/...`).
 
-- `POST /v1/follow/detect` (multipart `file`): DDD boxes of one image (`mode` single | multi).
+- `POST /v1/follow/detect` (multipart `file`): diver / robot boxes of one image from `detector` =
+  `best` (default: the `divers` pipeline's model, best validation score in the cards) or a detect
+  model id such as `ddd` (then `mode` single | multi).
 - `POST /v1/follow/command` (JSON): servo command for a box you detected yourself — stateless:
   send back the `controller` object of the previous reply.
-- `POST /v1/follow/step` (multipart `file` + optional form/query `controller`, `params`): DDD on the
-  image → target → servo command (+ the new `controller` state to send next time).
+- `POST /v1/follow/step` (multipart `file` + optional form/query `controller`, `params`, `detector`):
+  the detector on the image → target (`diver` boxes only) → servo command (+ the new `controller`
+  state to send next time).
 - `POST /v1/follow/sessions` → `{"id"}`; `POST /v1/follow/sessions/{id}/step` (multipart `file`,
   optional `timestamp`): server-side state, so the MDPM tracker (which needs the frame sequence)
   can run over REST; `DELETE /v1/follow/sessions/{id}`. At most 16 sessions (oldest dropped).
 
-The same pipelines run over videos via the jobs API (`pipeline`: `mdpm`, `follow`, `follow-mdpm`).
+The same pipelines run over videos via the jobs API (`pipeline`: `mdpm`, `follow`, `follow-ddd`,
+`follow-mdpm`).
 """
 
 from __future__ import annotations
@@ -41,7 +45,8 @@ class Box(BaseModel):
 
 
 class DetectPublic(BaseModel):
-    model: str = "ddd"
+    model: str = Field(description="the detector that ran (registry id)")
+    chosen: str = Field(default="pinned", description="how: 'best: …' (from the cards) or 'pinned'")
     width: int
     height: int
     boxes: list[Box]
@@ -67,17 +72,30 @@ class CommandPublic(BaseModel):
     target: dict[str, Any] | None
     controller: dict[str, Any]
     boxes: list[Box] | None = None
+    detector: str | None = Field(default=None, description="the detector that made `boxes` (registry id)")
+
+
+DETECTOR_QUERY = Query("best", description="'best' (the `divers` pipeline's model) or a detect model id, e.g. ddd")
+MODE_QUERY = Query(None, description="DDD's single | multi (only for a detector with that parameter)")
 
 
 class SessionCreate(BaseModel):
-    detector: Literal["ddd", "mdpm"] = "mdpm"
+    detector: str = Field(default="mdpm", description="mdpm | best (the `divers` pipeline's model) | a detect "
+                                                      "model id, e.g. ddd")
     detect: dict[str, Any] = Field(default_factory=dict, description="follow-detect params (mode, delta, fps, …)")
     servo: dict[str, Any] = Field(default_factory=dict, description="follow-servo params")
 
 
 class SessionPublic(BaseModel):
     id: str
-    detector: str
+    detector: str = Field(description="mdpm or the detector's registry id ('best' resolved)")
+
+
+class SessionStepPublic(BaseModel):
+    frame_index: int
+    timestamp: float
+    outputs: dict[str, Any] = Field(description="detect + servo outputs of the frame (boxes, target, command, …)")
+    timings_ms: dict[str, float]
 
 
 def _json(raw: str | None, what: str) -> dict:
@@ -105,6 +123,19 @@ def _controller(params: dict[str, Any], state: dict[str, Any] | None):
         raise ParamError(str(exc)) from None
 
 
+def _detector(svc, detector: str, mode: str | None, score_threshold: float | None = None):
+    """(model, choice, predict params) of `detector` (see app.systems.diver_following.detector)."""
+    from app.systems.diver_following.detector import detector_params, resolve_detector
+
+    choice = resolve_detector(svc.registry, detector)
+    given = {k: v for k, v in (("mode", mode), ("score_threshold", score_threshold)) if v is not None}
+    kw = detector_params(svc.registry.card(choice.id), given, set(given))
+    try:
+        return svc.registry.get(choice.id), choice, kw
+    except RuntimeError as exc:
+        raise HTTPException(503, str(exc)) from None
+
+
 def _command(ctrl, target: dict | None, width: int, height: int, ts: float | None) -> dict[str, Any]:
     from app.systems.diver_following.servo import controller_state
 
@@ -120,24 +151,22 @@ async def detect(
     request: Request,
     svc: ServicesDep,
     heavy: HeavyDep,
-    mode: Literal["single", "multi"] = Query("single"),
-    score_threshold: float = Query(0.5, ge=0, le=1),
+    detector: str = DETECTOR_QUERY,
+    mode: Literal["single", "multi"] | None = MODE_QUERY,
+    score_threshold: float | None = Query(None, ge=0, le=1, description="default: the detector card's (0.5)"),
 ) -> DetectPublic:
-    try:
-        model = svc.registry.get("ddd")
-    except RuntimeError as exc:
-        raise HTTPException(503, str(exc)) from None
+    model, choice, kw = _detector(svc, detector, mode, score_threshold)
     data, _, _ = await read_file_field(request, "file", svc.settings.max_upload_bytes)
 
     def work():
         image = decode_for_detection(data, "diver detection")
-        return image.shape, model.predict(image, mode=mode, score_threshold=score_threshold)
+        return image.shape, model.predict(image, **kw)
 
     try:
         shape, out = await heavy.run(work)
     except RuntimeError as exc:
         raise HTTPException(503, str(exc)) from None
-    return DetectPublic(width=shape[1], height=shape[0], boxes=out["boxes"])
+    return DetectPublic(model=choice.id, chosen=choice.chosen, width=shape[1], height=shape[0], boxes=out["boxes"])
 
 
 @router.post("/command", summary="Servo command for a given target box (stateless)", response_model=CommandPublic,
@@ -148,7 +177,7 @@ def command(body: CommandRequest) -> CommandPublic:
     return CommandPublic(**_command(ctrl, target, body.width, body.height, body.timestamp))
 
 
-@router.post("/step", summary="DDD on one image → target → servo command (multipart `file`)",
+@router.post("/step", summary="Detector on one image → diver target → servo command (multipart `file`)",
              response_model=CommandPublic, dependencies=[WriteGuard],
              openapi_extra=multipart_body({"file": "the image"},
                                           {"controller": "JSON `controller` of the previous reply",
@@ -160,12 +189,10 @@ async def step(
     controller: str | None = Query(None, description="JSON `controller` of the previous reply"),
     params: str | None = Query(None, description="JSON servo params"),
     timestamp: float | None = Query(None),
-    mode: Literal["single", "multi"] = Query("single"),
+    detector: str = DETECTOR_QUERY,
+    mode: Literal["single", "multi"] | None = MODE_QUERY,
 ) -> CommandPublic:
-    try:
-        model = svc.registry.get("ddd")
-    except RuntimeError as exc:
-        raise HTTPException(503, str(exc)) from None
+    model, choice, kw = _detector(svc, detector, mode)
     data, _, fields = await read_file_field(request, "file", svc.settings.max_upload_bytes)
     controller = controller or fields.get("controller")
     params = params or fields.get("params")
@@ -175,7 +202,7 @@ async def step(
 
     def work():
         image = decode_for_detection(data, "diver detection")
-        return image.shape, model.predict(image, mode=mode)["boxes"]
+        return image.shape, model.predict(image, **kw)["boxes"]
 
     try:
         shape, boxes = await heavy.run(work)
@@ -185,7 +212,7 @@ async def step(
 
     target = pick_target(boxes, ctrl.cfg.label)
     out = _command(ctrl, target, shape[1], shape[0], timestamp)
-    return CommandPublic(**out, boxes=boxes)
+    return CommandPublic(**out, boxes=boxes, detector=choice.id)
 
 
 # -- server-side sessions (MDPM needs the sequence) --------------------------------------------------
@@ -205,21 +232,24 @@ def create_session(body: SessionCreate, svc: ServicesDep) -> SessionPublic:
     from app.pipeline.core import PipelineRun
     from app.systems.diver_following.stage import FollowDetectStage, FollowServoStage
 
-    run = PipelineRun(spec, [FollowDetectStage(spec.stages[0], svc.registry), FollowServoStage(spec.stages[1])])
+    detect = FollowDetectStage(spec.stages[0], svc.registry)
+    run = PipelineRun(spec, [detect, FollowServoStage(spec.stages[1])])
+    detector = detect.choice.id if detect.choice is not None else body.detector
     sid = uuid.uuid4().hex[:12]
     with _slock:
         _sessions[sid] = {"run": run, "lock": threading.Lock(), "n": 0, "t0": time.monotonic(),
-                          "detector": body.detector}
+                          "detector": detector}
         while len(_sessions) > MAX_SESSIONS:
             _sessions.popitem(last=False)
-    return SessionPublic(id=sid, detector=body.detector)
+    return SessionPublic(id=sid, detector=detector)
 
 
 @router.post("/sessions/{sid}/step", summary="Next frame of a session (multipart `file`)", dependencies=[WriteGuard],
+             response_model=SessionStepPublic,
              openapi_extra=multipart_body({"file": "the frame"}, {"timestamp": "frame time (s)"}))
 async def session_step(sid: str, request: Request, svc: ServicesDep, heavy: HeavyDep,
                        timestamp: float | None = Query(None, description="frame time (s); default = arrival time"),
-                       fps: float | None = Query(None, gt=0, description="footage frame rate")) -> dict[str, Any]:
+                       fps: float | None = Query(None, gt=0, description="footage frame rate")) -> SessionStepPublic:
     from app.frames import Frame
     from app.pipeline.outputs import jsonable
 
@@ -244,8 +274,8 @@ async def session_step(sid: str, request: Request, svc: ServicesDep, heavy: Heav
         res = await heavy.run(run)
     except RuntimeError as exc:
         raise HTTPException(503, str(exc)) from None
-    return {"frame_index": res.index, "timestamp": res.timestamp, "outputs": jsonable(res.outputs),
-            "timings_ms": {k: round(v, 2) for k, v in res.timings_ms.items()}}
+    return SessionStepPublic(frame_index=res.index, timestamp=res.timestamp, outputs=jsonable(res.outputs),
+                             timings_ms={k: round(v, 2) for k, v in res.timings_ms.items()})
 
 
 @router.delete("/sessions/{sid}", status_code=204, dependencies=[WriteGuard])

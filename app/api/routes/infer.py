@@ -79,7 +79,7 @@ async def infer(
 
 
 def _infer(run, data: bytes, filename: str | None, roi: str | None, model: str, output: str | None,
-           format: str, images: bool):  # noqa: A002
+           format: str, images: bool):  # `format`: the query parameter's public name
     """Decode → (crop) → run → encode; on a heavy worker."""
     image = decode_image(data)
     box = parse_roi(roi, image.shape[1], image.shape[0])

@@ -87,7 +87,8 @@ def _archive_results(svc, row, label, from_, to, limit) -> JobResults:
     return JobResults(job_id=row.id, status=pub.status, progress=pub.progress, data=data, count=len(data))
 
 
-@router.get("/{job_id}/inputs/{label}/frames/{n}/{output}.png", responses={200: {"content": {"image/png": {}}}},
+@router.get("/{job_id}/inputs/{label}/frames/{n}/{output}.png", response_class=Response,
+            responses={200: {"content": {"image/png": {}}}},
             summary="Archive jobs: one image output of one processed frame of one input")
 def get_input_frame_image(job_id: str, label: str, n: int, output: str, svc: ServicesDep):
     from app.batch.jobs_bridge import frame_image
@@ -99,7 +100,7 @@ def get_input_frame_image(job_id: str, label: str, n: int, output: str, svc: Ser
     return FileResponse(path, media_type="image/png")
 
 
-@router.get("/{job_id}/frames/{n}/{output}.png", summary="One image output of one processed frame",
+@router.get("/{job_id}/frames/{n}/{output}.png", response_class=Response, summary="One image output of one processed frame",
             responses={200: {"content": {"image/png": {}}}})
 def get_result_image(job_id: str, n: int, output: str, svc: ServicesDep):
     _get(svc, job_id)
@@ -109,7 +110,8 @@ def get_result_image(job_id: str, n: int, output: str, svc: ServicesDep):
     return FileResponse(path, media_type="image/png")
 
 
-@router.get("/{job_id}/videos/{output}.mp4", summary="An image output as H.264 MP4 (after the job is done)",
+@router.get("/{job_id}/videos/{output}.mp4", response_class=Response,
+            summary="An image output as H.264 MP4 (after the job is done)",
             responses={200: {"content": {"video/mp4": {}}}})
 def get_result_video(job_id: str, output: str, svc: ServicesDep):
     _get(svc, job_id)
@@ -119,7 +121,8 @@ def get_result_video(job_id: str, output: str, svc: ServicesDep):
     return FileResponse(path, media_type="video/mp4")
 
 
-@router.delete("/{job_id}", dependencies=[WriteGuard], response_model=None,
+@router.delete("/{job_id}", dependencies=[WriteGuard], response_model=JobPublic,
+               responses={204: {"description": "a finished job was deleted"}},
                summary="Cancel a queued/running job (200 + job); delete a finished one (204)")
 def delete_job(job_id: str, svc: ServicesDep):
     row = _get(svc, job_id)

@@ -65,7 +65,7 @@ def _check_size(row) -> None:
     check_pixels(row.width, row.height, "frame")
 
 
-@router.get("/{media_id}/frames/{n}", summary="Frame n (0-based), frame-accurate",
+@router.get("/{media_id}/frames/{n}", response_class=Response, summary="Frame n (0-based), frame-accurate",
             responses={200: {"content": {"image/jpeg": {}, "image/png": {}}}})
 async def get_frame(media_id: str, n: int, svc: ServicesDep, heavy: HeavyDep,
                     format: Literal["jpeg", "png"] = Query("jpeg")):
@@ -81,7 +81,7 @@ async def get_frame(media_id: str, n: int, svc: ServicesDep, heavy: HeavyDep,
     return await heavy.run(work)
 
 
-@router.get("/{media_id}/frame", summary="The frame shown at time t (seconds)",
+@router.get("/{media_id}/frame", response_class=Response, summary="The frame shown at time t (seconds)",
             responses={200: {"content": {"image/jpeg": {}, "image/png": {}}}})
 async def get_frame_at(media_id: str, svc: ServicesDep, heavy: HeavyDep, t: float = Query(..., ge=0),
                        format: Literal["jpeg", "png"] = Query("jpeg")):

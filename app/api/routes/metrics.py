@@ -13,8 +13,8 @@ from fastapi import APIRouter, HTTPException, Request
 from app.api.deps import ServicesDep, WriteGuard
 from app.api.heavy import HeavyDep
 from app.api.openapi_bodies import multipart_body
+from app.api.schemas import MetricFieldsPublic, MetricResult
 from app.api.upload import read_form
-from app.api.schemas import MetricResult
 from app.media import decode_image
 
 router = APIRouter(prefix="/v1/metrics", tags=["metrics"])
@@ -79,9 +79,9 @@ METRICS = {
 }
 
 
-@router.get("", summary="Available metrics and the multipart fields each takes")
-def list_metrics() -> dict:
-    return {k: [f for f in v[:2] if f] for k, v in METRICS.items()}
+@router.get("", response_model=MetricFieldsPublic, summary="Available metrics and the multipart fields each takes")
+def list_metrics() -> MetricFieldsPublic:
+    return MetricFieldsPublic({k: [f for f in v[:2] if f] for k, v in METRICS.items()})
 
 
 @router.post("/{name}", response_model=MetricResult, summary="Compute a metric on uploaded images",

@@ -113,8 +113,8 @@ def _params(raw: Any) -> dict[str, Any]:
             out[k] = PARAMS[k](v)
         except (TypeError, ValueError):
             raise ParamError(f"params.{k} must be {PARAMS[k].__name__}") from None
-    if "association" in out and out["association"] not in ("reid", "reid+geometry"):
-        raise ParamError("params.association must be 'reid' or 'reid+geometry'")
+    if "association" in out and out["association"] not in ("multi-cue", "reid", "reid+geometry"):
+        raise ParamError("params.association must be 'multi-cue', 'reid' or 'reid+geometry'")
     return out
 
 
@@ -144,8 +144,12 @@ async def relative(request: Request, svc: ServicesDep, heavy: HeavyDep) -> Relat
 
 def _relative(form: dict[str, Any]) -> RelativePosePublic:
     """Decode, detect (when key-points are missing) and estimate; on a heavy worker."""
-    from app.systems.relative_pose.pipeline import (CalibrationError, NoPersonError, RelativePoseEstimator,
-                                                    StereoCalibration)
+    from app.systems.relative_pose.pipeline import (
+        CalibrationError,
+        NoPersonError,
+        RelativePoseEstimator,
+        StereoCalibration,
+    )
 
     cal_raw = form["calibration"]
     if cal_raw is None:
@@ -184,7 +188,7 @@ def _relative(form: dict[str, Any]) -> RelativePosePublic:
     if len(shapes) > 1:
         raise ParamError("leader_left and leader_right must have the same size")
     kp_raw = form["keypoints"]
-    kps = None
+    kps: dict[str, Any] | None = None
     if kp_raw is not None:
         if not isinstance(kp_raw, dict):
             raise ParamError("keypoints must be a JSON object")

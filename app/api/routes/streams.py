@@ -11,6 +11,15 @@ from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import select
 
 from app.api.deps import ServicesDep, WriteGuard
+from app.api.schemas import (
+    RecordingList,
+    RecordingPublic,
+    RecordingStarted,
+    RecordingStopped,
+    StreamDetailPublic,
+    StreamList,
+    StreamPublic,
+)
 from app.media import encode_jpeg
 from app.render.compare import as_rgb
 from app.render.overlay import burn
@@ -36,20 +45,22 @@ def _get(svc, sid: str):
     return st
 
 
-@router.post("/streams", status_code=201, dependencies=[WriteGuard], summary="Start ingesting and processing a live stream")
+@router.post("/streams", status_code=201, dependencies=[WriteGuard], response_model=StreamPublic,
+             summary="Start ingesting and processing a live stream")
 def create_stream(body: StreamCreate, svc: ServicesDep, response: Response) -> dict:
     st = svc.streams.create(body.url, body.pipeline, body.params)
     response.headers["Location"] = f"/v1/streams/{st.id}"
     return st.status()
 
 
-@router.get("/streams", summary="Running streams")
-def list_streams(svc: ServicesDep) -> dict:
-    data = [s.status() for s in svc.streams.list()]
-    return {"data": data, "count": len(data)}
+@router.get("/streams", response_model=StreamList, summary="Running streams")
+def list_streams(svc: ServicesDep) -> StreamList:
+    data = [StreamPublic.model_validate(s.status()) for s in svc.streams.list()]
+    return StreamList(data=data, count=len(data))
 
 
-@router.get("/streams/{sid}", summary="State, fps, latency percentiles (capture → processed), per-stage timings")
+@router.get("/streams/{sid}", response_model=StreamDetailPublic,
+            summary="State, fps, latency percentiles (capture → processed), per-stage timings")
 def get_stream(sid: str, svc: ServicesDep) -> dict:
     st = _get(svc, sid)
     out = st.status()
@@ -73,7 +84,7 @@ def _frame_jpeg(p, overlay: bool, raw: bool) -> bytes:
     return encode_jpeg(img, 80)
 
 
-@router.get("/streams/{sid}/snapshot.jpg", summary="The newest processed frame as JPEG",
+@router.get("/streams/{sid}/snapshot.jpg", response_class=Response, summary="The newest processed frame as JPEG",
             responses={200: {"content": {"image/jpeg": {}}}})
 def snapshot(sid: str, svc: ServicesDep, overlay: bool = False, raw: bool = False):
     st = _get(svc, sid)
@@ -83,7 +94,8 @@ def snapshot(sid: str, svc: ServicesDep, overlay: bool = False, raw: bool = Fals
     return Response(_frame_jpeg(p, overlay, raw), media_type="image/jpeg", headers={"X-Seq": str(p.seq)})
 
 
-@router.get("/streams/{sid}/mjpeg", summary="Processed output re-published as MJPEG (multipart/x-mixed-replace)",
+@router.get("/streams/{sid}/mjpeg", response_class=Response,
+            summary="Processed output re-published as MJPEG (multipart/x-mixed-replace)",
             responses={200: {"content": {f"multipart/x-mixed-replace; boundary={BOUNDARY}": {}}}})
 async def mjpeg(sid: str, svc: ServicesDep, overlay: bool = True, raw: bool = False,
                 max_frames: int | None = Query(None, ge=1, description="end after this many frames (tests)")):
@@ -111,17 +123,18 @@ class RecordingCreate(BaseModel):
     overlay: bool = True
 
 
-@router.post("/streams/{sid}/recording", status_code=201, dependencies=[WriteGuard],
+@router.post("/streams/{sid}/recording", status_code=201, dependencies=[WriteGuard], response_model=RecordingStarted,
              summary="Start recording (MP4 with overlays + per-frame sidecar)")
-def start_recording(sid: str, svc: ServicesDep, body: RecordingCreate | None = None) -> dict:
+def start_recording(sid: str, svc: ServicesDep, body: RecordingCreate | None = None) -> RecordingStarted:
     _get(svc, sid)
     if sid in svc.recorders:
         raise HTTPException(409, f"stream {sid!r} is already recording ({svc.recorders[sid].id})")
     rec = svc.start_recording(sid, overlay=(body or RecordingCreate()).overlay)
-    return {"id": rec.id, "stream_id": sid, "status": "recording"}
+    return RecordingStarted(id=rec.id, stream_id=sid, status="recording")
 
 
-@router.delete("/streams/{sid}/recording", dependencies=[WriteGuard], summary="Stop recording; the MP4 becomes media")
+@router.delete("/streams/{sid}/recording", dependencies=[WriteGuard], response_model=RecordingStopped,
+               summary="Stop recording; the MP4 becomes media")
 def stop_recording(sid: str, svc: ServicesDep) -> dict:
     _get(svc, sid)
     out = svc.stop_recording(sid)
@@ -130,36 +143,24 @@ def stop_recording(sid: str, svc: ServicesDep) -> dict:
     return out
 
 
-def _iso(t) -> str | None:
-    from app.api.schemas import as_utc
-
-    return None if t is None else as_utc(t).isoformat()
-
-
-def _rec_public(r: RecordingRow) -> dict:
-    base = f"/v1/recordings/{r.id}"
-    return {"id": r.id, "stream_id": r.stream_id, "media_id": r.media_id, "status": r.status, "frames": r.frames,
-            "fps": r.fps, "created_at": _iso(r.created_at), "finished_at": _iso(r.finished_at),
-            "links": {"video": f"{base}/recording.mp4", "sidecar": f"{base}/sidecar.json", "csv": f"{base}/results.csv"}}
-
-
-@router.get("/recordings", summary="Recordings, newest first")
-def list_recordings(svc: ServicesDep) -> dict:
+@router.get("/recordings", response_model=RecordingList, summary="Recordings, newest first")
+def list_recordings(svc: ServicesDep) -> RecordingList:
     with svc.db.session() as s:
         rows = list(s.scalars(select(RecordingRow).order_by(RecordingRow.created_at.desc())))
-    return {"data": [_rec_public(r) for r in rows], "count": len(rows)}
+    return RecordingList(data=[RecordingPublic.from_row(r) for r in rows], count=len(rows))
 
 
-@router.get("/recordings/{rid}", summary="One recording")
-def get_recording(rid: str, svc: ServicesDep) -> dict:
+@router.get("/recordings/{rid}", response_model=RecordingPublic, summary="One recording")
+def get_recording(rid: str, svc: ServicesDep) -> RecordingPublic:
     with svc.db.session() as s:
         r = s.get(RecordingRow, rid)
     if r is None:
         raise HTTPException(404, f"recording {rid!r} not found")
-    return _rec_public(r)
+    return RecordingPublic.from_row(r)
 
 
-@router.get("/recordings/{rid}/{name}", summary="recording.mp4, sidecar.json or results.csv")
+@router.get("/recordings/{rid}/{name}", response_class=Response, summary="recording.mp4, sidecar.json or results.csv",
+            responses={200: {"content": {"video/mp4": {}, "application/json": {}, "text/csv": {}}}})
 def get_recording_file(rid: str, name: str, svc: ServicesDep):
     if name not in ("recording.mp4", "sidecar.json", "results.csv"):
         raise HTTPException(404, f"no file {name!r}")

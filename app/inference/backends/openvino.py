@@ -109,7 +109,7 @@ class OpenVinoBackend:
                 import nncf
 
                 v += f"+nncf{nncf.__version__}"
-            except Exception:  # noqa: BLE001  # pragma: no cover
+            except Exception:  # noqa: BLE001 - the version tag only; nncf is optional  # pragma: no cover
                 pass
         return v
 

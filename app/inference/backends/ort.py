@@ -85,6 +85,25 @@ class OrtRunner:
         self.session = None
 
 
+def default_spinning() -> bool:
+    """Whether idle intra-op threads busy-wait (``session.intra_op.allow_spinning``).
+
+    ``SEASCOPE_ORT_SPINNING=1|0`` decides; unset, spinning is off on machines with ≤ 4 physical cores:
+    there a live pipeline's non-network work (resize, colour transfer, decoding, encoding) runs beside
+    a network and a spinning pool thread takes the core it needs; on bigger machines it stays on
+    (onnxruntime's default: lower latency per run)."""
+    import os
+
+    env = os.environ.get("SEASCOPE_ORT_SPINNING", "").strip().lower()
+    if env in ("1", "true", "yes", "on"):
+        return True
+    if env in ("0", "false", "no", "off"):
+        return False
+    from app.core.config import physical_cores
+
+    return physical_cores() > 4
+
+
 class _Reader:
     """`CalibrationDataReader` over a list of input tensors."""
 
@@ -105,9 +124,9 @@ def quantize_qdq(path: Path, calibration: Calibration, cache_dir: Path | None, t
     caller's `tag` (model sha256) keys it. OpenVINO executes the same QDQ file as int8.
     """
     ort = _ort()
-    from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
-
     import tempfile
+
+    from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
 
     cache_dir = Path(cache_dir or tempfile.mkdtemp(prefix="seascope-q-"))
     cache_dir.mkdir(parents=True, exist_ok=True)
@@ -165,13 +184,13 @@ class OrtBackend:
         "onnxruntime-tensorrt": ("TensorrtExecutionProvider", ("fp32", "fp16")),
     }
 
-    def __init__(self, name: str = "onnxruntime", precision: str = "fp32", spinning: bool = True) -> None:
+    def __init__(self, name: str = "onnxruntime", precision: str = "fp32", spinning: bool | None = None) -> None:
         if name not in self.VARIANTS:
             raise ValueError(name)
         self.name = name
         self.precision = precision
         self.provider = self.VARIANTS[name][0]
-        self.spinning = spinning
+        self.spinning = default_spinning() if spinning is None else spinning
 
     def available(self) -> bool:
         return self.provider in providers() and self.precision in self.VARIANTS[self.name][1]

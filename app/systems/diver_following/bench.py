@@ -64,7 +64,9 @@ def render_eval_clip(seed: int, jerlov: str, motion: str, fps: float = 10.0, sec
     static = EmbreeLayer(world.static)
     snow = Snow(rng, water.snow)
     W, H = size
-    frames, boxes, fins = [], [], []
+    frames: list[np.ndarray] = []
+    boxes: list[list[float] | None] = []
+    fins: list[Any] = []
     d = world.divers[0]
     for k in range(cfg.n_frames):
         t = k / fps
@@ -107,7 +109,7 @@ def load_or_render(cache: Path, seed: int, jerlov: str, motion: str, fps: float,
     if f.is_file():
         z = np.load(f)
         return {"frames": z["frames"], **json.loads(str(z["meta"]))}
-    clip = render_eval_clip(seed, jerlov, motion, fps, seconds, tuple(size), follow_distance)
+    clip = render_eval_clip(seed, jerlov, motion, fps, seconds, size, follow_distance)
     meta = json.dumps({k: v for k, v in clip.items() if k != "frames"})
     np.savez_compressed(f, frames=clip["frames"], meta=np.array(meta))
     return clip
@@ -117,7 +119,7 @@ def _overlaps(a: list[float], b: list[float]) -> bool:
     return a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]
 
 
-def score_mdpm_clip(clip: dict[str, Any], params: dict[str, Any] | None = None) -> dict[str, int]:
+def score_mdpm_clip(clip: dict[str, Any], params: dict[str, Any] | None = None) -> dict[str, Any]:
     from app.systems.diver_following.mdpm import MDPMTracker
     from app.systems.diver_following.stage import MDPM_DEFAULTS, mdpm_config
 
@@ -125,7 +127,7 @@ def score_mdpm_clip(clip: dict[str, Any], params: dict[str, Any] | None = None) 
     cfg = mdpm_config(p)
     tr = MDPMTracker(cfg)
     ww, wh = cfg.window
-    c = {"correct": 0, "missed": 0, "wrong": 0, "frames": 0, "on_fin": 0, "detections": 0, "ms": 0.0}
+    c: dict[str, Any] = {"correct": 0, "missed": 0, "wrong": 0, "frames": 0, "on_fin": 0, "detections": 0, "ms": 0.0}
     for k, img in enumerate(clip["frames"]):
         t0 = time.perf_counter()
         o = tr.step(img, float(clip["fps"]), k)
@@ -268,15 +270,17 @@ def ddd_eval(test_glob: str = "/tmp/ddd_data/test_*.npz", limit: int = 200, fps_
     res: dict[str, Any] = {"images": len(imgs), "size": f"{imgs[0].shape[1]}x{imgs[0].shape[0]}",
                            "data": "data-engine held-out set (seed 1, disjoint from training worlds)"}
     for mode in ("single", "multi"):
-        preds, gts = [], []
+        preds: list[Any] = []
+        gts: list[Any] = []
         t0 = time.perf_counter()
         n_timed = 0
         for im, b, lab in zip(imgs, boxes, labels):
             H, W = im.shape[:2]
-            objs = [{"label": names[int(c)], "box": [float(x[0]), float(x[1]), float(x[2] - x[0]), float(x[3] - x[1])]}
-                    for x, c in zip(b, lab) if (x[2] - x[0]) * (x[3] - x[1]) >= 0.004 * W * H]
+            objs: list[dict[str, Any]] = [
+                {"label": names[int(c)], "box": [float(x[0]), float(x[1]), float(x[2] - x[0]), float(x[3] - x[1])]}
+                for x, c in zip(b, lab) if (x[2] - x[0]) * (x[3] - x[1]) >= 0.004 * W * H]
             if mode == "single":  # the single-object task: the largest object of each class
-                g = []
+                g: list[dict[str, Any]] = []
                 for nm in names:
                     cand = [o for o in objs if o["label"] == nm]
                     if cand:
@@ -374,9 +378,10 @@ def real_overlay_video(folder: Path, out: Path, fps: float = 10.0, mdpm_params: 
     det = DDDetector() if ONNX_PATH.is_file() else None
     ctrl = ServoController()
     writer = None
-    stats = {"frames": 0, "mdpm_detections": 0, "ddd_diver_frames": 0, "states": {}}
+    stats: dict[str, Any] = {"frames": 0, "mdpm_detections": 0, "ddd_diver_frames": 0, "states": {}}
     for k, p in enumerate(files):
         bgr = cv2.imread(str(p))
+        assert bgr is not None, p  # listed by iterdir, so readable
         img = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
         o = tr.step(img, fps, k)
         boxes = det.detect(img, "single", 0.5) if det else []
@@ -402,7 +407,7 @@ def real_overlay_video(folder: Path, out: Path, fps: float = 10.0, mdpm_params: 
             cv2.putText(vis, ln, (8, 22 + 22 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA)
         if writer is None:
             out.parent.mkdir(parents=True, exist_ok=True)
-            writer = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*"mp4v"), fps, (vis.shape[1], vis.shape[0]))
+            writer = cv2.VideoWriter(str(out), cv2.VideoWriter.fourcc(*"mp4v"), fps, (vis.shape[1], vis.shape[0]))
         writer.write(cv2.cvtColor(vis, cv2.COLOR_RGB2BGR))
         stats["frames"] += 1
         stats["states"][cmd["state"]] = stats["states"].get(cmd["state"], 0) + 1
@@ -434,13 +439,16 @@ def register(bench_cli: typer.Typer) -> None:
         """MDPM detection table, DDD mAP/IoU/FPS, servo closed-loop error (synthetic ground truth)."""
         skip_set = {s.strip() for s in skip.split(",") if s.strip()}
         res: dict[str, Any] = {}
-        log = (lambda m: typer.echo(m, err=True))
+
+        def log(m: str) -> None:
+            typer.echo(m, err=True)
+
         if "servo" not in skip_set:
             sim = simulate_follow()
             sim.pop("trace")
             res["servo_closed_loop"] = sim
         if "mdpm" not in skip_set:
-            wh = tuple(int(v) for v in size.lower().split("x"))
+            wh: Any = tuple(int(v) for v in size.lower().split("x"))
             res["mdpm"] = mdpm_table(cache, clips_per_cell, fps, seconds,
                                      params=json.loads(mdpm_params) if mdpm_params else None, progress=log,
                                      size=wh, follow_distance=follow_distance)

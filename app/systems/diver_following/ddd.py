@@ -85,7 +85,7 @@ def propose(image: np.ndarray, max_proposals: int = 24, work: int = 160) -> np.n
         for i in range(n):
             cands.append((int(x0[i]), int(y0[i]), int(x1[i]), int(y1[i])))
         # adjacent-segment merges (one hierarchical step)
-        pairs = set()
+        pairs: set[tuple[int, int]] = set()
         a, b = seg[:, :-1].ravel(), seg[:, 1:].ravel()
         m = a != b
         pairs.update(zip(np.minimum(a[m], b[m]).tolist(), np.maximum(a[m], b[m]).tolist()))
@@ -134,8 +134,8 @@ def preprocess(image: np.ndarray, region: tuple[int, int, int, int] | None = Non
         image = image[max(0, y) : y + max(1, h), max(0, x) : x + max(1, w)]
     h, w = image.shape[:2]
     interp = cv2.INTER_AREA if w > NET or h > NET else cv2.INTER_LINEAR
-    x = cv2.resize(image, (NET, NET), interpolation=interp).astype(np.float32) / 255.0
-    return np.ascontiguousarray(x.transpose(2, 0, 1))
+    net_in = cv2.resize(image, (NET, NET), interpolation=interp).astype(np.float32) / 255.0
+    return np.ascontiguousarray(net_in.transpose(2, 0, 1))
 
 
 def _check_params(params: dict[str, Any]) -> None:
@@ -186,7 +186,7 @@ class DDDetector:
     def __init__(self, path: Path = ONNX_PATH, threads: int = 1) -> None:
         self.path = Path(path)
         self.threads = threads
-        self._model = None
+        self._model: Any = None  # the OnnxModel, loaded on first use
         self._lock = threading.Lock()
 
     def model(self):

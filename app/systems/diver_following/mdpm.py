@@ -44,9 +44,10 @@ beats a genuine flipper oscillation. Before the taper the intensity vector is de
 squares line removed; `detrend` = "mean" keeps only the published mean removal): with T = 15 at
 10 fps the frequency resolution is 0.67 Hz, and slow intensity drifts from camera / diver motion
 would otherwise leak into the 1 Hz bin. A sinusoidal intensity oscillation of peak amplitude a
-grey levels at a band frequency gives ≈ 7.5·a (a little less after de-trending), so δ = 75 ⇔ a flipper window whose mean intensity swings by about
-±10 grey levels. (The dissertation gives δ = 75 without its normalisation; 8-bit intensities and
-an unnormalised DFT at T = 15 is the reading under which 75 is a plausible threshold.)
+grey levels at a band frequency gives ≈ 7.5·a (a little less after de-trending), so δ = 75 ⇔ a flipper
+window whose mean intensity swings by about ±10 grey levels. (The dissertation gives δ = 75 without its
+normalisation; 8-bit intensities and an unnormalised DFT at T = 15 is the reading under which 75 is a
+plausible threshold.)
 
 **R = "auto"** (default here, a configuration choice): the published R encodes prior knowledge of
 the flippers' colour against the water. With no such prior, "auto" puts a window in R when its
@@ -235,7 +236,7 @@ def in_range(grey: np.ndarray, rgb: np.ndarray, cfg: MDPMConfig, grid: tuple[int
 
 def log_evidence(ok: np.ndarray, epsilon: float) -> np.ndarray:
     """log P(e | G = w): log(1 − ε) inside R, log ε outside."""
-    return np.where(ok, np.log1p(-epsilon), np.log(epsilon))
+    return np.asarray(np.where(ok, np.log1p(-epsilon), np.log(epsilon)))
 
 
 def kbest_step(scores: np.ndarray, paths: np.ndarray, log_A: np.ndarray, log_ev: np.ndarray, p: int
@@ -365,8 +366,12 @@ class MDPMTracker:
     def reset(self) -> None:
         self.shape: tuple[int, int] | None = None
         self.n = 0
-        self.scores = self.paths = self.log_A = self.boxes = None
-        self.hist: np.ndarray | None = None  # (T, M) intensities, chronological ring
+        # arrays set by _setup / step (None before the first frame); log_A is the (M, M) matrix or its neighbour table
+        self.scores: Any = None
+        self.paths: Any = None
+        self.log_A: Any = None
+        self.boxes: Any = None
+        self.hist: Any = None  # (T, M) intensities, chronological ring
         self.frames: list[int] = []
 
     def _setup(self, hw: tuple[int, int]) -> None:

@@ -178,6 +178,7 @@ class ServoController:
         err = None
         search = None
         if good:
+            assert target is not None  # (good implies a target)
             self.low_run = 0
             if self.state == "lost":
                 for p in self.pids.values():

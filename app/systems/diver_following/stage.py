@@ -8,9 +8,11 @@
   frame rate: `Frame.fps`, else the median timestamp step, else 10). Outputs per frame:
   `detected`, `box` ([x, y, w, h] or null), `score`, `trajectory`, `spectrum`, `mdpm` (extra
   state) and `boxes` (the flipper window as a `diver-flippers` box when detected, for overlays).
-- `follow-detect`: the detector of the `follow` pipeline, `detector` = "ddd" (default) or
-  "mdpm"; ddd params `mode` (single | multi), `score_threshold`; mdpm params as above.
-  Outputs `boxes` (+ the mdpm outputs when detector = mdpm).
+- `follow-detect`: the detector of the `follow` pipeline, `detector` = "best" (default: the
+  `divers` pipeline's model, best validation score in the cards, `detector.py`), a detect model
+  id to pin it (e.g. "ddd", the dissertation's DDD) or "mdpm"; model params `mode` (DDD's single |
+  multi), `score_threshold`, forwarded when the card has them; mdpm params as above. Outputs
+  `boxes` and `detector` ({id, chosen}), + the mdpm outputs when detector = mdpm.
 - `follow-servo`: reads `boxes`, picks the target (`label`: "auto" = best `diver*` box) and runs
   the PID servo (`servo.py`; flat params `yaw_kp`, `pitch_limit`, `surge_ki`, …,
   `target_size`, `min_confidence`, `lost_after`, …). Outputs `yaw`, `pitch`, `surge`, `state`,
@@ -25,6 +27,7 @@ from app.frames import Frame
 from app.inference.base import ParamError, coerce_like
 from app.inference.card import OutputSpec
 from app.pipeline.core import StageSpec
+from app.systems.diver_following.detector import DetectorChoice, detector_params, resolve_detector
 from app.systems.diver_following.mdpm import MDPMConfig, MDPMTracker
 from app.systems.diver_following.servo import ServoConfig, ServoController, pick_target
 
@@ -34,7 +37,7 @@ MDPM_DEFAULTS: dict[str, Any] = {
     "band": [1.0, 2.0], "nfft": 64, "sigma": 2.0, "max_jump": 4.0, "min_in_range": 1.0, "taper": "hann", "detrend": "linear",
     "fps": 0.0,
 }
-DETECT_DEFAULTS: dict[str, Any] = {"detector": "ddd", "mode": "single", "score_threshold": 0.5, **MDPM_DEFAULTS}
+DETECT_DEFAULTS: dict[str, Any] = {"detector": "best", "mode": "single", "score_threshold": 0.5, **MDPM_DEFAULTS}
 SERVO_DEFAULTS: dict[str, Any] = {**ServoConfig().flat(), "label": "auto"}
 
 
@@ -60,7 +63,8 @@ def mdpm_config(p: dict[str, Any]) -> MDPMConfig:
     if p["color_space"]:
         color = {"space": p["color_space"], "lo": list(p["color_lo"]), "hi": list(p["color_hi"])}
     try:
-        return MDPMConfig(window=tuple(int(v) for v in p["window"]), slide=p["slide"], epsilon=p["epsilon"],
+        window: Any = tuple(int(v) for v in p["window"])  # any length: MDPMConfig checks it (ValueError)
+        return MDPMConfig(window=window, slide=p["slide"], epsilon=p["epsilon"],
                           intensity_range=rng, color_range=color, pool=p["pool"], delta=p["delta"],
                           band=tuple(p["band"]), nfft=p["nfft"], sigma=p["sigma"], max_jump=p["max_jump"],
                           min_in_range=p["min_in_range"], taper=p["taper"],
@@ -107,6 +111,8 @@ MDPM_SPECS = {
     "mdpm": OutputSpec(name="mdpm", kind="json", dtype="json", description="bootstrapping, windows in R, fps, grid"),
     "boxes": OutputSpec(name="boxes", kind="boxes", dtype="json", description='[{"label", "score", "box"}]'),
 }
+DETECTOR_SPEC = OutputSpec(name="detector", kind="json", dtype="json",
+                           description='the detector that made `boxes`: {"id", "chosen"} ("best: …" or "pinned")')
 
 
 def mdpm_outputs(o: dict[str, Any], grid: tuple[int, int] | None) -> dict[str, Any]:
@@ -157,30 +163,37 @@ class FollowDetectStage:
         self.name = spec.name or "follow-detect"
         self.input = spec.input
         p = _params(self.name, "follow-detect", DETECT_DEFAULTS, spec.params)
-        if p["detector"] not in ("ddd", "mdpm"):
-            raise ParamError(f"{self.name}.detector must be 'ddd' or 'mdpm'")
         if p["mode"] not in ("single", "multi"):
             raise ParamError(f"{self.name}.mode must be 'single' or 'multi'")
-        self.params = p
         self.registry = registry
-        self.tracker = MDPMTracker(mdpm_config(p)) if p["detector"] == "mdpm" else None
+        self.choice: DetectorChoice | None = None
+        self.model_params: dict[str, Any] = {}
+        if p["detector"] == "mdpm":
+            self.tracker: MDPMTracker | None = MDPMTracker(mdpm_config(p))
+        else:
+            self.tracker = None
+            try:
+                self.choice = resolve_detector(registry, p["detector"])
+                self.model_params = detector_params(registry.card(self.choice.id), p, set(spec.params))
+            except ParamError as exc:
+                raise ParamError(f"stage {self.name!r}: {exc}") from None
+            p["detector"] = self.choice.id  # the resolved id: what the run uses (and prepares)
+        self.params = p
         self.rate = FrameRate(p["fps"])
 
     def output_specs(self) -> dict[str, OutputSpec]:
         if self.tracker is not None:
             return dict(MDPM_SPECS)
-        return {"boxes": MDPM_SPECS["boxes"]}
+        return {"boxes": MDPM_SPECS["boxes"], "detector": DETECTOR_SPEC}
 
     def __call__(self, frame: Frame, ctx: dict[str, Any]) -> dict[str, Any]:
         img = _image(frame, ctx, self.input, self.name)
         if self.tracker is not None:
             o = self.tracker.step(img, self.rate(frame), frame.index)
             return mdpm_outputs(o, getattr(self.tracker, "grid", None))
-        if self.registry is None:
-            raise ParamError(f"stage {self.name!r}: no model registry to load 'ddd' from")
-        out = self.registry.get("ddd").predict(img, mode=self.params["mode"],
-                                               score_threshold=self.params["score_threshold"])
-        return {"boxes": out["boxes"]}
+        assert self.choice is not None
+        out = self.registry.get(self.choice.id).predict(img, **self.model_params)
+        return {"boxes": out["boxes"], "detector": self.choice.as_dict()}
 
     def reset(self) -> None:
         if self.tracker is not None:

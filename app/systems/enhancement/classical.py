@@ -343,7 +343,7 @@ def _hsi_stretch(rgb01: np.ndarray, s_lo: float, s_hi: float, i_lo: float, i_hi:
     In the HSI model every channel satisfies c = I + S*I*f_c(H) with f_c depending only on
     the hue, hence with new S', I' and the same hue: c' = I' + (S' I')/(S I) (c - I).
     """
-    I = rgb01.mean(axis=2)
+    I = rgb01.mean(axis=2)  # noqa: E741 - HSI intensity I, the notation of the equation above
     mn = rgb01.min(axis=2)
     S = np.where(I > _EPS, 1.0 - mn / np.maximum(I, _EPS), 0.0)
     S2 = _linear_stretch(S, s_lo, s_hi, 0.0, 1.0, 0.0, 1.0) if s_hi - s_lo >= _EPS else S
@@ -410,7 +410,7 @@ def ucm(img: np.ndarray, stretch_percent: float = 0.5, hsi_percent: float = 0.5)
 
     # 3. HSI saturation and intensity stretching
     rgb01 = out / 255.0
-    I = rgb01.mean(axis=2)
+    I = rgb01.mean(axis=2)  # noqa: E741 - HSI intensity I (as in _hsi_stretch)
     mn = rgb01.min(axis=2)
     S = np.where(I > _EPS, 1.0 - mn / np.maximum(I, _EPS), 0.0)
     s_lo, s_hi = _percentile_bounds(S, hsi_percent)
@@ -531,7 +531,7 @@ def ms_fusion(
     for x, wk in zip(inputs, norm):
         lp = _laplacian_pyr(x, n_lv)
         gp = _gaussian_pyr(wk, n_lv)
-        terms = [l * g[..., None] for l, g in zip(lp, gp)]
+        terms = [lap * g[..., None] for lap, g in zip(lp, gp)]
         fused = terms if fused is None else [f + t for f, t in zip(fused, terms)]
     assert fused is not None
     res = fused[-1]

@@ -8,7 +8,6 @@ from pathlib import Path
 from app.inference.card import ModelCard, OutputSpec
 from app.inference.classical import FunctionModel, image_function
 
-
 MEASURED = Path(__file__).with_name("measured.json")
 
 

@@ -11,7 +11,9 @@ full-resolution frame. Edges stay the frame's own (the model is applied to full-
 interpolated outputs), colours follow the network.
 
 Cost at 640×480: one 256² network run instead of six overlapping tiles, plus the fit (at 128², box
-filters) and a 3×3 multiply-add per full-res pixel: ≈ 20–30 ms on 2 busy AVX2 cores. Quality on the
+filters) and, per full-res pixel, 12 bilinear coefficient planes and 9 fused multiply-adds on float32
+planes straight from the uint8 frame (`apply_affine_u8`): 12 ms of CPU per frame on 2 heavily loaded
+AVX2 cores, 2.2× less than the float-frame version it replaced (26 ms, same frames, interleaved). Quality on the
 real-dev references at full size (FUnIE-GAN, `transfer_quality`): UFO-120 640×480 24.52 dB vs 23.15 dB
 tiled (the network sees the whole scene), EUVP ×2.5 20.51 vs 20.52 dB.
 """
@@ -62,7 +64,7 @@ def fit_affine(guide: np.ndarray, target: np.ndarray, radius: int = DEFAULT_RADI
     in [0, 1], same size."""
     if guide.shape != target.shape or guide.ndim != 3 or guide.shape[2] != 3:
         raise ValueError(f"guide {guide.shape} and target {target.shape} must both be (h, w, 3)")
-    I = [np.ascontiguousarray(guide[..., i], np.float32) for i in range(3)]
+    I = [np.ascontiguousarray(guide[..., i], np.float32) for i in range(3)]  # noqa: E741 - the guide I of He et al.
     P = [np.ascontiguousarray(target[..., c], np.float32) for c in range(3)]
     r = int(radius)
     mI = [_box(v, r) for v in I]
@@ -85,22 +87,39 @@ def fit_affine(guide: np.ndarray, target: np.ndarray, radius: int = DEFAULT_RADI
     return AffineField(A, b)
 
 
+def _up(plane: np.ndarray, H: int, W: int) -> np.ndarray:
+    h, w = plane.shape
+    return plane.copy() if (h, w) == (H, W) else cv2.resize(plane, (W, H), interpolation=cv2.INTER_LINEAR)
+
+
+def _apply_planes(field: AffineField, x: list[np.ndarray], b_scale: float) -> list[np.ndarray]:
+    """``out_c = up(b_c)·b_scale + Σ_i up(A_ci)·x_i`` on float32 planes: one bilinear up-sampling per
+    coefficient plane and one fused multiply-add (`cv2.accumulateProduct`) per term, in place, so no
+    full-size temporaries beyond the up-sampled plane (He & Sun 2015: the only full-res work)."""
+    H, W = x[0].shape
+    outs = []
+    for c in range(3):
+        acc = _up(field.b[c] * np.float32(b_scale) if b_scale != 1.0 else field.b[c], H, W)
+        for i in range(3):
+            cv2.accumulateProduct(_up(field.A[c, i], H, W), x[i], acc)
+        outs.append(acc)
+    return outs
+
+
 def apply_affine(field: AffineField, image: np.ndarray) -> np.ndarray:
     """Up-sample the coefficients bilinearly to `image`'s size and apply them: ``(H, W, 3)`` float32."""
-    H, W = image.shape[:2]
-    h, w = field.b.shape[1:]
-    x = [np.ascontiguousarray(image[..., i], np.float32) for i in range(3)]
+    x = [np.ascontiguousarray(p, np.float32) for p in cv2.split(np.asarray(image, np.float32))]
+    return cv2.merge(_apply_planes(field, x, 1.0))
 
-    def up(plane: np.ndarray) -> np.ndarray:
-        return plane if (h, w) == (H, W) else cv2.resize(plane, (W, H), interpolation=cv2.INTER_LINEAR)
 
-    out = np.empty((H, W, 3), np.float32)
-    for c in range(3):
-        acc = up(field.b[c]).copy()
-        for i in range(3):
-            acc += up(field.A[c, i]) * x[i]
-        out[..., c] = acc
-    return out
+def apply_affine_u8(field: AffineField, image: np.ndarray) -> np.ndarray:
+    """`apply_affine` for a ``(H, W, 3)`` uint8 frame in [0, 255] (the fit in [0, 1]): ``A`` is
+    scale-free, ``b`` is scaled by 255, and each plane is rounded and saturated to uint8 by OpenCV —
+    the same result as ``clip(rint(255·apply_affine(field, image / 255)))`` up to 1 LSB of float
+    rounding, without the full-size float frame and its four extra passes."""
+    x = [p.astype(np.float32) for p in cv2.split(image)]
+    outs = _apply_planes(field, x, 255.0)
+    return cv2.merge([cv2.convertScaleAbs(cv2.max(p, 0.0)) for p in outs])
 
 
 def transfer(full: np.ndarray, low_in: np.ndarray, low_out: np.ndarray, radius: int = DEFAULT_RADIUS,
@@ -122,5 +141,4 @@ def transfer(full: np.ndarray, low_in: np.ndarray, low_out: np.ndarray, radius: 
         low_out = cv2.resize(low_out, size, interpolation=cv2.INTER_AREA)
     scale = np.float32(1.0 / 255.0)
     fld = fit_affine(low_in.astype(np.float32) * scale, low_out.astype(np.float32) * scale, radius, eps)
-    out = apply_affine(fld, full.astype(np.float32) * scale)
-    return np.clip(np.rint(out * 255.0), 0, 255).astype(np.uint8)
+    return apply_affine_u8(fld, np.ascontiguousarray(full, np.uint8))

@@ -26,8 +26,8 @@ def pairs(real_dev: Path, name: str, limit: int | None = None) -> list[tuple[str
     """(stem, input, reference) at full size for one set; empty when the folders are absent."""
     from app.media import read_image
 
-    inp_dir, ref_dir, size = SETS[name]
-    inp_dir, ref_dir = Path(real_dev) / inp_dir, Path(real_dev) / ref_dir
+    inp_name, ref_name, size = SETS[name]
+    inp_dir, ref_dir = Path(real_dev) / inp_name, Path(real_dev) / ref_name
     if not inp_dir.is_dir() or not ref_dir.is_dir():
         return []
     out = []
@@ -68,7 +68,8 @@ def compare(model, real_dev: Path, limit: int | None = None, sets: tuple[str, ..
                 rows[mode]["ms"].append((time.perf_counter() - t0) * 1000)
                 rows[mode]["psnr"].append(psnr(y, ref))
                 rows[mode]["ssim"].append(ssim(y, ref))
-        summary = {m: {k: round(statistics.fmean(v), 3) for k, v in d.items() if v} for m, d in rows.items()}
+        summary: dict[str, Any] = {m: {k: round(statistics.fmean(v), 3) for k, v in d.items() if v}
+                                   for m, d in rows.items()}
         summary["n"] = len(items)
         summary["size"] = list(items[0][1].shape[1::-1])
         summary["transfer_minus_tile_db"] = round(summary["transfer"]["psnr"] - summary["tile"]["psnr"], 3)

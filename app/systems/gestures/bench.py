@@ -24,14 +24,14 @@ def bench_decoder(frames: int = 100_000, seed: int = 0, consecutive: int = 10) -
 
     rng = random.Random(seed)
     toks = list(TOKENS) + [None]
-    pairs = []
+    pairs: list[tuple[str | None, str | None]] = []
     while len(pairs) < frames:
         pairs.extend([(rng.choice(toks), rng.choice(toks))] * rng.randint(1, 2 * consecutive))
     pairs = pairs[:frames]
     dec = GestureDecoder(consecutive)
     t0 = time.perf_counter()
-    for i, (l, r) in enumerate(pairs):
-        dec.step(l, r, i)
+    for i, (left, r) in enumerate(pairs):
+        dec.step(left, r, i)
     ms = (time.perf_counter() - t0) * 1000.0
     return {"frames": frames, "consecutive": consecutive, "ms_per_frame": round(ms / frames, 5),
             "instructions": len(dec.instructions)}
@@ -52,8 +52,8 @@ def bench_recognition(images: list[Path], backend: str, repeats: int = 1) -> dic
             model.predict(im)
             times.append((time.perf_counter() - t0) * 1000.0)
     h, w = imgs[0].shape[:2]
-    return {"backend": backend, "images": len(imgs), "size": f"{w}x{h}", "ms_per_frame_median": round(statistics.median(times), 2),
-            "ms_per_frame_mean": round(statistics.fmean(times), 2)}
+    return {"backend": backend, "images": len(imgs), "size": f"{w}x{h}",
+            "ms_per_frame_median": round(statistics.median(times), 2), "ms_per_frame_mean": round(statistics.fmean(times), 2)}
 
 
 def register(bench_cli: typer.Typer) -> None:

@@ -166,7 +166,8 @@ class ClassicalHands:
 
     def __init__(self, cr: tuple[int, int] = DEFAULT_CR, cb: tuple[int, int] = DEFAULT_CB, min_area: float = 0.003,
                  max_hands: int = 2, max_scale_change: float = 2.0, max_shift: float = 0.25) -> None:
-        self.cr, self.cb = tuple(cr), tuple(cb)
+        self.cr: tuple[int, int] = (cr[0], cr[1])
+        self.cb: tuple[int, int] = (cb[0], cb[1])
         self.min_area = float(min_area)
         self.max_hands = int(max_hands)
         self.max_scale_change = float(max_scale_change)
@@ -197,7 +198,8 @@ class ClassicalHands:
             if area < self.min_area * h * w:
                 continue
             tok, conf, fingers, dist = classify_region(c)
-            regions.append(Region(c, cv2.boundingRect(c), area, fingers, dist, tok, conf))
+            x, y, bw, bh = cv2.boundingRect(c)
+            regions.append(Region(c, (x, y, bw, bh), area, fingers, dist, tok, conf))
         diag = math.hypot(h, w)
         if track:
             kept = [r for r in regions if self._plausible(r, diag)]

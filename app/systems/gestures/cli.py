@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Optional
+from typing import NoReturn, Optional
 
 import typer
 
@@ -14,7 +14,7 @@ gestures_cli = typer.Typer(help="RoboChatGest: hand-gesture tokens and the instr
                            no_args_is_help=True)
 
 
-def _fail(message: str, code: int = 2) -> None:
+def _fail(message: str, code: int = 2) -> NoReturn:
     typer.secho(f"error: {message}", err=True, fg="red")
     raise typer.Exit(code)
 
@@ -120,16 +120,16 @@ def _decode(input, tokens, consecutive, instructions, backend, pairing, step, ma
             except (OSError, json.JSONDecodeError) as exc:
                 _fail(f"cannot read {tokens}: {exc}")
             pairs, times = parse_token_frames(data)
-            for i, (l, r) in enumerate(pairs):
-                dec.step(l, r, i, None if times is None else times[i])
-                frames.append({"index": i, "left": l, "right": r})
+            for i, (left, r) in enumerate(pairs):
+                dec.step(left, r, i, None if times is None else times[i])
+                frames.append({"index": i, "left": left, "right": r})
         else:
             if not input.exists():
                 _fail(f"input {input} does not exist")
             for frame, tok in recognize_frames(input, backend, {"pairing": pairing}, step, max_frames):
-                l = tok["left"]["token"] if tok["left"] else None
+                left = tok["left"]["token"] if tok["left"] else None
                 r = tok["right"]["token"] if tok["right"] else None
-                dec.step(l, r, frame.index, frame.timestamp)
+                dec.step(left, r, frame.index, frame.timestamp)
                 frames.append({"index": frame.index, "t": round(frame.timestamp, 4), "left": tok["left"],
                                "right": tok["right"]})
     except (TokenInputError, InstructionSetError, ParamError, ValueError) as exc:

@@ -154,7 +154,7 @@ class GestureDecoder:
         self._run_start: tuple[int, float | None] = (0, None)
         self._last_stable: Pair | None = None
         self._partial: _Partial | None = None
-        self._menu_armed: tuple[int, float] | None = None
+        self._menu_armed: tuple[int, float | None] | None = None
         self._frames = 0
 
     # -- per frame -------------------------------------------------------------------------------
@@ -209,20 +209,20 @@ class GestureDecoder:
         if not self.menu_enabled:
             return False
         if self._menu_armed is not None:
-            l, r = pair
-            if l is not None and l == r and l in NUMBERS and l != "0":
-                n = int(l)
+            left, r = pair
+            if left is not None and left == r and left in NUMBERS and left != "0":
+                n = int(left)
                 start_frame, start_s = self._menu_armed
                 self._menu_armed = None
                 name = self.iset.menu.get(n)
                 instr = {"mode": "MENU", "menu": n, "menu_name": name,
                          "actions": [{"task": "MENU", "menu": n, "name": name}],
-                         "tokens": ["MENU", str(n)], "pairs": [["ok", "ok"], [l, r]], "text": f"MENU {n}",
+                         "tokens": ["MENU", str(n)], "pairs": [["ok", "ok"], [left, r]], "text": f"MENU {n}",
                          "start_frame": start_frame, "end_frame": idx, "start_s": start_s, "end_s": ts}
                 self.instructions.append(instr)
                 out.instruction, out.token = instr, f"MENU {n}"
                 return True
-            if l is not None or r is not None:
+            if left is not None or r is not None:
                 self._menu_armed = None  # any other non-empty pair disarms
         if was_idle and pair == ("ok", "ok"):
             self._menu_armed = self._run_start
@@ -315,8 +315,8 @@ class GestureDecoder:
         actions = []
         for a in p.actions:
             if a.task == "PARAM":
-                spec = self.iset.params.get(a.param)
-                d: dict[str, Any] = {"task": "PARAM", "param": a.param, "name": spec.name if spec else None,
+                pspec = self.iset.params.get(a.param) if a.param is not None else None
+                d: dict[str, Any] = {"task": "PARAM", "param": a.param, "name": pspec.name if pspec else None,
                                      "op": a.op}
                 if a.op in ("INCREASE", "DECREASE"):
                     d["steps"] = int(a.digits) if a.digits else 1

@@ -84,7 +84,7 @@ class InstructionSet:
         }
 
 
-def _int_keys(table: dict, what: str) -> dict[int, Any]:
+def _int_keys(table: dict | None, what: str) -> dict[int, Any]:
     out = {}
     for k, v in (table or {}).items():
         try:

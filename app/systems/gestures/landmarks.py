@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -32,7 +33,7 @@ class MediapipeMissing(RuntimeError):
 
 def import_mediapipe():
     try:
-        import mediapipe as mp  # noqa: PLC0415
+        import mediapipe as mp  # lazy: optional, and slow to import
         _ = mp.solutions.hands
     except (ImportError, AttributeError) as exc:
         raise MediapipeMissing(
@@ -101,7 +102,7 @@ class HandDetector:
         kw = dict(max_num_hands=int(max_hands), min_detection_confidence=float(min_detection_confidence),
                   min_tracking_confidence=float(min_tracking_confidence), model_complexity=int(model_complexity))
         self._hands = mp.solutions.hands.Hands(static_image_mode=bool(static_image_mode), **kw)
-        self._crop_hands = None
+        self._crop_hands: Any = None
         if refine == "halves":
             kw["max_num_hands"] = 1
             self._crop_hands = mp.solutions.hands.Hands(static_image_mode=True, **kw)
@@ -112,7 +113,7 @@ class HandDetector:
 
     @staticmethod
     def _parse(result, w: int, h: int, x_off: int = 0) -> list[DetectedHand]:
-        hands = []
+        hands: list[DetectedHand] = []
         if not result.multi_hand_landmarks:
             return hands
         labels = result.multi_handedness or [None] * len(result.multi_hand_landmarks)

@@ -19,7 +19,7 @@ import numpy as np
 from app.frames import check_rgb
 from app.inference.base import ParamError, merge_params
 from app.inference.card import ModelCard, OutputSpec, TensorSpec
-from app.systems.gestures.pairing import CONVENTIONS, SINGLE, HandToken, check_pairing, pair_hands
+from app.systems.gestures.pairing import HandToken, check_pairing, pair_hands
 from app.systems.gestures.tokens import TOKENS, classify_hand
 
 TOKENS_OUTPUT = OutputSpec(

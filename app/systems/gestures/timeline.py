@@ -22,7 +22,7 @@ def _frame_view(item: Any, i: int) -> tuple[int, float | None, dict[str, Any]]:
         return int(item.index), getattr(item, "timestamp", None), dict(item.outputs)
     if not isinstance(item, dict):
         raise ValueError(f"frame {i}: expected a FrameResult or a dict, got {type(item).__name__}")
-    idx = item.get("frame_index", item.get("index", i))
+    idx: Any = item.get("frame_index", item.get("index", i))
     ts = item.get("timestamp", item.get("t"))
     outs = item.get("outputs")
     if not isinstance(outs, dict):
@@ -60,11 +60,11 @@ def timeline_lanes(per_frame_results: list[Any]) -> dict[str, list[dict[str, Any
     """Per-hand token segments, the FSM-state lane and instruction spans (see module docstring)."""
     left, right, fsm = [], [], []
     spans: list[dict[str, Any]] = []
-    seen: set[tuple[int, str]] = set()
+    seen: set[tuple[Any, Any]] = set()
     frames = [_frame_view(item, i) for i, item in enumerate(per_frame_results)]
     frames.sort(key=lambda f: f[0])
     for idx, ts, outs in frames:
-        toks = outs.get("tokens") if isinstance(outs.get("tokens"), dict) else outs
+        toks: dict[str, Any] = outs["tokens"] if isinstance(outs.get("tokens"), dict) else outs
         left.append((idx, ts, _tok(toks.get("left"))))
         right.append((idx, ts, _tok(toks.get("right"))))
         st = outs.get("fsm_state")

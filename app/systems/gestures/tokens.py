@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -72,7 +73,7 @@ class TokenResult:
     features: HandFeatures | None = None
 
     def as_dict(self, scores: bool = False) -> dict:
-        out = {"token": self.token, "confidence": round(float(self.confidence), 4)}
+        out: dict[str, Any] = {"token": self.token, "confidence": round(float(self.confidence), 4)}
         if scores:
             out["scores"] = {k: round(v, 4) for k, v in self.scores.items()}
         return out
@@ -123,7 +124,7 @@ def _templates(f: HandFeatures) -> dict[str, list[tuple[float, float]]]:
     """token → [(probability, weight)]; a feature a token does not care about is left out."""
     i, m, r, k = (f.ext[n] for n in ("index", "middle", "ring", "pinky"))
     t, c = f.thumb, f.contact
-    fist = [(1 - i, 1), (1 - m, 1), (1 - r, 1), (1 - k, 1)]
+    fist: list[tuple[float, float]] = [(1 - i, 1), (1 - m, 1), (1 - r, 1), (1 - k, 1)]
     no_ring = [(1 - c, 0.5)]
     return {
         "0": fist + [(1 - t, 1)],

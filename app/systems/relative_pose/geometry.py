@@ -353,7 +353,7 @@ def bundle_adjust(T_cams: list[np.ndarray], points: np.ndarray, obs_cam: np.ndar
     cams, pts = unpack(res.x)
     r1 = residuals(res.x).reshape(-1, 2)
     Ts = [make_T(cv2.Rodrigues(c[:3])[0], c[3:]) for c in cams]
-    rms = lambda r: float(np.sqrt(np.mean((r ** 2).sum(1))))  # noqa: E731
+    rms = lambda r: float(np.sqrt(np.mean((r ** 2).sum(1))))  # noqa: E731 - a one-line local formatter
     return BAResult(Ts, pts, rms(r0), rms(r1), int(res.nfev))
 
 

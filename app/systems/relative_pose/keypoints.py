@@ -12,6 +12,14 @@ again, up to `max_people` times or until nothing is found. This is the documente
 shipped `pose_detection.tflite` multi-person decoder (anchors + letterbox, via ai-edge-litert),
 which this module does not implement; it costs one landmark pass per person (≈ 40–60 ms each at
 640 × 480 on 2 cores) and misses people that strongly overlap a masked one.
+
+Measured on real divers (model_complexity 1, min_detection_confidence 0.5, min_visibility 0.5;
+2026-12-23, loaded 2-core machine): `real-dev/divers/sequence` 3 of 51 frames with a detection
+(5.9 %), 15.3 key-points per detected diver; 150 SUIM training images with a diver (HD) blob
+≥ 0.5 % of the image: 39 images with a detection (26 %), 41 people for 201 HD blobs (20 %,
+detections not checked against the blobs), 15.2 key-points per detection; the data engine's
+synthetic divers: 1 of 29 visible divers (`bench_detector`, 16 renders). Hence the benchmark's
+noisy ground-truth key-points.
 """
 
 from __future__ import annotations
@@ -104,7 +112,7 @@ class PersonPose:
 
 def import_mediapipe():
     try:
-        import mediapipe as mp  # noqa: PLC0415
+        import mediapipe as mp  # lazy: optional, and slow to import
 
         _ = mp.solutions.pose
     except (ImportError, AttributeError) as exc:

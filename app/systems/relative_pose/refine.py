@@ -100,7 +100,7 @@ def refine_keypoints(img_l: np.ndarray, pts_l: np.ndarray, img_f: np.ndarray, pt
                      eta: float = ETA, max_iters: int = MAX_ITERS, radius: float = RADIUS, size: int = PATCH,
                      win: int = 8, max_step: float = 1.0, tol: float = 0.01, patience: int = 5,
                      min_delta: float = 2e-4, directions: np.ndarray | None = None, scan: float = 0.0,
-                     scan_step: float = 0.5) -> RefineResult:
+                     scan_step: float = 0.5, coarse_radius: float = 0.0, coarse_step: float = 2.0) -> RefineResult:
     """Refine follower points `pts_f (K, 2)` against fixed leader points `pts_l (K, 2)`.
 
     Args:
@@ -114,6 +114,10 @@ def refine_keypoints(img_l: np.ndarray, pts_l: np.ndarray, img_f: np.ndarray, pt
             (the leader's stereo pair: the epipolar line of the left point), the gradient being
             projected onto it; `scan` > 0 first evaluates the loss at offsets in
             `[-scan, scan]` (step `scan_step`) along the line and starts from the best one.
+        coarse_radius, coarse_step: coarse-to-fine (free 2D points): the loss is first evaluated on
+            a grid of offsets `[-r, r]²` (step `coarse_step`, all points at once per offset) and
+            gradient descent starts from each point's best grid position — for displacements beyond
+            the basin of the 8 × 8-window SSIM gradient (≈ 2–3 px).
     """
     p0 = np.asarray(pts_f, np.float64).reshape(-1, 2)
     if len(p0) == 0:
@@ -138,12 +142,25 @@ def refine_keypoints(img_l: np.ndarray, pts_l: np.ndarray, img_f: np.ndarray, pt
                 upd = lo < best_l
                 best_o[upd], best_l[upd] = o, lo[upd]
             p = p0 + best_o[:, None] * dirs
+    elif coarse_radius > 0:
+        offs = np.arange(-coarse_radius, coarse_radius + 1e-9, coarse_step)
+        best_o, best_l = np.zeros((len(p), 2)), np.full(len(p), np.inf)
+        for ox in offs:
+            for oy in offs:
+                o = np.array([ox, oy])
+                if np.abs(o).max() >= lim:
+                    continue
+                lo, _ = _loss_grad(ref, active, stack, c, p0 + o, size, win)
+                upd = lo < best_l
+                best_o[upd], best_l[upd] = o, lo[upd]
+        p = p0 + best_o
     loss, dp = _loss_grad(ref, active, stack, c, p, size, win)
-    loss0, _ = _loss_grad(ref, active, stack, c, p0, size, win) if dirs is not None and scan > 0 else (loss.copy(), None)
+    moved = (dirs is not None and scan > 0) or coarse_radius > 0
+    loss0, _ = _loss_grad(ref, active, stack, c, p0, size, win) if moved else (loss.copy(), None)
     best_p, best_loss = p.copy(), loss.copy()
     stale = np.zeros(len(p), int)
     it = 0
-    for it in range(1, max_iters + 1):
+    for it in range(1, max_iters + 1):  # noqa: B007 - `it` is returned: the iterations run
         if dirs is not None:
             da = dirs[active]
             dp = (dp * da).sum(1, keepdims=True) * da

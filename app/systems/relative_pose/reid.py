@@ -66,10 +66,12 @@ def part_boxes(kp: np.ndarray, image_size: tuple[int, int], margin: float = MARG
 
 
 def person_similarity(img_f: np.ndarray, kp_f: np.ndarray, img_l: np.ndarray, kp_l: np.ndarray,
-                      win: int = 8, boxes_f: dict | None = None, boxes_l: dict | None = None
-                      ) -> tuple[float | None, dict[str, float]]:
+                      win: int = 8, boxes_f: dict | None = None, boxes_l: dict | None = None,
+                      max_side: int | None = None) -> tuple[float | None, dict[str, float]]:
     """Mean SSIM over the mutually visible parts of one follower and one leader person.
 
+    `max_side`: when set, a follower patch longer than this is first shrunk to it (and the leader
+    patch resized to the same size) — a speed deviation from §3.3.2 (patches at full resolution).
     Returns `(score or None when no part is mutually visible, {part: ssim})`.
     """
     bf = boxes_f if boxes_f is not None else part_boxes(kp_f, (img_f.shape[1], img_f.shape[0]))
@@ -83,6 +85,10 @@ def person_similarity(img_f: np.ndarray, kp_f: np.ndarray, img_l: np.ndarray, kp
         pf = img_f[fy0:fy1, fx0:fx1]
         if pf.shape[0] < win or pf.shape[1] < win:
             continue
+        if max_side is not None and max(pf.shape[:2]) > max_side:
+            k = max_side / max(pf.shape[:2])
+            size = (max(win, int(round(pf.shape[1] * k))), max(win, int(round(pf.shape[0] * k))))
+            pf = cv2.resize(np.ascontiguousarray(pf), size, interpolation=cv2.INTER_AREA)
         pl = cv2.resize(np.ascontiguousarray(img_l[ly0:ly1, lx0:lx1]), (pf.shape[1], pf.shape[0]),
                         interpolation=cv2.INTER_LINEAR)
         scores[name] = ssim_rgb(pf, pl, win=win)
@@ -91,8 +97,8 @@ def person_similarity(img_f: np.ndarray, kp_f: np.ndarray, img_l: np.ndarray, kp
     return float(np.mean(list(scores.values()))), scores
 
 
-def similarity_matrix(img_f: np.ndarray, kps_f: np.ndarray, img_l: np.ndarray, kps_l: np.ndarray
-                      ) -> tuple[np.ndarray, list[list[dict[str, float]]]]:
+def similarity_matrix(img_f: np.ndarray, kps_f: np.ndarray, img_l: np.ndarray, kps_l: np.ndarray,
+                      max_side: int | None = None) -> tuple[np.ndarray, list[list[dict[str, float]]]]:
     """`(N_f, N_l)` person scores (NaN: no mutually visible part) and the per-part scores."""
     nf, nl = len(kps_f), len(kps_l)
     bf = [part_boxes(k, (img_f.shape[1], img_f.shape[0])) for k in kps_f]
@@ -101,7 +107,7 @@ def similarity_matrix(img_f: np.ndarray, kps_f: np.ndarray, img_l: np.ndarray, k
     parts: list[list[dict[str, float]]] = [[{} for _ in range(nl)] for _ in range(nf)]
     for i in range(nf):
         for j in range(nl):
-            s, p = person_similarity(img_f, kps_f[i], img_l, kps_l[j], boxes_f=bf[i], boxes_l=bl[j])
+            s, p = person_similarity(img_f, kps_f[i], img_l, kps_l[j], boxes_f=bf[i], boxes_l=bl[j], max_side=max_side)
             parts[i][j] = p
             if s is not None:
                 sim[i, j] = s
@@ -122,7 +128,7 @@ class Match:
     parts_all: list[dict[str, float]] = field(default_factory=list, repr=False)  # per leader person
 
     def as_dict(self) -> dict:
-        r = lambda v: None if v is None else round(float(v), 4)  # noqa: E731
+        r = lambda v: None if v is None else round(float(v), 4)  # noqa: E731 - a one-line local formatter
         return {"follower": self.follower, "leader": self.leader, "score": r(self.score),
                 "ssim_leader": self.ssim_leader, "verified": self.verified,
                 "parts": {k: r(v) for k, v in self.parts.items()}, "candidates": [r(c) for c in self.candidates]}
@@ -156,14 +162,14 @@ def assign(sim: np.ndarray, delta_min: float = DELTA_MIN, exclusive: bool = True
 
 
 def match_persons(img_f: np.ndarray, kps_f: np.ndarray, img_l: np.ndarray, kps_l: np.ndarray,
-                  delta_min: float = DELTA_MIN, exclusive: bool = True) -> list[Match]:
+                  delta_min: float = DELTA_MIN, exclusive: bool = True, max_side: int | None = None) -> list[Match]:
     """Associate every person of `KP(I_follower)` with a person of `KP(I_leader)`.
 
     Args:
         img_f, img_l: `(H, W, 3) uint8 RGB` images.
         kps_f, kps_l: `(N, 18, 2)` key-points of each image.
     """
-    sim, parts = similarity_matrix(img_f, kps_f, img_l, kps_l)
+    sim, parts = similarity_matrix(img_f, kps_f, img_l, kps_l, max_side)
     out = []
     for i, (j, score) in enumerate(assign(sim, delta_min, exclusive)):
         cand = [None if not np.isfinite(v) else float(v) for v in sim[i]]

@@ -72,7 +72,7 @@ class SyncBuffer:
             if abs(a.t - b.t) <= w:
                 # a's best follower: the closest in F; only decide when nothing later can be closer
                 cand_f = min((f for f in F if abs(f.t - a.t) <= w), key=lambda f: abs(f.t - a.t))
-                cand_l = min((l for l in L if abs(l.t - cand_f.t) <= w), key=lambda l: abs(l.t - cand_f.t))
+                cand_l = min((ld for ld in L if abs(ld.t - cand_f.t) <= w), key=lambda ld: abs(ld.t - cand_f.t))
                 settled = final or (self._latest["follower"] > a.t + w and self._latest["leader"] > cand_f.t + w)
                 if not settled:
                     break

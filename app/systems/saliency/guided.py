@@ -14,6 +14,7 @@ spectral residual for saliency; FUnIE-GAN → gw-clahe for enhancement; E-Light 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import cv2
@@ -58,7 +59,7 @@ def feather(h: int, w: int, margin: int) -> np.ndarray:
     return np.outer(wy, wx).astype(np.float32)
 
 
-def expand(box: tuple[int, int, int, int], pad: float, W: int, H: int) -> tuple[int, int, int, int]:
+def expand(box: Sequence[int], pad: float, W: int, H: int) -> tuple[int, int, int, int]:
     x, y, w, h = box
     dx, dy = int(w * pad), int(h * pad)
     x0, y0 = max(0, x - dx), max(0, y - dy)
@@ -68,6 +69,7 @@ def expand(box: tuple[int, int, int, int], pad: float, W: int, H: int) -> tuple[
 
 class _Base:
     outputs: dict[str, OutputSpec] = {}
+    defaults: dict[str, Any]  # each stage's parameters and their defaults
 
     def __init__(self, spec: StageSpec, registry) -> None:
         self.spec, self.registry = spec, registry
@@ -99,7 +101,8 @@ class RoiEnhance(_Base):
     defaults = {"saliency": "auto", "enhancer": "auto", "max_rois": 3, "threshold": 0.5, "pad": 0.15,
                 "patch": 256, "saliency_size": 256}
     outputs = {
-        "enhanced": OutputSpec(name="enhanced", kind="image", value_range=(0, 255), description="RoIs enhanced over a gray-world frame"),
+        "enhanced": OutputSpec(name="enhanced", kind="image", value_range=(0, 255),
+                               description="RoIs enhanced over a gray-world frame"),
         "saliency": OutputSpec(name="saliency", kind="score_map", value_range=(0, 1)),
         "rois": OutputSpec(name="rois", kind="boxes", description="[{'label','score','box'}] enhanced RoIs"),
         "enhanced_share": OutputSpec(name="enhanced_share", kind="scalar", description="fraction of pixels sent to the enhancer"),
@@ -157,7 +160,7 @@ def card_threshold(registry, model_id: str) -> float | None:
     """The operating threshold measured for a quality model (its card's `operating_threshold`)."""
     try:
         ot = registry.card(model_id).operating_threshold
-        t = ot.youden_j_real_dev_euvp if ot is not None else None
+        t = ot.youden_j if ot is not None else None
     except (KeyError, AttributeError):  # unknown id / a registry double without cards
         return None
     return None if t is None else float(t)
@@ -168,7 +171,7 @@ class OnDemandEnhance(_Base):
     scale when E-Light is not installed — set the thresholds accordingly).
 
     `low`/`high` < 0 (the default) means: the quality model card's measured operating threshold
-    t (``operating_threshold.youden_j_real_dev_euvp``) ± 0.05, else the dissertation's 0.45 / 0.55
+    t (``operating_threshold.youden_j``) ± 0.05, else the dissertation's 0.45 / 0.55
     (Ch. 8 reports E-Light thresholds of 0.40–0.55)."""
 
     defaults = {"quality": "auto", "enhancer": "auto", "low": -1.0, "high": -1.0, "uiqm_low": 2.0, "uiqm_high": 2.4}
@@ -197,7 +200,8 @@ class OnDemandEnhance(_Base):
         p = self.params
         q_id = _pick(self.registry, p["quality"], QUALITY_ORDER, "quality")
         q_out = self._run(q_id, frame.image)
-        q = float(q_out.get("quality", q_out.get("uiqm")))
+        raw_q: Any = q_out.get("quality", q_out.get("uiqm"))
+        q = float(raw_q)
         low, high = self._thresholds(q_id) if q_id != "uiqm" else (p["uiqm_low"], p["uiqm_high"])
         if q < low:
             self.on = True
