@@ -226,16 +226,16 @@ def train_elight(
 
 def ruie_heldout(stem: str) -> bool:
     """RUIE hold-out rule: ``int(md5(stem), 16) % 5 == 0`` → held out (≈ 20 %, never trained on)."""
-    import hashlib
+    from .suim_real import held_out
 
-    return int(hashlib.md5(stem.encode()).hexdigest(), 16) % 5 == 0
+    return held_out(stem, 5)
 
 
 def euvp_heldout(stem: str) -> bool:
-    """The lead's EUVP split: ``int(md5(stem), 16) % 10 == 0`` → validation (same rule as training.evaluate)."""
-    import hashlib
+    """The EUVP split of :mod:`training.euvp_real`: ``md5(stem) % 10 == 0`` → validation."""
+    from .euvp_real import is_validation
 
-    return int(hashlib.md5(stem.encode()).hexdigest(), 16) % 10 == 0
+    return is_validation(stem)
 
 
 def rank_files(root: Path = TRAIN_DATA, heldout: bool = False) -> dict:

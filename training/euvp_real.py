@@ -14,12 +14,12 @@ frame passes through unchanged.
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 
 import numpy as np
 
 from .suim_real import TRAIN_ROOT
+from .suim_real import is_validation as is_validation  # the same by-name rule (md5(stem) % 10 == 0) for every split
 
 EUVP_DIR = TRAIN_ROOT / "euvp_dark"
 
@@ -30,11 +30,6 @@ IDENTITY_WEIGHT = 0.05
 # shallow-range degradation, 10 % identity — the EUVP-dark pairs alone (``euvp-real``) lifted the
 # held-out split by 2.3 dB but lost 1.2 dB on the real-dev EUVP test pairs (other EUVP subsets)
 BROAD_WEIGHTS = (1.0, 0.8, 0.2)
-
-
-def is_validation(stem: str) -> bool:
-    """The fixed validation rule: ≈ 10 % of the pairs, by name."""
-    return int(hashlib.md5(stem.encode()).hexdigest(), 16) % 10 == 0
 
 
 def euvp_pairs(split: str, root: Path | None = None) -> list[tuple[Path, Path]]:

@@ -134,10 +134,10 @@ DEFAULT_COMPARE_SETS = ("euvp", "ufo120")
 
 
 def euvp_val_split(stem: str) -> bool:
-    """The lead's EUVP split rule: ``int(md5(stem), 16) % 10 == 0`` → validation (≈ 10 %)."""
-    import hashlib
+    """The EUVP validation rule of :mod:`training.euvp_real` (``md5(stem) % 10 == 0``, ≈ 10 %)."""
+    from .euvp_real import is_validation
 
-    return int(hashlib.md5(stem.encode()).hexdigest(), 16) % 10 == 0
+    return is_validation(stem)
 
 
 def compare_pairs(name: str, input_dir: Path, ref_dir: Path) -> list[tuple[Path, Path]]:

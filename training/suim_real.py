@@ -25,9 +25,14 @@ TRAIN_ROOT = Path(os.environ.get("SEASCOPE_TRAIN_DATA", Path(__file__).resolve()
 SUIM_DIR = TRAIN_ROOT / "suim"
 
 
+def held_out(stem: str, every: int = 10) -> bool:
+    """The by-name hold-out rule of every real-data split here: ``md5(stem) % every == 0`` (≈ 1/every)."""
+    return int(hashlib.md5(stem.encode()).hexdigest(), 16) % every == 0
+
+
 def is_validation(stem: str) -> bool:
     """The fixed validation rule: ≈ 10 % of the SUIM training files, by name."""
-    return int(hashlib.md5(stem.encode()).hexdigest(), 16) % 10 == 0
+    return held_out(stem, 10)
 
 
 def suim_pairs(split: str, root: Path | None = None) -> list[tuple[Path, Path]]:
