@@ -11,8 +11,13 @@ import typer
 
 from app import __version__
 
-cli = typer.Typer(name="seascope", help="SeaScope — underwater vision workstation (after Islam, 2021).",
-                  no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
+cli = typer.Typer(
+    name="seascope",
+    help="SeaScope — underwater vision workstation (after Islam, 2021).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
 eval_cli = typer.Typer(help="Metrics over folders (table + JSON).", no_args_is_help=True)
 cli.add_typer(eval_cli, name="eval")
 
@@ -139,8 +144,9 @@ def serve(
     ui_port: int = typer.Option(None, help="viser dashboard port (default 8080)"),
     data_dir: Path = typer.Option(None, help="uploads, results and the SQLite database"),
     no_dashboard: bool = typer.Option(False, "--no-dashboard", help="REST API only"),
-    allow_unauthenticated: bool = typer.Option(False, "--allow-unauthenticated",
-                                               help="bind beyond loopback without SEASCOPE_API_TOKEN (trusted networks only)"),
+    allow_unauthenticated: bool = typer.Option(
+        False, "--allow-unauthenticated", help="bind beyond loopback without SEASCOPE_API_TOKEN (trusted networks only)"
+    ),
 ) -> None:
     """Start the REST API (OpenAPI at /docs) and the viser dashboard in one process."""
     import logging
@@ -150,8 +156,11 @@ def serve(
     from app.core.config import Settings
     from app.main import create_app
 
-    overrides: dict[str, Any] = {k: v for k, v in {"host": host, "api_port": api_port, "ui_port": ui_port,
-                                   "data_dir": data_dir}.items() if v is not None}
+    overrides: dict[str, Any] = {
+        k: v
+        for k, v in {"host": host, "api_port": api_port, "ui_port": ui_port, "data_dir": data_dir}.items()
+        if v is not None
+    }
     if no_dashboard:
         overrides["dashboard"] = False
     settings = Settings(**overrides)
@@ -161,21 +170,27 @@ def serve(
     if refusal:
         fail(refusal)
     if not is_loopback(settings.host) and not settings.api_token:
-        typer.secho(f"warning: serving on {settings.host} without a token (--allow-unauthenticated)", err=True, fg="yellow")
+        typer.secho(
+            f"warning: serving on {settings.host} without a token (--allow-unauthenticated)", err=True, fg="yellow"
+        )
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     from app.views.access import public_host
 
     shown = public_host(None, settings.host)  # a URL one can open: never http://0.0.0.0
-    typer.echo(f"SeaScope {__version__}: API http://{shown}:{settings.api_port}/docs · "
-               f"dashboard http://{shown}:{settings.ui_port} · data {settings.data_dir.resolve()}")
+    typer.echo(
+        f"SeaScope {__version__}: API http://{shown}:{settings.api_port}/docs · "
+        f"dashboard http://{shown}:{settings.ui_port} · data {settings.data_dir.resolve()}"
+    )
     app = create_app(settings)
     app.state.prepare_models = True  # start the default live models' backend selection in the background
     uvicorn.run(app, host=settings.host, port=settings.api_port, log_level="info")
 
 
 @cli.command()
-def models(json_out: bool = typer.Option(False, "--json", help="print the cards as a JSON list"),
-           task: Optional[str] = typer.Option(None, help="only models of this task")) -> None:
+def models(
+    json_out: bool = typer.Option(False, "--json", help="print the cards as a JSON list"),
+    task: Optional[str] = typer.Option(None, help="only models of this task"),
+) -> None:
     """List registered models (learned and classical) with their cards."""
     reg = _registry()
     cards = reg.cards(task)
@@ -195,13 +210,17 @@ def models(json_out: bool = typer.Option(False, "--json", help="print the cards 
 
 
 @cli.command("pipelines")
-def pipelines_cmd(json_out: bool = typer.Option(False, "--json", help="print the named pipelines as a JSON list")) -> None:
+def pipelines_cmd(
+    json_out: bool = typer.Option(False, "--json", help="print the named pipelines as a JSON list"),
+) -> None:
     """List the named pipelines (id, name, stages); every model id is also a one-stage pipeline."""
     from app.pipeline.registry import Pipelines
 
     specs = Pipelines(_registry()).specs()
-    rows: list[dict[str, Any]] = [{"id": p.id, "name": p.name, "description": p.description,
-                                   "stages": [s.model_dump() for s in p.stages]} for p in specs]
+    rows: list[dict[str, Any]] = [
+        {"id": p.id, "name": p.name, "description": p.description, "stages": [s.model_dump() for s in p.stages]}
+        for p in specs
+    ]
     if json_out:
         typer.echo(json.dumps(rows, indent=2))
         return
@@ -241,8 +260,17 @@ def run(
     try:
         pipelines = Pipelines(_registry())
         pipelines.build(model, parse_kv(param, params))
-        summary = run_on_path(pipelines, model, input, out_dir, parse_kv(param, params), frames=frames,
-                              step=step, max_frames=max_frames, overlay=overlay)
+        summary = run_on_path(
+            pipelines,
+            model,
+            input,
+            out_dir,
+            parse_kv(param, params),
+            frames=frames,
+            step=step,
+            max_frames=max_frames,
+            overlay=overlay,
+        )
     except (UnknownPipeline, ParamError) as exc:
         fail(str(exc))
     except MediaError as exc:
@@ -251,10 +279,12 @@ def run(
 
 
 @cli.command("sample-media")
-def sample_media(out: Path = typer.Option(Path("sample_media"), help="output folder"),
-                 seconds: float = typer.Option(12.0, min=1.0), seed: int = typer.Option(0),
-                 quick: bool = typer.Option(False, "--quick", help="only the quick procedural stand-in clip and stills")
-                 ) -> None:
+def sample_media(
+    out: Path = typer.Option(Path("sample_media"), help="output folder"),
+    seconds: float = typer.Option(12.0, min=1.0),
+    seed: int = typer.Option(0),
+    quick: bool = typer.Option(False, "--quick", help="only the quick procedural stand-in clip and stills"),
+) -> None:
     """Generate the project's own sample footage (deterministic for a seed): the ROV pilot's clip
     `rov_sample.mp4` from the data engine (its water model, textures and marine snow), stills, and
     the physics-based reef dive, stereo clip and multi-view set. `--quick` (or a missing data-engine
@@ -324,8 +354,10 @@ def eval_enhance(
         if tmp is not None:
             tmp.cleanup()
     res["model"] = model
-    _print_table(f"{model or pred} vs {ref} (n={res['n']})",
-                 [(k, f"{res[k]['mean']:.4f} ± {res[k]['std']:.4f}") for k in ("psnr", "ssim", "uiqm")])
+    _print_table(
+        f"{model or pred} vs {ref} (n={res['n']})",
+        [(k, f"{res[k]['mean']:.4f} ± {res[k]['std']:.4f}") for k in ("psnr", "ssim", "uiqm")],
+    )
     if json_path:
         json_path.write_text(json.dumps(res, indent=2, default=float))
     typer.echo(json.dumps({k: res[k] for k in ("model", "n", "psnr", "ssim", "uiqm", "missing")}, default=float))
@@ -334,11 +366,16 @@ def eval_enhance(
 @eval_cli.command("saliency")
 def eval_saliency(
     pred: Optional[Path] = typer.Option(None, help="folder of predicted saliency maps (with --gt)"),
-    gt: Optional[Path] = typer.Option(None, help="folder of ground-truth masks (default with --model: "
-                                                 "real-dev ufo120/mask)"),
-    model: list[str] = typer.Option([], "--model", help="run this registered model's `saliency` output on --images "
-                                                        "(repeatable; `default` = svam-net, svam-net-light, "
-                                                        "spectral-residual, deep-sesr-2x)"),
+    gt: Optional[Path] = typer.Option(
+        None, help="folder of ground-truth masks (default with --model: real-dev ufo120/mask)"
+    ),
+    model: list[str] = typer.Option(
+        [],
+        "--model",
+        help="run this registered model's `saliency` output on --images "
+        "(repeatable; `default` = svam-net, svam-net-light, "
+        "spectral-residual, deep-sesr-2x)",
+    ),
     images: Optional[Path] = typer.Option(None, help="folder of images for --model (default: real-dev ufo120/lrd)"),
     threshold: int = typer.Option(128, help="--model: masks are binarised at >= threshold"),
     json_path: Optional[Path] = typer.Option(None, "--json", help="--model: write the full report (PR curves) here"),
@@ -361,14 +398,20 @@ def eval_saliency(
             fail(str(exc))
         rows = [(m.model, m.status, m.fbeta_max, m.s_measure, m.mae) for m in rep.models]
         for name, status, f, s, e in rows:
-            typer.echo(f"{name:22s} " + (f"Fβmax {f:.4f}  S-measure {s:.4f}  MAE {e:.4f}" if status == "ok" else status),
-                       err=True)
+            typer.echo(
+                f"{name:22s} " + (f"Fβmax {f:.4f}  S-measure {s:.4f}  MAE {e:.4f}" if status == "ok" else status),
+                err=True,
+            )
         if json_path:
             json_path.write_text(rep.model_dump_json(indent=2))
         if plot:
             report_plot(rep, plot)
-        typer.echo(json.dumps({"n": len(rep.names), "models": [m.model_dump(exclude={"precision", "recall"})
-                                                               for m in rep.models]}, indent=2))
+        typer.echo(
+            json.dumps(
+                {"n": len(rep.names), "models": [m.model_dump(exclude={"precision", "recall"}) for m in rep.models]},
+                indent=2,
+            )
+        )
         return
     if pred is None or gt is None:
         fail("give --pred DIR --gt DIR, or --model ID [--images DIR --gt DIR]")
@@ -383,12 +426,14 @@ def eval_saliency(
 
 @eval_cli.command("suim")
 def eval_suim(
-    model: list[str] = typer.Option([], "--model", help="segmentation model id (repeatable; default: every "
-                                                        "registered segmentation model)"),
+    model: list[str] = typer.Option(
+        [], "--model", help="segmentation model id (repeatable; default: every registered segmentation model)"
+    ),
     classes: int = typer.Option(8, help="5 (the dissertation's HD/WR/RO/RI/FV configuration) or 8"),
     images: Optional[Path] = typer.Option(None, help="folder of images (default: real-dev suim/images)"),
-    masks: Optional[Path] = typer.Option(None, "--gt", "--masks", help="folder of SUIM RGB masks, paired by stem "
-                                                                     "(default: real-dev suim/masks)"),
+    masks: Optional[Path] = typer.Option(
+        None, "--gt", "--masks", help="folder of SUIM RGB masks, paired by stem (default: real-dev suim/masks)"
+    ),
     json_path: Optional[Path] = typer.Option(None, "--json", help="also write the full result here"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="confusion matrices (row-normalised) as a PNG"),
 ) -> None:
@@ -421,8 +466,11 @@ def eval_suim(
 def eval_detect(
     model: list[str] = typer.Option([], "--model", help="detector id (repeatable; default: the `divers` pipeline's)"),
     images: Path = typer.Option(..., help="folder of images"),
-    gt: Path = typer.Option(..., help="folder of ground truth per image stem: <stem>.json ({'boxes': [...]}, the "
-                                      "REST box format) or a SUIM RGB mask (<stem>.png/.bmp; HD → diver, RO → robot)"),
+    gt: Path = typer.Option(
+        ...,
+        help="folder of ground truth per image stem: <stem>.json ({'boxes': [...]}, the "
+        "REST box format) or a SUIM RGB mask (<stem>.png/.bmp; HD → diver, RO → robot)",
+    ),
     iou: float = typer.Option(0.3, help="IoU a detection needs to match a ground-truth box"),
     score: float = typer.Option(0.5, help="operating point: detections at score >= this count"),
     json_path: Optional[Path] = typer.Option(None, "--json", help="also write the full result (PR curves) here"),
@@ -450,10 +498,13 @@ def eval_detect(
         fail(str(exc))
     for r in res:
         for s_ in r.labels:
-            typer.echo(f"{r.model:16s} {s_.label:6s} gt {s_.n_gt:4d}  det {s_.n_det:4d}  "
-                       f"recall {s_.recall if s_.recall is not None else float('nan'):.3f}  "
-                       f"precision {s_.precision if s_.precision is not None else float('nan'):.3f}  "
-                       f"AP {s_.ap if s_.ap is not None else float('nan'):.3f}", err=True)
+            typer.echo(
+                f"{r.model:16s} {s_.label:6s} gt {s_.n_gt:4d}  det {s_.n_det:4d}  "
+                f"recall {s_.recall if s_.recall is not None else float('nan'):.3f}  "
+                f"precision {s_.precision if s_.precision is not None else float('nan'):.3f}  "
+                f"AP {s_.ap if s_.ap is not None else float('nan'):.3f}",
+                err=True,
+            )
     payload = [r.model_dump(exclude={"labels": {"__all__": {"pr_recall", "pr_precision"}}}) for r in res]
     if json_path:
         json_path.write_text(json.dumps([r.model_dump() for r in res], indent=2))
@@ -464,10 +515,12 @@ def eval_detect(
 
 @eval_cli.command("quality")
 def eval_quality(
-    distorted: Optional[Path] = typer.Option(None, help="folder of distorted images, label 0 (default: real-dev "
-                                                        "euvp/distorted)"),
-    good: Optional[Path] = typer.Option(None, help="folder of good-quality images, label 1 (default: real-dev "
-                                                   "euvp/reference)"),
+    distorted: Optional[Path] = typer.Option(
+        None, help="folder of distorted images, label 0 (default: real-dev euvp/distorted)"
+    ),
+    good: Optional[Path] = typer.Option(
+        None, help="folder of good-quality images, label 1 (default: real-dev euvp/reference)"
+    ),
     model: str = typer.Option("e-light", help="learned quality model scored next to UIQM and UICM"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of the score distributions side by side"),
     json_path: Optional[Path] = typer.Option(None, "--json", help="also write the full result here"),
@@ -482,14 +535,24 @@ def eval_quality(
     except (FileNotFoundError, ValueError) as exc:
         fail(str(exc))
     for r in rep.scores:
-        typer.echo(f"{r.name:10s} " + (f"AUC {r.auc:.3f}  threshold {r.threshold:.4f}  J {r.youden_j:.3f}"
-                                       if r.status == "ok" else r.status), err=True)
+        typer.echo(
+            f"{r.name:10s} "
+            + (f"AUC {r.auc:.3f}  threshold {r.threshold:.4f}  J {r.youden_j:.3f}" if r.status == "ok" else r.status),
+            err=True,
+        )
     if plot:
         distribution_plot(rep, plot)
     if json_path:
         json_path.write_text(rep.model_dump_json(indent=2))
-    typer.echo(json.dumps({"n_distorted": rep.n_distorted, "n_good": rep.n_good,
-                           "scores": [r.model_dump(exclude={"distorted", "good"}) for r in rep.scores]}))
+    typer.echo(
+        json.dumps(
+            {
+                "n_distorted": rep.n_distorted,
+                "n_good": rep.n_good,
+                "scores": [r.model_dump(exclude={"distorted", "good"}) for r in rep.scores],
+            }
+        )
+    )
 
 
 def main() -> None:

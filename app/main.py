@@ -60,8 +60,9 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
 
     hardening.install(app, settings)  # write policy, body limit, pixel limit (CORS below stays outermost)
     if settings.cors_origins:
-        app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=["*"],
-                           allow_headers=["*"])
+        app.add_middleware(
+            CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=["*"], allow_headers=["*"]
+        )
     problems.install(app)
     app.include_router(api_router)
     from app.api import docs

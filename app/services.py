@@ -38,15 +38,20 @@ class Services:
         db = Database(settings.db_url)
         from app.inference.selection import Selector
 
-        registry = Registry(settings.intra_op_threads, settings.user_models_dir,
-                            selector=Selector.from_settings(settings))
+        registry = Registry(
+            settings.intra_op_threads, settings.user_models_dir, selector=Selector.from_settings(settings)
+        )
         pipelines = Pipelines(registry)
         media = MediaStore(db, settings.data_dir, settings.max_upload_bytes)
         jobs = JobService(db, pipelines, settings.data_dir, workers=settings.job_workers)
         jobs.settings = settings  # archive jobs (`"executor": "ray"`) read the Ray address and models folder
-        streams = StreamManager(db, pipelines, stall_s=settings.stream_stall_s,
-                                roots=[settings.data_dir, *settings.media_roots],
-                                max_failures=settings.stream_max_failures)
+        streams = StreamManager(
+            db,
+            pipelines,
+            stall_s=settings.stream_stall_s,
+            roots=[settings.data_dir, *settings.media_roots],
+            max_failures=settings.stream_max_failures,
+        )
         svc = cls(settings, db, registry, pipelines, media, jobs, streams, {})
         from app.annotation.service import AnnotationService
 

@@ -34,11 +34,31 @@ def measure(n: int = 40, size=(320, 240), mode: str = "suim", workers: int = 1, 
         with ProcessPoolExecutor(workers) as ex:
             list(ex.map(_run, [(mode, size[0], size[1], seed, s, c) for s, c in zip(starts, per)]))
     dt = time.perf_counter() - t
-    return {"mode": mode, "size": list(size), "samples": n, "workers": workers, "seconds": round(dt, 3),
-            "samples_per_s": round(n / dt, 2), "cpus": os.cpu_count(),
-            "load_avg_1m": round(os.getloadavg()[0], 2),
-            "layers": ["clean", "degraded", "depth", "range", "classes", "saliency", "instances", "boxes",
-                       "keypoints_2d", "keypoints_3d", "visibility", "camera", "water"]}
+    return {
+        "mode": mode,
+        "size": list(size),
+        "samples": n,
+        "workers": workers,
+        "seconds": round(dt, 3),
+        "samples_per_s": round(n / dt, 2),
+        "cpus": os.cpu_count(),
+        "load_avg_1m": round(os.getloadavg()[0], 2),
+        "layers": [
+            "clean",
+            "degraded",
+            "depth",
+            "range",
+            "classes",
+            "saliency",
+            "instances",
+            "boxes",
+            "keypoints_2d",
+            "keypoints_3d",
+            "visibility",
+            "camera",
+            "water",
+        ],
+    }
 
 
 def register(bench_cli: typer.Typer) -> None:

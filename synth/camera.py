@@ -124,13 +124,23 @@ class Camera:
         return _ray_dirs(self.width, self.height, tuple(np.round(self.K.ravel(), 9)))
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "width": self.width, "height": self.height, "K": self.K.tolist(),
-                "T_world_cam": self.T_world_cam.tolist()}
+        return {
+            "name": self.name,
+            "width": self.width,
+            "height": self.height,
+            "K": self.K.tolist(),
+            "T_world_cam": self.T_world_cam.tolist(),
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> Camera:
-        return cls(int(d["width"]), int(d["height"]), np.asarray(d["K"], float), np.asarray(d["T_world_cam"], float),
-                   d.get("name", "cam"))
+        return cls(
+            int(d["width"]),
+            int(d["height"]),
+            np.asarray(d["K"], float),
+            np.asarray(d["T_world_cam"], float),
+            d.get("name", "cam"),
+        )
 
 
 def stereo_pair(left: Camera, baseline: float) -> Camera:

@@ -1,15 +1,15 @@
 """`seascope synth ...`: generate datasets, clips and realism reports from the data engine.
 
-    seascope synth enhance   --n 100 --out data/euvp_synth --seed 0 [--water jerlov:II] [--size 320x240]
-    seascope synth sesr      ... UFO-120 layout (lrd/hr/mask, --factor 2|3|4, --order U|F|O)
-    seascope synth sr        ... USR-248 layout (hr, lr_2x/lr_4x/lr_8x; --factors 2,4,8)
-    seascope synth saliency  ... images/ + masks/
-    seascope synth suim      ... SUIM images/ + masks/ (BMP, official RGB codes)
-    seascope synth divers    ... every ground-truth layer per sample ('full' layout)
-    seascope synth stereo    ... stereo pairs (known baseline)
-    seascope synth multiview ... leader stereo + followers at known 6-DOF poses
-    seascope synth video     --n 1 --seconds 10 ... mp4 + per-frame ground truth JSON
-    seascope synth realism   --real ../shared/data/real-dev   (statistics table, EMD per statistic)
+seascope synth enhance   --n 100 --out data/euvp_synth --seed 0 [--water jerlov:II] [--size 320x240]
+seascope synth sesr      ... UFO-120 layout (lrd/hr/mask, --factor 2|3|4, --order U|F|O)
+seascope synth sr        ... USR-248 layout (hr, lr_2x/lr_4x/lr_8x; --factors 2,4,8)
+seascope synth saliency  ... images/ + masks/
+seascope synth suim      ... SUIM images/ + masks/ (BMP, official RGB codes)
+seascope synth divers    ... every ground-truth layer per sample ('full' layout)
+seascope synth stereo    ... stereo pairs (known baseline)
+seascope synth multiview ... leader stereo + followers at known 6-DOF poses
+seascope synth video     --n 1 --seconds 10 ... mp4 + per-frame ground truth JSON
+seascope synth realism   --real ../shared/data/real-dev   (statistics table, EMD per statistic)
 """
 
 from __future__ import annotations
@@ -20,11 +20,20 @@ from typing import Optional
 
 import typer
 
-synth_cli = typer.Typer(help="Synthetic underwater data engine (physics-based scenes, exact ground truth).",
-                        no_args_is_help=True)
+synth_cli = typer.Typer(
+    help="Synthetic underwater data engine (physics-based scenes, exact ground truth).", no_args_is_help=True
+)
 
-LAYOUT_OF = {"enhance": "euvp", "sesr": "ufo120", "sr": "usr248", "saliency": "saliency", "suim": "suim",
-             "divers": "full", "stereo": "full", "multiview": "full"}
+LAYOUT_OF = {
+    "enhance": "euvp",
+    "sesr": "ufo120",
+    "sr": "usr248",
+    "saliency": "saliency",
+    "suim": "suim",
+    "divers": "full",
+    "stereo": "full",
+    "multiview": "full",
+}
 
 
 def _size(s: str) -> tuple[int, int]:
@@ -52,27 +61,53 @@ def _progress():
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     # progress on stderr: stdout carries the command's result alone
-    return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                    console=Console(stderr=True))
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        console=Console(stderr=True),
+    )
 
 
-def _generate(mode: str, n: int, out: Path, seed: int, water: list[str], size: str, preset: str,
-              factor: int = 2, factors: str = "2,4,8", order: str = "U") -> None:
+def _generate(
+    mode: str,
+    n: int,
+    out: Path,
+    seed: int,
+    water: list[str],
+    size: str,
+    preset: str,
+    factor: int = 2,
+    factors: str = "2,4,8",
+    order: str = "U",
+) -> None:
     from synth.samples import SampleGenerator
     from synth.writers import DatasetWriter
 
     wh = _size(size)
     overrides = _water(water)
     gen = SampleGenerator(mode, wh, seed, overrides, preset)
-    meta = {"mode": mode, "n": n, "seed": seed, "size": list(wh), "water_overrides": overrides, "preset": preset,
-            "factor": factor, "factors": factors, "order": order}
+    meta = {
+        "mode": mode,
+        "n": n,
+        "seed": seed,
+        "size": list(wh),
+        "water_overrides": overrides,
+        "preset": preset,
+        "factor": factor,
+        "factors": factors,
+        "order": order,
+    }
     fl = tuple(int(f) for f in factors.split(",") if f.strip())
     with _progress() as prog, DatasetWriter(out, LAYOUT_OF[mode], meta, factor, fl, order) as w:
         task = prog.add_task(f"synth {mode}", total=n)
         for i in range(n):
             w.add(gen.sample(i))
             prog.advance(task)
-    typer.echo(json.dumps({"out": str(out), "layout": LAYOUT_OF[mode], "samples": n, "manifest": str(out / "manifest.json")}))
+    typer.echo(
+        json.dumps({"out": str(out), "layout": LAYOUT_OF[mode], "samples": n, "manifest": str(out / "manifest.json")})
+    )
 
 
 def _mode_command(mode: str, doc: str):
@@ -93,14 +128,16 @@ def _mode_command(mode: str, doc: str):
     synth_cli.command(mode)(cmd)
 
 
-for _m, _d in [("enhance", "EUVP-like paired folders (trainA degraded / trainB clean)."),
-               ("sesr", "UFO-120 layout: lrd / hr / mask."),
-               ("sr", "USR-248 layout: hr / lr_Nx."),
-               ("saliency", "Images with saliency masks (HD, RO, FV, WR salient)."),
-               ("suim", "SUIM layout: images / masks (BMP, official RGB codes)."),
-               ("divers", "Diver scenes with every ground-truth layer (boxes, OpenPose-18 key-points)."),
-               ("stereo", "Stereo pairs with a known baseline."),
-               ("multiview", "Leader stereo + followers at known relative 6-DOF poses.")]:
+for _m, _d in [
+    ("enhance", "EUVP-like paired folders (trainA degraded / trainB clean)."),
+    ("sesr", "UFO-120 layout: lrd / hr / mask."),
+    ("sr", "USR-248 layout: hr / lr_Nx."),
+    ("saliency", "Images with saliency masks (HD, RO, FV, WR salient)."),
+    ("suim", "SUIM layout: images / masks (BMP, official RGB codes)."),
+    ("divers", "Diver scenes with every ground-truth layer (boxes, OpenPose-18 key-points)."),
+    ("stereo", "Stereo pairs with a known baseline."),
+    ("multiview", "Leader stereo + followers at known relative 6-DOF poses."),
+]:
     _mode_command(_m, _d)
 
 
@@ -124,8 +161,9 @@ def video(
     res = []
     with _progress() as prog:
         for k in range(n):
-            cfg = SequenceConfig(seconds, fps, _size(size), seed + k, _water(water), preset, kick_hz,
-                                 stereo_baseline=baseline)
+            cfg = SequenceConfig(
+                seconds, fps, _size(size), seed + k, _water(water), preset, kick_hz, stereo_baseline=baseline
+            )
             task = prog.add_task(f"clip {k}", total=cfg.n_frames)
             path = out / (f"clip_{k:03d}" + ("/left.mp4" if baseline else ".mp4"))
             res.append(render_clip(path, cfg, progress=lambda task=task: prog.advance(task)))

@@ -46,9 +46,19 @@ class SyntheticDataset:
         water: fixed water overrides (e.g. ``{"jerlov": "II"}``); preset: randomisation preset.
     """
 
-    def __init__(self, task: str = "enhance", n: int | None = 1000, size: tuple[int, int] = (320, 240), seed: int = 0,
-                 factor: int = 2, order: str = "U", water: dict | None = None, preset: str = "default",
-                 start: int = 0, step: int = 1) -> None:
+    def __init__(
+        self,
+        task: str = "enhance",
+        n: int | None = 1000,
+        size: tuple[int, int] = (320, 240),
+        seed: int = 0,
+        factor: int = 2,
+        order: str = "U",
+        water: dict | None = None,
+        preset: str = "default",
+        start: int = 0,
+        step: int = 1,
+    ) -> None:
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; choose from {', '.join(TASKS)}")
         mode = {"sample": "enhance"}.get(task, task)

@@ -20,8 +20,9 @@ def lr_size(width: int, height: int, factor: int) -> tuple[int, int]:
     return width // factor, height // factor
 
 
-def make_lr(img: np.ndarray, factor: int, order: str = "U", rng: np.random.Generator | None = None,
-            sigma: float = GB_SIGMA) -> np.ndarray:
+def make_lr(
+    img: np.ndarray, factor: int, order: str = "U", rng: np.random.Generator | None = None, sigma: float = GB_SIGMA
+) -> np.ndarray:
     """Low-resolution version of ``img`` (``(H, W, C)`` or ``(H, W)``, any dtype) by 7x7 Gaussian
     blur + bicubic down-sampling. ``order``: ``"U"`` blur then down-sample, ``"O"`` down-sample
     then blur, ``"F"`` one of them at random (p = 0.5, from ``rng``)."""

@@ -28,7 +28,9 @@ SKIP = {"reference", "hr", "mask", "masks"}
 IMG_EXT = {".jpg", ".jpeg", ".png", ".bmp"}
 
 
-def image_stats(img: np.ndarray, rng: np.random.Generator | None = None, hue_samples: int = 400) -> tuple[dict, np.ndarray]:
+def image_stats(
+    img: np.ndarray, rng: np.random.Generator | None = None, hue_samples: int = 400
+) -> tuple[dict, np.ndarray]:
     """Statistics of one ``(H, W, 3) uint8 RGB`` image and a hue sample (degrees)."""
     from app.metrics.uiqm import uicm, uiconm, uism
 
@@ -83,8 +85,12 @@ def compare(real: tuple[dict, np.ndarray], synth: tuple[dict, np.ndarray]) -> di
     out = {}
     for k in STAT_NAMES:
         emd = float(wasserstein_distance(rs[k], ss[k]))
-        out[k] = {"real": float(rs[k].mean()), "synthetic": float(ss[k].mean()), "emd": emd,
-                  "nemd": emd / max(float(rs[k].std()), 1e-9)}
+        out[k] = {
+            "real": float(rs[k].mean()),
+            "synthetic": float(ss[k].mean()),
+            "emd": emd,
+            "nemd": emd / max(float(rs[k].std()), 1e-9),
+        }
     emd = float(wasserstein_distance(rh, sh))
     out["hue"] = {"real": float(np.median(rh)), "synthetic": float(np.median(sh)), "emd": emd, "nemd": emd / 90.0}
     out["mean_nEMD"] = {"nemd": float(np.mean([v["nemd"] for v in out.values()]))}
@@ -111,7 +117,11 @@ def format_table(results: dict[str, dict], title: str = "synthetic vs real") -> 
         if k == "mean_nEMD":
             continue
         row = f"| {k} | {first[k]['real']:.3f} | " + " | ".join(
-            f"{results[n][k]['synthetic']:.3f} | {results[n][k]['emd']:.3f} ({results[n][k]['nemd']:.2f})" for n in names)
+            f"{results[n][k]['synthetic']:.3f} | {results[n][k]['emd']:.3f} ({results[n][k]['nemd']:.2f})"
+            for n in names
+        )
         lines.append(row + " |")
-    lines.append("| **mean nEMD** | | " + " | ".join(f" | **{results[n]['mean_nEMD']['nemd']:.3f}**" for n in names) + " |")
+    lines.append(
+        "| **mean nEMD** | | " + " | ".join(f" | **{results[n]['mean_nEMD']['nemd']:.3f}**" for n in names) + " |"
+    )
     return "\n".join(lines)

@@ -41,14 +41,19 @@ class EmbreeLayer:
             tris = np.ascontiguousarray(mesh.vertices[mesh.faces], np.float32)
             mesh_construction.TriangleMesh(self.scene, tris)
         # per-face corner attributes for fast interpolation: 3 normals then 3 colours
-        self.corners = np.concatenate([mesh.normals[mesh.faces].reshape(-1, 9),
-                                       mesh.colors[mesh.faces].reshape(-1, 9)], axis=1).astype(np.float32)
+        self.corners = np.concatenate(
+            [mesh.normals[mesh.faces].reshape(-1, 9), mesh.colors[mesh.faces].reshape(-1, 9)], axis=1
+        ).astype(np.float32)
 
     def cast(self, origins: np.ndarray, dirs: np.ndarray) -> dict:
         if not self.mesh.n_faces or len(origins) == 0:
             n = len(origins)
-            return {"tfar": np.full(n, MISS, np.float32), "primID": np.full(n, -1, np.int32),
-                    "u": np.zeros(n, np.float32), "v": np.zeros(n, np.float32)}
+            return {
+                "tfar": np.full(n, MISS, np.float32),
+                "primID": np.full(n, -1, np.int32),
+                "u": np.zeros(n, np.float32),
+                "v": np.zeros(n, np.float32),
+            }
         r = self.scene.run(np.ascontiguousarray(origins, np.float32), np.ascontiguousarray(dirs, np.float32), output=1)
         t = np.asarray(r["tfar"], np.float32)
         prim = np.asarray(r["primID"], np.int32)
@@ -109,8 +114,15 @@ def _detail(p: np.ndarray, amp: np.ndarray, ripple: np.ndarray, px: np.ndarray) 
     return 1.0 + amp * 0.5 * n + ripple * 0.18 * rp
 
 
-def render(layers: list[EmbreeLayer], cam: Camera, water: WaterParams, tex_amp: np.ndarray, ripple: np.ndarray,
-           t: float = 0.0, lamp_offsets=((-0.25, -0.1, 0.0), (0.25, -0.1, 0.0))) -> RenderBuffers:
+def render(
+    layers: list[EmbreeLayer],
+    cam: Camera,
+    water: WaterParams,
+    tex_amp: np.ndarray,
+    ripple: np.ndarray,
+    t: float = 0.0,
+    lamp_offsets=((-0.25, -0.1, 0.0), (0.25, -0.1, 0.0)),
+) -> RenderBuffers:
     """Render ``layers`` through ``cam``. ``tex_amp``/``ripple`` are per-instance texture
     parameters indexed by instance id."""
     H, W = cam.height, cam.width
@@ -135,7 +147,7 @@ def render(layers: list[EmbreeLayer], cam: Camera, water: WaterParams, tex_amp: 
                 u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(u1, W - 1), min(v1, H - 1)
                 if u0 > u1 or v0 > v1:
                     continue
-                vv, uu = np.mgrid[v0:v1 + 1, u0:u1 + 1]
+                vv, uu = np.mgrid[v0 : v1 + 1, u0 : u1 + 1]
                 idx = (vv * W + uu).ravel()
         if idx is None and len(layers) == 1:
             r = layer.cast(origins, dirs)
@@ -196,7 +208,8 @@ def render(layers: list[EmbreeLayer], cam: Camera, water: WaterParams, tex_amp: 
         q = p[:, :2] - p[:, 2:3] * (L[:2] / max(L[2], 0.2))
         fade = np.clip(1.0 - 3.0 * px, 0, 1)
         sun *= 1.0 + fade * water.caustics * 2.0 * np.exp(-depth_below / 6.0) * (
-            caustics_pattern(q[:, 0] * 2.0, q[:, 1] * 2.0, t) - 0.25)
+            caustics_pattern(q[:, 0] * 2.0, q[:, 1] * 2.0, t) - 0.25
+        )
     shade = sun + a * (0.55 + 0.45 * n[:, 2])
 
     def full(x, fill=0.0):
@@ -216,9 +229,11 @@ def render(layers: list[EmbreeLayer], cam: Camera, water: WaterParams, tex_amp: 
             ld = lp - p
             dist = np.maximum(np.sqrt(np.einsum("ij,ij->i", ld, ld)), 0.2)
             ld /= dist[:, None]
-            cone = np.clip((-(ld[:, 0] * axis[0] + ld[:, 1] * axis[1] + ld[:, 2] * axis[2]) - c_out) / (c_in - c_out), 0, 1)
+            cone = np.clip(
+                (-(ld[:, 0] * axis[0] + ld[:, 1] * axis[1] + ld[:, 2] * axis[2]) - c_out) / (c_in - c_out), 0, 1
+            )
             cone = cone * cone * (3 - 2 * cone)
-            tot += cone * np.clip(np.einsum("ij,ij->i", n, ld), 0, None) / dist ** 2
+            tot += cone * np.clip(np.einsum("ij,ij->i", n, ld), 0, None) / dist**2
         spot_rad[hi] = alb * (water.spot_power * tot / len(lamp_offsets))[:, None]
         lc = np.clip((d_cam[:, 2] - c_out) / (c_in - c_out), 0, 1)
         lamp_cone = (lc * lc * (3 - 2 * lc)).astype(np.float32)
@@ -228,9 +243,21 @@ def render(layers: list[EmbreeLayer], cam: Camera, water: WaterParams, tex_amp: 
     zdepth = np.where(hit, best_t * d_cam[:, 2], 0).astype(np.float32)
     point = np.broadcast_to(cam.center.astype(np.float32), (N, 3)).copy()
     point[hi] = p
-    rad = Radiance(sun=sun_rad.reshape(H, W, 3), spot=spot_rad.reshape(H, W, 3), range=rng_m.reshape(H, W),
-                   point_z=point[:, 2].reshape(H, W), ray_dir_z=dirs[:, 2].reshape(H, W),
-                   lamp_cone=lamp_cone.reshape(H, W), hit=hit.reshape(H, W))
-    return RenderBuffers(range=rng_m.reshape(H, W), depth=zdepth.reshape(H, W), instance=inst.reshape(H, W),
-                         normal=full(n).reshape(H, W, 3), albedo=full(alb).reshape(H, W, 3),
-                         point=point.reshape(H, W, 3), radiance=rad)
+    rad = Radiance(
+        sun=sun_rad.reshape(H, W, 3),
+        spot=spot_rad.reshape(H, W, 3),
+        range=rng_m.reshape(H, W),
+        point_z=point[:, 2].reshape(H, W),
+        ray_dir_z=dirs[:, 2].reshape(H, W),
+        lamp_cone=lamp_cone.reshape(H, W),
+        hit=hit.reshape(H, W),
+    )
+    return RenderBuffers(
+        range=rng_m.reshape(H, W),
+        depth=zdepth.reshape(H, W),
+        instance=inst.reshape(H, W),
+        normal=full(n).reshape(H, W, 3),
+        albedo=full(alb).reshape(H, W, 3),
+        point=point.reshape(H, W, 3),
+        radiance=rad,
+    )

@@ -105,9 +105,7 @@ def _seabed_texture(rng: np.random.Generator, size: int = 1024) -> np.ndarray:
         roi *= (1.0 - 0.45 * shadow)[:, :, None]
         mask = np.zeros(roi.shape[:2], np.float32)
         cv2.fillPoly(mask, [np.round(local).astype(np.int32)], 1.0, cv2.LINE_AA)
-        base = np.array(
-            [rng.uniform(0.32, 0.48), rng.uniform(0.30, 0.42), rng.uniform(0.26, 0.36)], np.float32
-        )
+        base = np.array([rng.uniform(0.32, 0.48), rng.uniform(0.30, 0.42), rng.uniform(0.26, 0.36)], np.float32)
         light = np.clip(1.0 + ((cy - yy[y0:y1, x0:x1]) / (ry + 1)) * 0.25, 0.6, 1.3)
         rock = base[None, None, :] * (light * (0.9 + 0.12 * n[y0:y1, x0:x1]))[:, :, None]
         roi[:] = roi * (1 - mask[:, :, None]) + rock * mask[:, :, None]
@@ -143,28 +141,34 @@ def _make_scene(size: tuple[int, int], fps: float, seed: int) -> _Scene:
     rng = np.random.default_rng(seed)
     tex = _seabed_texture(rng)
     fish = []
-    palette = [(0.95, 0.55, 0.15), (0.85, 0.85, 0.75), (0.95, 0.85, 0.25), (0.70, 0.75, 0.85),
-               (0.90, 0.40, 0.35)]
+    palette = [(0.95, 0.55, 0.15), (0.85, 0.85, 0.75), (0.95, 0.85, 0.25), (0.70, 0.75, 0.85), (0.90, 0.40, 0.35)]
     for k in range(6):
         direction = 1 if rng.random() < 0.6 else -1
         rm = float(rng.uniform(2.5, 9.0))
         fish.append(
             _Fish(
-                x0=float(rng.uniform(-0.3, 1.1) * w), y=float(rng.uniform(0.12, 0.6) * h),
-                speed=direction * float(rng.uniform(0.06, 0.16) * w), length=float(170.0 / rm * w / 640),
-                colour=palette[k % len(palette)], range_m=rm, phase=float(rng.uniform(0, 6.28)),
+                x0=float(rng.uniform(-0.3, 1.1) * w),
+                y=float(rng.uniform(0.12, 0.6) * h),
+                speed=direction * float(rng.uniform(0.06, 0.16) * w),
+                length=float(170.0 / rm * w / 640),
+                colour=palette[k % len(palette)],
+                range_m=rm,
+                phase=float(rng.uniform(0, 6.28)),
             )
         )
     n_snow = 260
     snow = np.stack(
-        [rng.uniform(0, w, n_snow), rng.uniform(0, h, n_snow), rng.uniform(0.4, 6.0, n_snow),
-         rng.uniform(0.5, 1.0, n_snow), rng.uniform(0.35, 0.9, n_snow)], axis=1
+        [
+            rng.uniform(0, w, n_snow),
+            rng.uniform(0, h, n_snow),
+            rng.uniform(0.4, 6.0, n_snow),
+            rng.uniform(0.5, 1.0, n_snow),
+            rng.uniform(0.35, 0.9, n_snow),
+        ],
+        axis=1,
     ).astype(np.float32)
-    snow_vel = np.stack(
-        [rng.normal(0, 4, n_snow), rng.normal(6, 3, n_snow)], axis=1
-    ).astype(np.float32)
-    return _Scene(w, h, fps, tex, fish, snow, snow_vel, rng.uniform(0, 6.28, 4).astype(np.float32),
-                  seed)
+    snow_vel = np.stack([rng.normal(0, 4, n_snow), rng.normal(6, 3, n_snow)], axis=1).astype(np.float32)
+    return _Scene(w, h, fps, tex, fish, snow, snow_vel, rng.uniform(0, 6.28, 4).astype(np.float32), seed)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -192,10 +196,14 @@ def _render_seabed(sc: _Scene, t: float) -> tuple[np.ndarray, np.ndarray]:
     depth = ts * 0.55 / zoom
     cx = ts / 2 + pan
     cy_near = ts * 0.85 - (fwd % (ts * 0.25))
-    src = np.float32([
-        [cx - far_w / 2, cy_near - depth], [cx + far_w / 2, cy_near - depth],
-        [cx + near_w / 2, cy_near], [cx - near_w / 2, cy_near],
-    ])
+    src = np.float32(
+        [
+            [cx - far_w / 2, cy_near - depth],
+            [cx + far_w / 2, cy_near - depth],
+            [cx + near_w / 2, cy_near],
+            [cx - near_w / 2, cy_near],
+        ]
+    )
     y0 = horizon + 4
     dst = np.float32([[0, y0], [w, y0], [w, h], [0, h]])
     m = cv2.getPerspectiveTransform(src, dst)
@@ -208,14 +216,19 @@ def _render_seabed(sc: _Scene, t: float) -> tuple[np.ndarray, np.ndarray]:
     # open water above the horizon (blend softly over a few rows)
     water = np.clip((horizon + 14 - yy) / 14.0, 0, 1).astype(np.float32)
     rng_map = rng_map * (1 - water) + FAR * water
-    sky = (np.array([0.30, 0.52, 0.68], np.float32)[None, None, :]
-           * (1.0 - 0.35 * np.clip(yy / max(horizon, 1.0), 0, 1))[:, :, None])
+    sky = (
+        np.array([0.30, 0.52, 0.68], np.float32)[None, None, :]
+        * (1.0 - 0.35 * np.clip(yy / max(horizon, 1.0), 0, 1))[:, :, None]
+    )
     img = img * (1 - water[:, :, None]) + sky * water[:, :, None]
     # caustics: faint moving light network on the shallow part of the seabed
     xx = np.arange(w, dtype=np.float32)[None, :]
     ph = sc.caustic_phase
-    c = (np.sin(xx / 23.0 + yy / 31.0 + 1.7 * t + ph[0]) + np.sin(xx / 17.0 - yy / 13.0 - 1.3 * t + ph[1])
-         + np.sin((xx + yy) / 29.0 + 0.9 * t + ph[2]))
+    c = (
+        np.sin(xx / 23.0 + yy / 31.0 + 1.7 * t + ph[0])
+        + np.sin(xx / 17.0 - yy / 13.0 - 1.3 * t + ph[1])
+        + np.sin((xx + yy) / 29.0 + 0.9 * t + ph[2])
+    )
     caustic = np.clip(c / 3.0, 0, 1) ** 4 * np.clip((yy - horizon) / (h - horizon), 0, 1)
     img = img * (1.0 + 0.35 * caustic[:, :, None])
     return img.astype(np.float32), rng_map
@@ -240,17 +253,28 @@ def _draw_fish(img: np.ndarray, rng_map: np.ndarray, sc: _Scene, t: float) -> No
         body_axes = (max(2, int(L / 2)), max(1, int(L / 5.5)))
         cv2.ellipse(mask, (int(lx), int(ly)), body_axes, 0, 0, 360, 255, -1, cv2.LINE_AA)
         wag = math.sin(2 * math.pi * 3.0 * t + f.phase) * L * 0.12
-        tail = np.array([
-            (lx - d * L * 0.45, ly), (lx - d * L * 0.78, ly - L * 0.22 + wag),
-            (lx - d * L * 0.72, ly + wag * 0.3), (lx - d * L * 0.78, ly + L * 0.22 + wag),
-        ], np.float32)
+        tail = np.array(
+            [
+                (lx - d * L * 0.45, ly),
+                (lx - d * L * 0.78, ly - L * 0.22 + wag),
+                (lx - d * L * 0.72, ly + wag * 0.3),
+                (lx - d * L * 0.78, ly + L * 0.22 + wag),
+            ],
+            np.float32,
+        )
         cv2.fillPoly(mask, [np.round(tail).astype(np.int32)], 255, cv2.LINE_AA)
         col = np.array(f.colour, np.float32)
         yy = np.arange(mask.shape[0], dtype=np.float32)[:, None, None]
         grad = np.clip(0.75 + 0.5 * (yy - (ly - L / 5.5)) / (2 * L / 5.5 + 1), 0.6, 1.2)
         fish_rgb = np.repeat(col[None, None, :] * grad, mask.shape[1], axis=1)
-        cv2.circle(fish_rgb, (int(lx + d * L * 0.32), int(ly - L * 0.04)), max(1, int(L * 0.045)),
-                   (0.05, 0.05, 0.05), -1, cv2.LINE_AA)
+        cv2.circle(
+            fish_rgb,
+            (int(lx + d * L * 0.32), int(ly - L * 0.04)),
+            max(1, int(L * 0.045)),
+            (0.05, 0.05, 0.05),
+            -1,
+            cv2.LINE_AA,
+        )
         sl = (slice(cy0 - by0, cy1 - by0), slice(cx0 - bx0, cx1 - bx0))
         m = (mask[sl].astype(np.float32) / 255.0)[:, :, None]
         roi = img[cy0:cy1, cx0:cx1]
@@ -284,8 +308,15 @@ def diver_pose(t: float, w: int, h: int) -> dict[str, tuple[float, float]]:
         arm_ang = tilt + math.pi * 0.55 + sgn * 0.15 + 0.08 * math.sin(2 * math.pi * 0.4 * t)
         elbow = _limb(shoulder, arm_ang, 36 * s)
         hand = _limb(elbow, arm_ang - 0.9, 32 * s)
-        joints.update({f"knee_{side}": knee, f"ankle_{side}": ankle, f"fin_{side}": fin,
-                       f"elbow_{side}": elbow, f"hand_{side}": hand})
+        joints.update(
+            {
+                f"knee_{side}": knee,
+                f"ankle_{side}": ankle,
+                f"fin_{side}": fin,
+                f"elbow_{side}": elbow,
+                f"hand_{side}": hand,
+            }
+        )
     joints["tilt"] = (tilt, 0.0)
     return joints
 
@@ -313,8 +344,14 @@ def _draw_diver(img: np.ndarray, rng_map: np.ndarray, sc: _Scene, t: float) -> N
         dx, dy = fin[0] - ank[0], fin[1] - ank[1]
         nrm = math.hypot(dx, dy) + 1e-6
         px, py = -dy / nrm * 11 * s, dx / nrm * 11 * s
-        poly = np.array([[ank[0] + px * 0.4, ank[1] + py * 0.4], [fin[0] + px, fin[1] + py],
-                         [fin[0] - px, fin[1] - py], [ank[0] - px * 0.4, ank[1] - py * 0.4]])
+        poly = np.array(
+            [
+                [ank[0] + px * 0.4, ank[1] + py * 0.4],
+                [fin[0] + px, fin[1] + py],
+                [fin[0] - px, fin[1] - py],
+                [ank[0] - px * 0.4, ank[1] - py * 0.4],
+            ]
+        )
         fc = tuple(c * shade for c in fin_col)
         cv2.fillPoly(layer, [np.round(poly).astype(np.int32)], fc, cv2.LINE_AA)
         cv2.fillPoly(mask, [np.round(poly).astype(np.int32)], 255, cv2.LINE_AA)
@@ -329,15 +366,13 @@ def _draw_diver(img: np.ndarray, rng_map: np.ndarray, sc: _Scene, t: float) -> N
     cv2.ellipse(layer, (int(cx), int(cy)), (int(50 * s), int(17 * s)), ang, 0, 360, suit, -1, cv2.LINE_AA)
     cv2.ellipse(mask, (int(cx), int(cy)), (int(50 * s), int(17 * s)), ang, 0, 360, 255, -1, cv2.LINE_AA)
     tx, ty = cx + 14 * s * math.sin(tilt), cy - 14 * s * math.cos(tilt)
-    cv2.ellipse(layer, (int(tx), int(ty)), (int(34 * s), int(8 * s)), ang, 0, 360, (0.85, 0.75, 0.15), -1,
-                cv2.LINE_AA)
+    cv2.ellipse(layer, (int(tx), int(ty)), (int(34 * s), int(8 * s)), ang, 0, 360, (0.85, 0.75, 0.15), -1, cv2.LINE_AA)
     cv2.ellipse(mask, (int(tx), int(ty)), (int(34 * s), int(8 * s)), ang, 0, 360, 255, -1, cv2.LINE_AA)
     # head with hood and mask
     cv2.circle(layer, P(j["head"]), int(13 * s), suit, -1, cv2.LINE_AA)
     cv2.circle(mask, P(j["head"]), int(13 * s), 255, -1, cv2.LINE_AA)
     hx, hy = j["head"][0] + 6 * s * math.cos(tilt), j["head"][1] + 6 * s * math.sin(tilt) + 4 * s
-    cv2.ellipse(layer, (int(hx), int(hy)), (int(6 * s), int(5 * s)), ang, 0, 360, (0.55, 0.65, 0.70), -1,
-                cv2.LINE_AA)
+    cv2.ellipse(layer, (int(hx), int(hy)), (int(6 * s), int(5 * s)), ang, 0, 360, (0.55, 0.65, 0.70), -1, cv2.LINE_AA)
     for a, b, th in (("shoulder", "elbow_l", 11), ("elbow_l", "hand_l", 9)):
         cv2.line(layer, P(j[a]), P(j[b]), suit, max(2, int(th * s)), cv2.LINE_AA)
         cv2.line(mask, P(j[a]), P(j[b]), 255, max(2, int(th * s)), cv2.LINE_AA)
@@ -426,15 +461,17 @@ def render_sample_clip(
 ) -> Path:
     """Render the degraded clip to an H.264 MP4 at ``path`` (atomic write). Returns the path."""
     p = Path(path)
-    with VideoWriter(p, fps, size=size, codec="h264", crf=crf, preset="medium",
-                     gop_seconds=gop_seconds) as w:
+    with VideoWriter(p, fps, size=size, codec="h264", crf=crf, preset="medium", gop_seconds=gop_seconds) as w:
         for frame in render_sample_frames(seconds, fps, size, seed):
             w.write(frame)
     return p
 
 
 def render_sample_images(
-    out_dir: str | Path, n: int = 4, seed: int = 0, size: tuple[int, int] = (640, 480),
+    out_dir: str | Path,
+    n: int = 4,
+    seed: int = 0,
+    size: tuple[int, int] = (640, 480),
     quality: int = 92,
 ) -> list[tuple[Path, Path]]:
     """Write ``n`` degraded stills and their clean counterparts as JPEG.
@@ -465,8 +502,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--crf", type=int, default=21)
     args = ap.parse_args(argv)
     out = Path(args.out)
-    clip = render_sample_clip(out / "rov_sample.mp4", args.seconds, args.fps,
-                              (args.width, args.height), args.seed, crf=args.crf)
+    clip = render_sample_clip(
+        out / "rov_sample.mp4", args.seconds, args.fps, (args.width, args.height), args.seed, crf=args.crf
+    )
     render_sample_images(out / "stills", seed=args.seed)
     print(f"wrote {clip} ({clip.stat().st_size / 1e6:.2f} MB) and {out / 'stills'}")
 

@@ -31,9 +31,22 @@ __all__ = ["render_sample_media", "render_clip", "render_rov_sample", "PILOT_WAT
 
 #: the pilot's water (``synth.water.WaterParams``): coastal Jerlov II, strong veiling light and
 #: forward scatter, ROV lamps on, dense marine snow (5.0 -> 3,000 particles around the camera)
-PILOT_WATER = {"jerlov": "II", "surface_z": 14.0, "attenuation_scale": 1.4, "veil": 1.0, "forward_scatter": 0.6,
-               "snow": 5.0, "spot_power": 1.5, "spot_cone_deg": 35.0, "vignetting": 0.4, "exposure": 0.40,
-               "low_light": 0.0, "noise": 0.006, "jpeg_quality": 0, "caustics": 0.25}
+PILOT_WATER = {
+    "jerlov": "II",
+    "surface_z": 14.0,
+    "attenuation_scale": 1.4,
+    "veil": 1.0,
+    "forward_scatter": 0.6,
+    "snow": 5.0,
+    "spot_power": 1.5,
+    "spot_cone_deg": 35.0,
+    "vignetting": 0.4,
+    "exposure": 0.40,
+    "low_light": 0.0,
+    "noise": 0.006,
+    "jpeg_quality": 0,
+    "caustics": 0.25,
+}
 #: world seed of the pilot clip for ``seed=0`` (a diver over sand, coral and rocks, kept in view)
 PILOT_SEED = 2
 #: the ROV aims 1 m beside the diver: the diver crosses the player's split line (x ≈ 0.4-0.5 of the
@@ -41,16 +54,30 @@ PILOT_SEED = 2
 PILOT_AIM_OFFSET = -1.0
 
 
-def render_rov_sample(path: str | Path, seconds: float = 12.0, seed: int = 0, size=(640, 480), fps: float = 15.0,
-                      crf: int = 25, progress=None) -> Path:
+def render_rov_sample(
+    path: str | Path,
+    seconds: float = 12.0,
+    seed: int = 0,
+    size=(640, 480),
+    fps: float = 15.0,
+    crf: int = 25,
+    progress=None,
+) -> Path:
     """Render the dashboard's default clip (the pilot's view, see the module docstring) to ``path``
     as H.264 with a key frame every second (the player seeks). Deterministic for ``seed``."""
     from app.media.writer import VideoWriter
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    cfg = SequenceConfig(seconds=seconds, fps=fps, size=size, seed=PILOT_SEED + seed, water=PILOT_WATER, kick_hz=1.5,
-                         aim_offset=PILOT_AIM_OFFSET)
+    cfg = SequenceConfig(
+        seconds=seconds,
+        fps=fps,
+        size=size,
+        seed=PILOT_SEED + seed,
+        water=PILOT_WATER,
+        kick_hz=1.5,
+        aim_offset=PILOT_AIM_OFFSET,
+    )
     with VideoWriter(path, fps, size=tuple(size), crf=crf, preset="medium", gop_seconds=1.0) as w:
         for _t, s in render_sequence(cfg):
             w.write(s.degraded)  # type: ignore[union-attr]  # mono config: every sample is a `Sample`
@@ -77,8 +104,18 @@ def render_clip(path: Path, cfg: SequenceConfig, crf: int = 26, progress=None) -
             e = {"t": round(t, 4)}
             for name, v in zip(("left", "right") if stereo else ("cam",), views):
                 m = v.manifest()
-                e[name] = {k: m[k] for k in ("camera", "boxes", "box_classes", "box_instances", "keypoints",
-                                             "keypoints_visible", "diver_instances")}
+                e[name] = {
+                    k: m[k]
+                    for k in (
+                        "camera",
+                        "boxes",
+                        "box_classes",
+                        "box_instances",
+                        "keypoints",
+                        "keypoints_visible",
+                        "diver_instances",
+                    )
+                }
             if stereo:
                 e["T_left_right"] = s.T_left_right.tolist()
             frames.append(e)
@@ -87,29 +124,61 @@ def render_clip(path: Path, cfg: SequenceConfig, crf: int = 26, progress=None) -
     finally:
         for w in writers:
             w.close()
-    first = (s.left if stereo else s)
-    gt = {"config": cfg.to_dict(), "water": first.water.to_dict(), "optics": first.meta["optics"],
-          "kick_hz": first.meta.get("kick_hz"), "keypoint_order": "OpenPose-18", "frames": frames}
+    first = s.left if stereo else s
+    gt = {
+        "config": cfg.to_dict(),
+        "water": first.water.to_dict(),
+        "optics": first.meta["optics"],
+        "kick_hz": first.meta.get("kick_hz"),
+        "keypoint_order": "OpenPose-18",
+        "frames": frames,
+    }
     gt_path = (path.parent / "manifest.json") if stereo else path.with_suffix(".json")
     gt_path.write_text(json.dumps(gt))
     return {"videos": [str(p) for p in paths], "ground_truth": str(gt_path)}
 
 
-def render_sample_media(out_dir: str | Path = "sample_media", seed: int = 0, seconds: float = 15.0,
-                        size=(640, 480), fps: float = 15.0, stereo_seconds: float = 5.0, multiview: int = 2,
-                        progress=None) -> dict:
+def render_sample_media(
+    out_dir: str | Path = "sample_media",
+    seed: int = 0,
+    seconds: float = 15.0,
+    size=(640, 480),
+    fps: float = 15.0,
+    stereo_seconds: float = 5.0,
+    multiview: int = 2,
+    progress=None,
+) -> dict:
     """Render the main clip, the stereo clip and the multi-view set into ``out_dir``."""
     from synth.samples import SampleGenerator
     from synth.writers import DatasetWriter
 
     out = Path(out_dir)
-    main_cfg = SequenceConfig(seconds=seconds, fps=fps, size=size, seed=seed,
-                              water={"jerlov": "IB", "surface_z": 9.0, "jpeg_quality": 0, "spot_power": 0.0,
-                                     "low_light": 0.0, "snow": 0.45, "noise": 0.004, "exposure": 0.42},
-                              kick_hz=1.5)
+    main_cfg = SequenceConfig(
+        seconds=seconds,
+        fps=fps,
+        size=size,
+        seed=seed,
+        water={
+            "jerlov": "IB",
+            "surface_z": 9.0,
+            "jpeg_quality": 0,
+            "spot_power": 0.0,
+            "low_light": 0.0,
+            "snow": 0.45,
+            "noise": 0.004,
+            "exposure": 0.42,
+        },
+        kick_hz=1.5,
+    )
     res = {"clip": render_clip(out / "reef_dive.mp4", main_cfg, progress=progress)}
-    st_cfg = SequenceConfig(seconds=stereo_seconds, fps=fps, size=(320, 240), seed=seed + 1,
-                            water={"jerlov": "II", "jpeg_quality": 0, "low_light": 0.0}, stereo_baseline=0.2)
+    st_cfg = SequenceConfig(
+        seconds=stereo_seconds,
+        fps=fps,
+        size=(320, 240),
+        seed=seed + 1,
+        water={"jerlov": "II", "jpeg_quality": 0, "low_light": 0.0},
+        stereo_baseline=0.2,
+    )
     res["stereo"] = render_clip(out / "stereo" / "left.mp4", st_cfg, progress=progress)
     gen = SampleGenerator("multiview", (320, 240), seed=seed, water={"jpeg_quality": 0, "low_light": 0.0})
     with DatasetWriter(out / "multiview", "full", {"mode": "multiview", "seed": seed, "size": [320, 240]}) as w:

@@ -20,16 +20,35 @@ from synth.scene.mesh import concat
 from synth.scene.world import HD, RO, SALIENT, SPECS, SceneSpec, World, build_world
 from synth.water import Optics, WaterParams, clean_image, degrade, random_water
 
-__all__ = ["Sample", "StereoSample", "MultiViewSample", "render_view", "SampleGenerator", "MODES", "BOX_CLASSES",
-           "suim_rgb"]
+__all__ = [
+    "Sample",
+    "StereoSample",
+    "MultiViewSample",
+    "render_view",
+    "SampleGenerator",
+    "MODES",
+    "BOX_CLASSES",
+    "suim_rgb",
+]
 
 MODES = ("enhance", "sesr", "sr", "saliency", "suim", "divers", "stereo", "multiview", "video")
 #: classes that get bounding boxes (divers and robots, as the detection tasks need), plus fish
 BOX_CLASSES = (HD, RO, 6)
-_MODE_SPEC = {"enhance": "general", "sesr": "general", "sr": "general", "saliency": "saliency", "suim": "suim",
-              "divers": "divers", "stereo": "group", "multiview": "group", "video": "divers"}
-_SUIM_RGB = np.array([[0, 0, 0], [0, 0, 255], [0, 255, 0], [0, 255, 255], [255, 0, 0], [255, 0, 255],
-                      [255, 255, 0], [255, 255, 255]], np.uint8)
+_MODE_SPEC = {
+    "enhance": "general",
+    "sesr": "general",
+    "sr": "general",
+    "saliency": "saliency",
+    "suim": "suim",
+    "divers": "divers",
+    "stereo": "group",
+    "multiview": "group",
+    "video": "divers",
+}
+_SUIM_RGB = np.array(
+    [[0, 0, 0], [0, 0, 255], [0, 255, 0], [0, 255, 255], [255, 0, 0], [255, 0, 255], [255, 255, 0], [255, 255, 255]],
+    np.uint8,
+)
 
 
 def suim_rgb(classes: np.ndarray) -> np.ndarray:
@@ -112,8 +131,12 @@ class StereoSample:
     T_left_right: np.ndarray
 
     def manifest(self) -> dict:
-        return {"baseline": self.baseline, "T_left_right": self.T_left_right.tolist(),
-                "left": self.left.manifest(), "right": self.right.manifest()}
+        return {
+            "baseline": self.baseline,
+            "T_left_right": self.T_left_right.tolist(),
+            "left": self.left.manifest(),
+            "right": self.right.manifest(),
+        }
 
 
 @dataclass
@@ -129,8 +152,11 @@ class MultiViewSample:
         return [self.leader.left, self.leader.right, *self.followers]
 
     def manifest(self) -> dict:
-        return {"leader": self.leader.manifest(), "followers": [f.manifest() for f in self.followers],
-                "T_leader_follower": [T.tolist() for T in self.T_leader_follower]}
+        return {
+            "leader": self.leader.manifest(),
+            "followers": [f.manifest() for f in self.followers],
+            "T_leader_follower": [T.tolist() for T in self.T_leader_follower],
+        }
 
 
 def _boxes(inst_map: np.ndarray, cls_table: np.ndarray, min_area: int = 12):
@@ -158,9 +184,17 @@ def _first_hit(layers: list[EmbreeLayer], o: np.ndarray, d: np.ndarray):
     return best, inst
 
 
-def render_view(world: World, cam: Camera, water: WaterParams, rng: np.random.Generator, t: float = 0.0,
-                layers: list[EmbreeLayer] | None = None, joints: list[np.ndarray] | None = None,
-                snow=None, meta: dict | None = None) -> Sample:
+def render_view(
+    world: World,
+    cam: Camera,
+    water: WaterParams,
+    rng: np.random.Generator,
+    t: float = 0.0,
+    layers: list[EmbreeLayer] | None = None,
+    joints: list[np.ndarray] | None = None,
+    snow=None,
+    meta: dict | None = None,
+) -> Sample:
     """Render one camera view of ``world`` at time ``t`` with all ground-truth layers."""
     if layers is None:
         dyn, joints = world.dynamic_at(t)
@@ -186,16 +220,36 @@ def render_view(world: World, cam: Camera, water: WaterParams, rng: np.random.Ge
         dv = J - cam.center
         dist = np.linalg.norm(dv, axis=1)
         th, ih = _first_hit(layers, np.repeat(cam.center[None], 18, 0), dv / dist[:, None])
-        inside = ((z > 0.05) & (uv[:, 0] >= -0.5) & (uv[:, 0] < cam.width - 0.5)
-                  & (uv[:, 1] >= -0.5) & (uv[:, 1] < cam.height - 0.5))
+        inside = (
+            (z > 0.05)
+            & (uv[:, 0] >= -0.5)
+            & (uv[:, 0] < cam.width - 0.5)
+            & (uv[:, 1] >= -0.5)
+            & (uv[:, 1] < cam.height - 0.5)
+        )
         vis[k] = inside & (ih == dids[k]) & (th >= dist - 0.3)
     rng_out = np.where(np.isfinite(buf.range), buf.range, 0).astype(np.float32)
     info = {"t": float(t), "optics": optics.summary(), "world_seed": world.seed}
     info.update(meta or {})
-    return Sample(clean=clean, degraded=degraded, depth=buf.depth, range=rng_out, classes=classes.astype(np.uint8),
-                  saliency=saliency, instances=buf.instance, boxes=boxes, box_classes=bcls, box_instances=bids,
-                  keypoints=kp, keypoints_3d=kp3, keypoints_visible=vis, diver_instances=dids, camera=cam,
-                  water=water, meta=info)
+    return Sample(
+        clean=clean,
+        degraded=degraded,
+        depth=buf.depth,
+        range=rng_out,
+        classes=classes.astype(np.uint8),
+        saliency=saliency,
+        instances=buf.instance,
+        boxes=boxes,
+        box_classes=bcls,
+        box_instances=bids,
+        keypoints=kp,
+        keypoints_3d=kp3,
+        keypoints_visible=vis,
+        diver_instances=dids,
+        camera=cam,
+        water=water,
+        meta=info,
+    )
 
 
 def _aim(world: World, rng: np.random.Generator, t: float = 0.0, at_diver: bool = False) -> np.ndarray:
@@ -227,9 +281,18 @@ class SampleGenerator:
         spec: scene-content override.
     """
 
-    def __init__(self, mode: str = "enhance", size: tuple[int, int] = (320, 240), seed: int = 0,
-                 water: dict | None = None, preset: str = "default", spec: SceneSpec | None = None,
-                 hfov_deg: float = 70.0, baseline: float | None = None, followers: int = 2) -> None:
+    def __init__(
+        self,
+        mode: str = "enhance",
+        size: tuple[int, int] = (320, 240),
+        seed: int = 0,
+        water: dict | None = None,
+        preset: str = "default",
+        spec: SceneSpec | None = None,
+        hfov_deg: float = 70.0,
+        baseline: float | None = None,
+        followers: int = 2,
+    ) -> None:
         if mode not in MODES or mode == "video":
             raise ValueError(f"unknown mode {mode!r}; choose from {', '.join(m for m in MODES if m != 'video')}")
         self.mode, self.size, self.seed = mode, (int(size[0]), int(size[1])), int(seed)
@@ -275,8 +338,12 @@ class SampleGenerator:
         right = stereo_pair(left, b)
         right.name = "leader_right"
         wrng = [np.random.default_rng(rng.integers(2**31)) for _ in range(2 + self.followers)]
-        sl = render_view(world, left, water, wrng[0], layers=layers, joints=joints, meta={**meta, "view": "leader_left"})
-        sr = render_view(world, right, water, wrng[1], layers=layers, joints=joints, meta={**meta, "view": "leader_right"})
+        sl = render_view(
+            world, left, water, wrng[0], layers=layers, joints=joints, meta={**meta, "view": "leader_left"}
+        )
+        sr = render_view(
+            world, right, water, wrng[1], layers=layers, joints=joints, meta={**meta, "view": "leader_right"}
+        )
         stereo = StereoSample(sl, sr, b, relative_pose(left.T_world_cam, right.T_world_cam))
         if self.mode == "stereo":
             return stereo
@@ -289,7 +356,10 @@ class SampleGenerator:
             fe[2] = max(float(world.seabed.height(fe[0], fe[1])) + 0.8, focus[2] + rng.uniform(-0.5, 1.5))
             Tf = look_at(fe, focus + rng.normal(0, 0.3, 3), roll=float(rng.normal(0, 0.05)))
             cam = Camera.create(W, H, self.hfov, Tf, f"follower_{k}")
-            followers.append(render_view(world, cam, water, wrng[2 + k], layers=layers, joints=joints,
-                                         meta={**meta, "view": cam.name}))
+            followers.append(
+                render_view(
+                    world, cam, water, wrng[2 + k], layers=layers, joints=joints, meta={**meta, "view": cam.name}
+                )
+            )
             rel.append(relative_pose(left.T_world_cam, Tf))
         return MultiViewSample(stereo, followers, rel)

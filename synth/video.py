@@ -24,7 +24,9 @@ __all__ = ["SequenceConfig", "render_sequence", "Snow"]
 class Snow:
     """Marine-snow particles in a box that travels with the camera; drift with ``current``."""
 
-    def __init__(self, rng: np.random.Generator, density: float, half=(5.0, 5.0, 3.0), current=(0.08, 0.03, -0.02)) -> None:
+    def __init__(
+        self, rng: np.random.Generator, density: float, half=(5.0, 5.0, 3.0), current=(0.08, 0.03, -0.02)
+    ) -> None:
         self.half = np.asarray(half, float)
         n = int(600 * density)
         self.p0 = rng.uniform(-1, 1, (n, 3)) * self.half
@@ -44,28 +46,58 @@ class Snow:
 class SequenceConfig:
     """Settings of a clip (all JSON-able through :meth:`to_dict`)."""
 
-    def __init__(self, seconds: float = 15.0, fps: float = 15.0, size=(640, 480), seed: int = 0,
-                 water: dict | None = None, preset: str = "default", kick_hz: float = 1.5, hfov_deg: float = 70.0,
-                 follow_distance: float = 4.5, stereo_baseline: float | None = None, spec: SceneSpec | None = None,
-                 aim_offset: float = 0.0) -> None:
+    def __init__(
+        self,
+        seconds: float = 15.0,
+        fps: float = 15.0,
+        size=(640, 480),
+        seed: int = 0,
+        water: dict | None = None,
+        preset: str = "default",
+        kick_hz: float = 1.5,
+        hfov_deg: float = 70.0,
+        follow_distance: float = 4.5,
+        stereo_baseline: float | None = None,
+        spec: SceneSpec | None = None,
+        aim_offset: float = 0.0,
+    ) -> None:
         self.seconds, self.fps, self.size, self.seed = seconds, fps, tuple(size), seed
         self.aim_offset = aim_offset  #: metres the camera aims beside the diver (moves it across the frame)
         self.water, self.preset, self.kick_hz, self.hfov = dict(water or {}), preset, kick_hz, hfov_deg
         self.follow_distance, self.stereo_baseline = follow_distance, stereo_baseline
-        self.spec = spec or replace(SPECS["divers"], divers=(1, 1), fish_schools=(2, 3), reefs=(3, 5), seagrass=(1, 3),
-                                    rocks=(3, 7), robots=(0, 0), diver_range=(4.0, 6.0), diver_motion="straight-on",
-                                    kick_hz=kick_hz, hfov_deg=hfov_deg)
+        self.spec = spec or replace(
+            SPECS["divers"],
+            divers=(1, 1),
+            fish_schools=(2, 3),
+            reefs=(3, 5),
+            seagrass=(1, 3),
+            rocks=(3, 7),
+            robots=(0, 0),
+            diver_range=(4.0, 6.0),
+            diver_motion="straight-on",
+            kick_hz=kick_hz,
+            hfov_deg=hfov_deg,
+        )
 
     @property
     def n_frames(self) -> int:
         return int(round(self.seconds * self.fps))
 
     def to_dict(self) -> dict:
-        return {"seconds": self.seconds, "fps": self.fps, "size": list(self.size), "seed": self.seed, "water": self.water,
-                "preset": self.preset, "kick_hz": self.kick_hz, "hfov_deg": self.hfov,
-                "follow_distance": self.follow_distance, "stereo_baseline": self.stereo_baseline,
-                **({"aim_offset": self.aim_offset} if self.aim_offset else {}),
-                "spec": self.spec.to_dict()}
+        return {
+            "seconds": self.seconds,
+            "fps": self.fps,
+            "size": list(self.size),
+            "seed": self.seed,
+            "water": self.water,
+            "preset": self.preset,
+            "kick_hz": self.kick_hz,
+            "hfov_deg": self.hfov,
+            "follow_distance": self.follow_distance,
+            "stereo_baseline": self.stereo_baseline,
+            **({"aim_offset": self.aim_offset} if self.aim_offset else {}),
+            "spec": self.spec.to_dict(),
+        }
 
 
 def _camera_at(world: World, cfg: SequenceConfig, t: float) -> np.ndarray:
@@ -106,8 +138,17 @@ def render_sequence(cfg: SequenceConfig) -> Iterator[tuple[float, Sample | Stere
         s = render_view(world, cam, water, frng, t, layers, joints, snow.project(cam, t), meta)
         if cfg.stereo_baseline:
             right = stereo_pair(cam, cfg.stereo_baseline)
-            sr = render_view(world, right, water, np.random.default_rng(np.random.SeedSequence([cfg.seed, 79, k])), t,
-                             layers, joints, snow.project(right, t), meta)
+            sr = render_view(
+                world,
+                right,
+                water,
+                np.random.default_rng(np.random.SeedSequence([cfg.seed, 79, k])),
+                t,
+                layers,
+                joints,
+                snow.project(right, t),
+                meta,
+            )
             yield t, StereoSample(s, sr, cfg.stereo_baseline, relative_pose(cam.T_world_cam, right.T_world_cam))
         else:
             yield t, s

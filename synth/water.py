@@ -232,9 +232,13 @@ class Optics:
         return -np.log(np.clip(1.0 - self.backscatter(z) / self.b_inf, 1e-9, 1)) / z
 
     def summary(self) -> dict:
-        return {"beta_D_1m": self.beta_d(1.0).round(4).tolist(), "beta_D_10m": self.beta_d(10.0).round(4).tolist(),
-                "beta_B_5m": self.beta_b(5.0).round(4).tolist(), "B_inf": self.b_inf.round(5).tolist(),
-                "camera_depth_m": round(self.camera_depth, 3)}
+        return {
+            "beta_D_1m": self.beta_d(1.0).round(4).tolist(),
+            "beta_D_10m": self.beta_d(10.0).round(4).tolist(),
+            "beta_B_5m": self.beta_b(5.0).round(4).tolist(),
+            "B_inf": self.b_inf.round(5).tolist(),
+            "camera_depth_m": round(self.camera_depth, 3),
+        }
 
     # ---- per-pixel lookups ----
     def direct_map(self, point_depth: np.ndarray, rng_m: np.ndarray) -> np.ndarray:
@@ -282,9 +286,25 @@ PRESETS: dict[str, RandomizationRanges] = {
     # tuned on real-dev statistics (see synth.realism): less veiling light and beam attenuation than
     # the first guess (real images have ~3x its per-channel contrast), mostly open-ocean/IB-II water
     "default": RandomizationRanges(
-        types={"I": 0.8, "IA": 1.0, "IB": 1.2, "II": 1.2, "III": 1.0, "1C": 0.8, "3C": 0.5, "5C": 0.3, "7C": 0.15, "9C": 0.1},
-        surface_z=(3.0, 15.0), attenuation_scale=(1.0, 1.25), veil=(0.1, 0.5), forward_scatter=(0.0, 0.5),
-        snow=(0.0, 0.4), exposure=(0.40, 0.60)),
+        types={
+            "I": 0.8,
+            "IA": 1.0,
+            "IB": 1.2,
+            "II": 1.2,
+            "III": 1.0,
+            "1C": 0.8,
+            "3C": 0.5,
+            "5C": 0.3,
+            "7C": 0.15,
+            "9C": 0.1,
+        },
+        surface_z=(3.0, 15.0),
+        attenuation_scale=(1.0, 1.25),
+        veil=(0.1, 0.5),
+        forward_scatter=(0.0, 0.5),
+        snow=(0.0, 0.4),
+        exposure=(0.40, 0.60),
+    ),
 }
 
 
@@ -333,8 +353,17 @@ def _vignette(h: int, w: int, strength: float) -> np.ndarray:
     return (1.0 - strength * 0.5 * r2 * (0.8 + 0.2 * r2)).astype(np.float32)[..., None]
 
 
-def snow_layer(rng: np.random.Generator, h: int, w: int, uv: np.ndarray, dist: np.ndarray, radius_px: np.ndarray,
-               rng_map: np.ndarray, optics: Optics, brightness: float = 1.0) -> np.ndarray:
+def snow_layer(
+    rng: np.random.Generator,
+    h: int,
+    w: int,
+    uv: np.ndarray,
+    dist: np.ndarray,
+    radius_px: np.ndarray,
+    rng_map: np.ndarray,
+    optics: Optics,
+    brightness: float = 1.0,
+) -> np.ndarray:
     """Splat suspended particles (projected at ``uv`` with range ``dist``) occluded by ``rng_map``."""
     out = np.zeros((h, w, 3), np.float32)
     if len(uv) == 0:
@@ -381,8 +410,14 @@ def clean_image(rad: Radiance, optics: Optics, exposure: float = 0.45) -> np.nda
     return (srgb_encode(lin * k) * 255.0 + 0.5).astype(np.uint8)
 
 
-def degrade(rad: Radiance, water: WaterParams, optics: Optics, rng: np.random.Generator,
-            snow: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None, pixel_scale: float = 1.0) -> np.ndarray:
+def degrade(
+    rad: Radiance,
+    water: WaterParams,
+    optics: Optics,
+    rng: np.random.Generator,
+    snow: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    pixel_scale: float = 1.0,
+) -> np.ndarray:
     """The degraded image ``I`` (uint8 RGB) of a render under ``water``.
 
     ``snow`` is ``(uv (N, 2), range (N,), radius_px (N,))`` of projected particles (the video
@@ -405,12 +440,17 @@ def degrade(rad: Radiance, water: WaterParams, optics: Optics, rng: np.random.Ge
     back *= np.exp(rad.ray_dir_z / water.attenuation_scale)[..., None].astype(np.float32)
     img = direct + back
     if water.spot_power > 0:
-        glow = (1.0 - np.exp(-np.minimum(rng_m, 6.0)[..., None] * optics.c.mean() * 0.5))
-        img += (0.006 * water.spot_power * rad.lamp_cone[..., None] * glow
-                * (optics.b_inf / max(optics.b_inf.sum(), 1e-6) + 0.25)).astype(np.float32)
+        glow = 1.0 - np.exp(-np.minimum(rng_m, 6.0)[..., None] * optics.c.mean() * 0.5)
+        img += (
+            0.006
+            * water.spot_power
+            * rad.lamp_cone[..., None]
+            * glow
+            * (optics.b_inf / max(optics.b_inf.sum(), 1e-6) + 0.25)
+        ).astype(np.float32)
     if water.snow > 0:
         if snow is None:
-            n = int(water.snow * 400 * pixel_scale ** 2)
+            n = int(water.snow * 400 * pixel_scale**2)
             uv = np.column_stack([rng.uniform(0, w, n), rng.uniform(0, h, n)])
             dist = rng.uniform(0.3, 6.0, n)
             rad_px = rng.uniform(0.002, 0.008, n) * (w / 1.2) / dist

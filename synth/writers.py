@@ -71,8 +71,15 @@ def write_sample_full(s: Sample, d: Path) -> dict[str, str]:
 class DatasetWriter:
     """Write samples into ``root`` in ``layout``; call :meth:`close` (or use ``with``) to write the manifest."""
 
-    def __init__(self, root: str | Path, layout: str, generator: dict[str, Any] | None = None, factor: int = 2,
-                 factors: tuple[int, ...] = (2, 4, 8), order: str = "U") -> None:
+    def __init__(
+        self,
+        root: str | Path,
+        layout: str,
+        generator: dict[str, Any] | None = None,
+        factor: int = 2,
+        factors: tuple[int, ...] = (2, 4, 8),
+        order: str = "U",
+    ) -> None:
         if layout not in LAYOUTS:
             raise ValueError(f"unknown layout {layout!r}; choose from {', '.join(LAYOUTS)}")
         self.root, self.layout = Path(root), layout
@@ -93,32 +100,48 @@ class DatasetWriter:
         if isinstance(sample, (StereoSample, MultiViewSample)):
             if self.layout != "full":
                 raise ValueError("stereo / multi-view samples need the 'full' layout")
-            views = ({"left": sample.left, "right": sample.right} if isinstance(sample, StereoSample) else
-                     {"leader_left": sample.leader.left, "leader_right": sample.leader.right,
-                      **{f"follower_{k}": f for k, f in enumerate(sample.followers)}})
+            views = (
+                {"left": sample.left, "right": sample.right}
+                if isinstance(sample, StereoSample)
+                else {
+                    "leader_left": sample.leader.left,
+                    "leader_right": sample.leader.right,
+                    **{f"follower_{k}": f for k, f in enumerate(sample.followers)},
+                }
+            )
             files = {k: write_sample_full(v, r / name / k) for k, v in views.items()}
             entry = {"name": name, "files": files, **sample.manifest()}
         else:
             s: Sample = sample
             rng = np.random.default_rng([zlib.crc32(name.encode()), len(self.entries)])
             if self.layout == "euvp":
-                files = {"A": "trainA/" + _imwrite(r / "trainA" / f"{name}.jpg", s.degraded),
-                         "B": "trainB/" + _imwrite(r / "trainB" / f"{name}.jpg", s.clean)}
+                files = {
+                    "A": "trainA/" + _imwrite(r / "trainA" / f"{name}.jpg", s.degraded),
+                    "B": "trainB/" + _imwrite(r / "trainB" / f"{name}.jpg", s.clean),
+                }
             elif self.layout == "ufo120":
-                files = {"lrd": "lrd/" + _imwrite(r / "lrd" / f"{name}.jpg", make_lr(s.degraded, self.factor, self.order, rng)),
-                         "hr": "hr/" + _imwrite(r / "hr" / f"{name}.jpg", s.clean),
-                         "mask": "mask/" + _imwrite(r / "mask" / f"{name}.png", s.saliency * 255)}
+                files = {
+                    "lrd": "lrd/"
+                    + _imwrite(r / "lrd" / f"{name}.jpg", make_lr(s.degraded, self.factor, self.order, rng)),
+                    "hr": "hr/" + _imwrite(r / "hr" / f"{name}.jpg", s.clean),
+                    "mask": "mask/" + _imwrite(r / "mask" / f"{name}.png", s.saliency * 255),
+                }
             elif self.layout == "usr248":
                 files = {"hr": "hr/" + _imwrite(r / "hr" / f"{name}.png", s.clean)}
                 for f in self.factors:
-                    files[f"lr_{f}x"] = f"lr_{f}x/" + _imwrite(r / f"lr_{f}x" / f"{name}.png",
-                                                                make_lr(s.clean, f, self.order, rng))
+                    files[f"lr_{f}x"] = f"lr_{f}x/" + _imwrite(
+                        r / f"lr_{f}x" / f"{name}.png", make_lr(s.clean, f, self.order, rng)
+                    )
             elif self.layout == "suim":
-                files = {"image": "images/" + _imwrite(r / "images" / f"{name}.jpg", s.degraded),
-                         "mask": "masks/" + _imwrite(r / "masks" / f"{name}.bmp", suim_rgb(s.classes))}
+                files = {
+                    "image": "images/" + _imwrite(r / "images" / f"{name}.jpg", s.degraded),
+                    "mask": "masks/" + _imwrite(r / "masks" / f"{name}.bmp", suim_rgb(s.classes)),
+                }
             elif self.layout == "saliency":
-                files = {"image": "images/" + _imwrite(r / "images" / f"{name}.jpg", s.degraded),
-                         "mask": "masks/" + _imwrite(r / "masks" / f"{name}.png", s.saliency * 255)}
+                files = {
+                    "image": "images/" + _imwrite(r / "images" / f"{name}.jpg", s.degraded),
+                    "mask": "masks/" + _imwrite(r / "masks" / f"{name}.png", s.saliency * 255),
+                }
             else:
                 files = {k: f"{name}/{v}" for k, v in write_sample_full(s, r / name).items()}
             entry = {"name": name, "files": files, **s.manifest()}
@@ -126,9 +149,13 @@ class DatasetWriter:
         return entry
 
     def close(self) -> Path:
-        m = {"layout": self.layout, "version": MANIFEST_VERSION, "generator": self.generator,
-             "lr": {"factor": self.factor, "factors": list(self.factors), "order": self.order, "kernel": [7, 7]},
-             "samples": self.entries}
+        m = {
+            "layout": self.layout,
+            "version": MANIFEST_VERSION,
+            "generator": self.generator,
+            "lr": {"factor": self.factor, "factors": list(self.factors), "order": self.order, "kernel": [7, 7]},
+            "samples": self.entries,
+        }
         p = self.root / "manifest.json"
         tmp = p.with_suffix(".json.tmp")
         tmp.write_text(json.dumps(m))
@@ -148,11 +175,13 @@ def read_dataset(root: str | Path) -> tuple[dict, list[dict[str, np.ndarray]]]:
         if man["layout"] == "full" and files and isinstance(next(iter(files.values())), dict):
             for view, fm in files.items():
                 for k, f in fm.items():
-                    arrays[f"{view}/{k}"] = _imread(root / e["name"] / view / f,
-                                                    unchanged=k in ("depth", "instances", "saliency"))
+                    arrays[f"{view}/{k}"] = _imread(
+                        root / e["name"] / view / f, unchanged=k in ("depth", "instances", "saliency")
+                    )
         else:
             for k, f in files.items():
-                arrays[k] = _imread(root / f,
-                                    unchanged=k in ("depth", "instances", "saliency", "mask") and not f.endswith(".bmp"))
+                arrays[k] = _imread(
+                    root / f, unchanged=k in ("depth", "instances", "saliency", "mask") and not f.endswith(".bmp")
+                )
         out.append(arrays)
     return man, out

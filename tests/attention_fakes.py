@@ -51,10 +51,14 @@ def register_fakes(registry, which=("svam-net", "svam-net-light", "suim-net-rsb"
     specs = {
         "svam-net": (_card("svam-net", "saliency", sal), fake_saliency),
         "svam-net-light": (_card("svam-net-light", "saliency", sal), fake_saliency),
-        "suim-net-rsb": (_card("suim-net-rsb", "segment", OutputSpec(name="mask", kind="mask", shape="(H, W, 3)"),
-                               {"classes": 8}), fake_suim),
-        "e-light": (_card("e-light", "quality", OutputSpec(name="quality", kind="scalar", dtype="float")),
-                    fake_quality),
+        "suim-net-rsb": (
+            _card("suim-net-rsb", "segment", OutputSpec(name="mask", kind="mask", shape="(H, W, 3)"), {"classes": 8}),
+            fake_suim,
+        ),
+        "e-light": (
+            _card("e-light", "quality", OutputSpec(name="quality", kind="scalar", dtype="float")),
+            fake_quality,
+        ),
     }
     for mid in which:
         card, fn = specs[mid]

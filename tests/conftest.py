@@ -98,5 +98,8 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     names = sorted({r.nodeid.split("::", 1)[-1] if "::" in r.nodeid else r.nodeid for r in skipped})
     files = sorted({r.nodeid.split("::", 1)[0] for r in skipped})
     terminalreporter.write_line(
-        f"{len(skipped)} skipped: ../shared absent ({SHARED}) — {len(files)} files: " + ", ".join(files)
-        + f" · tests: {', '.join(names)}", yellow=True)
+        f"{len(skipped)} skipped: ../shared absent ({SHARED}) — {len(files)} files: "
+        + ", ".join(files)
+        + f" · tests: {', '.join(names)}",
+        yellow=True,
+    )

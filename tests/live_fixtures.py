@@ -48,8 +48,13 @@ class MjpegServer:
                     while not outer._stop.is_set():
                         ok, buf = cv2.imencode(".jpg", cv2.cvtColor(band_frame(i), cv2.COLOR_RGB2BGR))
                         data = buf.tobytes()
-                        self.wfile.write(b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: "
-                                         + str(len(data)).encode() + b"\r\n\r\n" + data + b"\r\n")
+                        self.wfile.write(
+                            b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                            + str(len(data)).encode()
+                            + b"\r\n\r\n"
+                            + data
+                            + b"\r\n"
+                        )
                         self.wfile.flush()
                         i += 1
                         time.sleep(1.0 / outer.fps)
@@ -76,5 +81,8 @@ class MjpegServer:
 
 def start_udp_sender(port: int, seconds: float = 60.0, fps: float = 15.0) -> subprocess.Popen:
     """A separate process encoding H.264 into MPEG-TS over UDP (as BlueOS/ArduSub ROVs do)."""
-    return subprocess.Popen([sys.executable, str(SENDER), str(port), str(seconds), str(fps)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return subprocess.Popen(
+        [sys.executable, str(SENDER), str(port), str(seconds), str(fps)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )

@@ -32,16 +32,24 @@ def invert_upsample_model(path: Path, size: int | None = 32, scale: int = 2) -> 
     return path
 
 
-def write_card(folder: Path, model_id: str, onnx_file: str, size: int | None = 32, scale: int = 2,
-               resize: str = "tile", sha256: str | None = None) -> Path:
+def write_card(
+    folder: Path,
+    model_id: str,
+    onnx_file: str,
+    size: int | None = 32,
+    scale: int = 2,
+    resize: str = "tile",
+    sha256: str | None = None,
+) -> Path:
     card = {
         "id": model_id,
         "name": "Invert + upsample (test)",
         "task": "superres",
         "version": "0.0.1",
         "architecture": "Sub + Resize(nearest)",
-        "inputs": [{"name": "image", "value_range": [0, 1], "network_size": [size, size] if size else None,
-                    "resize": resize}],
+        "inputs": [
+            {"name": "image", "value_range": [0, 1], "network_size": [size, size] if size else None, "resize": resize}
+        ],
         "outputs": [{"name": "sr", "kind": "image", "value_range": [0, 1]}],
         "scale": scale,
         "tile_overlap": 8,

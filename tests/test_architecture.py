@@ -71,7 +71,10 @@ def test_the_import_reader_sees_every_form(tmp_path):
     assert (1, "app.views.x") in found and (2, "app.api.deps") in found
     assert (4, "app.views.timeline") in found  # relative, inside a function
     assert _imports(probe, top_level_only=True, module="app.systems.probe") == [
-        (1, "app.views.x"), (2, "app.api"), (2, "app.api.deps")]
+        (1, "app.views.x"),
+        (2, "app.api"),
+        (2, "app.api.deps"),
+    ]
 
 
 def test_systems_never_import_views_or_api():
@@ -94,8 +97,12 @@ def test_only_the_cli_plugin_table_names_training_modules():
     named = []
     for path in _modules(APP):
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.Constant) and isinstance(node.value, str) and \
-                    node.value.startswith("training.") and " " not in node.value:
+            if (
+                isinstance(node, ast.Constant)
+                and isinstance(node.value, str)
+                and node.value.startswith("training.")
+                and " " not in node.value
+            ):
                 named.append(path)
     assert set(named) <= TRAINING_NAME_WHITELIST, sorted({str(p.relative_to(ROOT)) for p in named})
 
@@ -110,7 +117,7 @@ def _cycles(folder: Path) -> list[list[str]]:
         state[m] = 1
         for n in sorted(graph[m]):
             if state.get(n) == 1:
-                cycles.append(stack[stack.index(n):] + [n])
+                cycles.append(stack[stack.index(n) :] + [n])
             elif n not in state:
                 visit(n, stack + [n])
         state[m] = 2
@@ -125,8 +132,9 @@ def test_synth_has_no_import_cycle():  # datasets ↔ samples went through synth
     assert _cycles(ROOT / "synth") == []
 
 
-@pytest.mark.parametrize("path", ["app/pipeline/registry.py", "app/pipeline/lanes.py", "app/views/timeline.py",
-                                  "app/systems/__init__.py"])
+@pytest.mark.parametrize(
+    "path", ["app/pipeline/registry.py", "app/pipeline/lanes.py", "app/views/timeline.py", "app/systems/__init__.py"]
+)
 def test_system_registration_is_not_guarded_by_import_errors(path):
     tree = ast.parse((ROOT / path).read_text(encoding="utf-8"))
     for node in ast.walk(tree):
@@ -142,8 +150,15 @@ def test_every_system_registers_its_stages_pipelines_and_lanes():
     from app.systems import lane_builders, pipelines, stage_types
 
     stages = stage_types()
-    assert {"roi-enhance", "roi-sesr", "on-demand-enhance", "gesture-fsm", "mdpm", "follow-detect",
-            "follow-servo"} <= set(stages)
+    assert {
+        "roi-enhance",
+        "roi-sesr",
+        "on-demand-enhance",
+        "gesture-fsm",
+        "mdpm",
+        "follow-detect",
+        "follow-servo",
+    } <= set(stages)
     assert all(STAGE_TYPES[k] is v for k, v in stages.items())
     ids = {p.id for p in BUILTIN_PIPELINES}
     assert {p.id for p in pipelines()} <= ids and {"roi-enhance", "gestures", "mdpm", "follow"} <= ids

@@ -63,7 +63,7 @@ def test_engine_saliency_mode_draws_green_and_finds_the_object(full):
     cx, cy = x + w // 2, y + h // 2
     assert out[cy, cx, 1] > 150 and out[cy, cx, 0] < 40  # green inside the salient object
     assert out[20, 20, 1] < 40  # dimmed elsewhere
-    (rx, ry, rw, rh), = eng.last["rois"]
+    ((rx, ry, rw, rh),) = eng.last["rois"]
     assert abs(rx - x) <= 3 and abs(ry - y) <= 3 and abs(rw - w) <= 4 and abs(rh - h) <= 4
     assert processed is None and name is None
 
@@ -149,9 +149,14 @@ class Gui:
 def test_view_overlay_and_click_to_zoom(full, plain):
     gui = Gui()
     clicks = []
-    client = SimpleNamespace(gui=gui, scene=SimpleNamespace(on_click=lambda: (lambda fn: clicks.append(fn) or fn)))
-    player = SimpleNamespace(state=PlayerState(), gates=[], overlays=[], gui_pipeline=Handle("(none)"),
-                             geometry=ViewGeometry(320, 240, 0, 0, "split", 320, 240))
+    client = SimpleNamespace(gui=gui, scene=SimpleNamespace(on_click=lambda: lambda fn: clicks.append(fn) or fn))
+    player = SimpleNamespace(
+        state=PlayerState(),
+        gates=[],
+        overlays=[],
+        gui_pipeline=Handle("(none)"),
+        geometry=ViewGeometry(320, 240, 0, 0, "split", 320, 240),
+    )
     player.state.pipeline = "(none)"
     zoom = MagicMock()
     view = V.AttentionView(client, SimpleNamespace(registry=full), player, zoom)
@@ -191,8 +196,12 @@ def test_view_overlay_and_click_to_zoom(full, plain):
     assert "E-Light" in view.gui_quality.content and "off" in view.gui_quality.content
     # no SUIM model: the SUIM modes are not offered
     gui2 = Gui()
-    V.AttentionView(SimpleNamespace(gui=gui2, scene=client.scene), SimpleNamespace(registry=plain),
-                    SimpleNamespace(state=PlayerState(), gates=[], overlays=[], geometry=None), None)
+    V.AttentionView(
+        SimpleNamespace(gui=gui2, scene=client.scene),
+        SimpleNamespace(registry=plain),
+        SimpleNamespace(state=PlayerState(), gates=[], overlays=[], geometry=None),
+        None,
+    )
     assert gui2.handles["Overlay"].options == ("none", "saliency")
     assert any(V.NO_SUIM in (getattr(h, "content", "") or "") for h in gui2.handles.values())
 
@@ -203,8 +212,14 @@ def test_quality_band_follows_the_cards_operating_threshold():
     from app.inference.registry import Registry
 
     reg = Registry(intra_op_threads=1)
-    card = ModelCard(id="q-card", name="q", task="quality", kind="classical", outputs=[OutputSpec(name="quality", kind="scalar")],
-                     operating_threshold={"youden_j_real_dev_euvp": 0.31})
+    card = ModelCard(
+        id="q-card",
+        name="q",
+        task="quality",
+        kind="classical",
+        outputs=[OutputSpec(name="quality", kind="scalar")],
+        operating_threshold={"youden_j_real_dev_euvp": 0.31},
+    )
     reg.register(card, lambda: FunctionModel(card, lambda img: {"quality": 0.5}), origin="test")
     assert V.quality_band("q-card", None, reg) == pytest.approx((0.31, 0.26, 0.36))
     assert V.quality_band("q-card", 0.6, reg) == pytest.approx((0.6, 0.55, 0.65))  # the user's slider wins

@@ -14,8 +14,15 @@ import pytest
 from test_browser_dashboard import ARTIFACTS, CHROMIUM, server  # noqa: F401 (the module-scoped fixture)
 
 pytestmark = pytest.mark.browser
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--no-first-run", "--disable-quic"]
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
 
 
 def decode(png: bytes) -> np.ndarray:
@@ -50,8 +57,12 @@ def test_saliency_overlay_and_click_a_roi_to_zoom(server):  # noqa: F811
         time.sleep(2.0)
         canvas = page.locator("canvas").first.bounding_box()
         # the frame area: below the WebGL notification toast, left of the control panel
-        box = (int(canvas["x"]) + 20, int(canvas["y"]) + 160, int(canvas["x"] + canvas["width"]) - 420,
-               int(canvas["y"] + canvas["height"]) - 20)
+        box = (
+            int(canvas["x"]) + 20,
+            int(canvas["y"]) + 160,
+            int(canvas["x"] + canvas["width"]) - 420,
+            int(canvas["y"] + canvas["height"]) - 20,
+        )
         before = decode(page.screenshot(path=str(ARTIFACTS / "attention-before.png")))
 
         page.get_by_role("combobox", name="Overlay").click()

@@ -37,8 +37,17 @@ def server(tmp_path_factory):
     data = tmp_path_factory.mktemp("serve-data")
     api, ui = free_port(), free_port()
     exe = Path(sys.executable).with_name("seascope")
-    cmd = [str(exe) if exe.exists() else sys.executable, *([] if exe.exists() else ["-m", "app.cli"]),
-           "serve", "--api-port", str(api), "--ui-port", str(ui), "--data-dir", str(data)]
+    cmd = [
+        str(exe) if exe.exists() else sys.executable,
+        *([] if exe.exists() else ["-m", "app.cli"]),
+        "serve",
+        "--api-port",
+        str(api),
+        "--ui-port",
+        str(ui),
+        "--data-dir",
+        str(data),
+    ]
     log = open(data / "serve.log", "w")
     # pin the reference backend: these tests are about the UI, and the first use of each learned model
     # would otherwise spend tens of seconds measuring backends (`seascope tune` does that ahead of time)
@@ -82,8 +91,15 @@ def test_dashboard_player_shows_a_frame(server, tmp_path):
     with sync_playwright() as p:
         browser = p.chromium.launch(
             executable_path=CHROMIUM,
-            args=["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-                  "--disable-sync", "--no-first-run", "--disable-quic"],
+            args=[
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--no-first-run",
+                "--disable-quic",
+            ],
         )
         page = browser.new_page(viewport={"width": 1400, "height": 800})
         page.goto(server["ui"], wait_until="domcontentloaded")
@@ -137,9 +153,18 @@ def test_pilot_view_live_stream_updates_and_zooms(server):
         assert r.status_code == 201, r.text
         sid = r.json()["id"]
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu",
-                                        "--disable-background-networking", "--disable-component-update",
-                                        "--disable-sync", "--no-first-run", "--disable-quic"])
+            browser = p.chromium.launch(
+                executable_path=CHROMIUM,
+                args=[
+                    "--no-sandbox",
+                    "--disable-gpu",
+                    "--disable-background-networking",
+                    "--disable-component-update",
+                    "--disable-sync",
+                    "--no-first-run",
+                    "--disable-quic",
+                ],
+            )
             page = browser.new_page(viewport={"width": 1400, "height": 800})
             page.goto(server["ui"], wait_until="domcontentloaded")
             page.get_by_text("Frame 1/", exact=False).first.wait_for(timeout=60_000)

@@ -16,8 +16,15 @@ from test_browser_dashboard import CHROMIUM, ROOT, free_port
 
 pytestmark = pytest.mark.browser
 TOKEN = "browser-test-token"
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--no-first-run", "--disable-quic"]
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
 
 
 @pytest.fixture(scope="module")
@@ -28,8 +35,19 @@ def server(tmp_path_factory):
     data = tmp_path_factory.mktemp("serve-token")
     api, ui = free_port(), free_port()
     exe = Path(sys.executable).with_name("seascope")
-    cmd = [str(exe) if exe.exists() else sys.executable, *([] if exe.exists() else ["-m", "app.cli"]),
-           "serve", "--host", "0.0.0.0", "--api-port", str(api), "--ui-port", str(ui), "--data-dir", str(data)]
+    cmd = [
+        str(exe) if exe.exists() else sys.executable,
+        *([] if exe.exists() else ["-m", "app.cli"]),
+        "serve",
+        "--host",
+        "0.0.0.0",
+        "--api-port",
+        str(api),
+        "--ui-port",
+        str(ui),
+        "--data-dir",
+        str(data),
+    ]
     env = {**os.environ, "SEASCOPE_BACKEND": "onnxruntime:fp32", "SEASCOPE_API_TOKEN": TOKEN}
     log = open(data / "serve.log", "w")
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env=env)
@@ -78,8 +96,10 @@ def test_login_cookie_app_and_editor_writes(server):
         assert src.startswith(server["api"] + "/static/annotate/") and "bearer" not in src and TOKEN not in src
         editor = ctx.new_page()
         editor.goto(src, wait_until="domcontentloaded")
-        post = ("fetch('/v1/jobs', {method: 'POST', headers: {'content-type': 'application/json'},"
-                " body: JSON.stringify({media_id: 'nope', pipeline: 'rghs'})}).then(r => r.status)")
+        post = (
+            "fetch('/v1/jobs', {method: 'POST', headers: {'content-type': 'application/json'},"
+            " body: JSON.stringify({media_id: 'nope', pipeline: 'rghs'})}).then(r => r.status)"
+        )
         assert editor.evaluate(post) == 404  # authorised by the cookie (the media id is unknown)
         anon = browser.new_context().new_page()
         anon.goto(src, wait_until="domcontentloaded")

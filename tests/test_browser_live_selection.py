@@ -23,8 +23,19 @@ from test_browser_player import ARGS, decode, wait_for
 pytestmark = pytest.mark.browser
 
 #: learned models queued for selection (one at a time): long enough that the checks run inside it
-SELECTED = ("funie-gan", "svam-net-light", "suim-mobilenetv2", "ddd", "svam-net", "suim-net-rsb", "suim-net-vgg",
-            "e-light", "funie-gan-up", "deep-sesr-2x", "srdrm-2x")
+SELECTED = (
+    "funie-gan",
+    "svam-net-light",
+    "suim-mobilenetv2",
+    "ddd",
+    "svam-net",
+    "suim-net-rsb",
+    "suim-net-vgg",
+    "e-light",
+    "funie-gan-up",
+    "deep-sesr-2x",
+    "srdrm-2x",
+)
 
 
 @pytest.fixture()
@@ -142,9 +153,11 @@ def test_live_view_stays_responsive_while_a_selection_runs(dash):
                     clicks.append(t_click)  # sent and answered while the selection measured
             page.screenshot(path=str(ARTIFACTS / "live-during-selection.png"))
             shown, processed, secs = sampler.during()
-            print(f"without a selection: click answered in {t_idle:.2f} s, {fps_idle:.1f} frames/s shown; during "
-                  f"the selection: clicks answered in {[round(c, 2) for c in clicks]} s, {shown} frames shown and "
-                  f"{processed} processed in {secs:.1f} s ({shown / max(secs, 1e-6):.1f} frames/s shown)")
+            print(
+                f"without a selection: click answered in {t_idle:.2f} s, {fps_idle:.1f} frames/s shown; during "
+                f"the selection: clicks answered in {[round(c, 2) for c in clicks]} s, {shown} frames shown and "
+                f"{processed} processed in {secs:.1f} s ({shown / max(secs, 1e-6):.1f} frames/s shown)"
+            )
             assert clicks, "no click was answered while the selection measured"
             assert shown >= 3 and processed >= 3, (shown, processed, secs)
             assert len(shots) >= 2, "fewer than two canvas pictures taken while the selection measured"

@@ -20,8 +20,16 @@ from conftest import shared_path
 from test_browser_dashboard import ARTIFACTS, CHROMIUM, free_port
 
 pytestmark = pytest.mark.browser
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
 SLOW_PREP_S = 6.0
 
 
@@ -61,10 +69,16 @@ def dash(tmp_path_factory):
     from app.views.dashboard import Dashboard
 
     data = tmp_path_factory.mktemp("player-data")
-    svc = Services.create(Settings(data_dir=data, dashboard=False, intra_op_threads=1, backend="onnxruntime:fp32"),
-                          start_jobs=False)
-    card = ModelCard(id="slow-net", name="slow test model", task="enhance", kind="onnx",
-                     outputs=[OutputSpec(name="enhanced", kind="image")])
+    svc = Services.create(
+        Settings(data_dir=data, dashboard=False, intra_op_threads=1, backend="onnxruntime:fp32"), start_jobs=False
+    )
+    card = ModelCard(
+        id="slow-net",
+        name="slow test model",
+        task="enhance",
+        kind="onnx",
+        outputs=[OutputSpec(name="enhanced", kind="image")],
+    )
     svc.registry.register(card, SlowOnnx)
     d = Dashboard.start(svc, "127.0.0.1", free_port())
     try:
@@ -161,8 +175,10 @@ def test_processed_image_is_visible_next_to_the_panel(dash, browser, size):
     region = page.locator("[data-dock-region=right]").first
     for view in ("split", "side-by-side"):
         choose(page, "View", view)
-        wait_for(lambda view=view: player.geometry is not None and player.geometry.view == view and fitted(page, player),
-                 what=f"{view} frame fitted")
+        wait_for(
+            lambda view=view: player.geometry is not None and player.geometry.view == view and fitted(page, player),
+            what=f"{view} frame fitted",
+        )
         time.sleep(1.0)  # the texture reaches the canvas
         panel = region.bounding_box()
         share = visible_share(processed_rect(page, player), size, panel)
@@ -208,8 +224,11 @@ def test_ddd_draws_boxes_and_switching_pipeline_removes_them(dash, browser):
     page.get_by_role("option", name=f"{row.id} · diver-1000.jpg", exact=True).click()
     choose(page, "View", "side-by-side")
     choose(page, "Pipeline", "ddd")
-    wait_for(lambda: player.last_shown.get("pipeline") == "ddd" and player.last_shown.get("timings"),
-             timeout=90, what="a ddd frame")
+    wait_for(
+        lambda: player.last_shown.get("pipeline") == "ddd" and player.last_shown.get("timings"),
+        timeout=90,
+        what="a ddd frame",
+    )
     page.get_by_text("diver", exact=False).first.wait_for(timeout=10_000)
     time.sleep(1.5)
     x0, y0, x1, y1 = (int(v) for v in processed_rect(page, player))
@@ -250,8 +269,11 @@ def test_first_use_of_a_model_shows_the_preparing_state(dash, browser):
     cancel = page.get_by_role("button", name="Cancel model preparation")
     cancel.click()
     default = player.look.pipeline  # the default live look (the pipeline before slow-net)
-    wait_for(lambda: player.last_shown.get("pipeline") == default, timeout=SLOW_PREP_S - 1,
-             what="the previous pipeline after cancel")
+    wait_for(
+        lambda: player.last_shown.get("pipeline") == default,
+        timeout=SLOW_PREP_S - 1,
+        what="the previous pipeline after cancel",
+    )
     assert player.state.pipeline == default and not cancel.is_visible()
     choose(page, "Pipeline", "slow-net")
     wait_for(lambda: player.last_shown.get("pipeline") == "slow-net", timeout=30, what="the first slow-net frame")

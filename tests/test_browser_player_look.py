@@ -27,8 +27,11 @@ def drawn_share(player) -> float:
 
 
 def rerendered(player, before):
-    return lambda: player.last_shown.get("image") is not None and player.last_shown["image"] is not before \
+    return lambda: (
+        player.last_shown.get("image") is not None
+        and player.last_shown["image"] is not before
         and player.last_shown.get("pipeline") == "suim"
+    )
 
 
 def test_default_look_is_named_and_mask_classes_toggle(dash, browser):  # noqa: F811 - pytest fixtures
@@ -47,10 +50,19 @@ def test_default_look_is_named_and_mask_classes_toggle(dash, browser):  # noqa: 
     page.get_by_role("option", name=f"{row.id} · suim-d_r_47.jpg", exact=True).click()
     choose(page, "View", "processed")
     choose(page, "Pipeline", "suim")
-    wait_for(lambda: player.last_shown.get("pipeline") == "suim" and player.state.view == "processed"
-             and player.last_shown.get("timings"), timeout=120, what="a suim frame")
-    boxes = {code: page.get_by_role("checkbox", name=label) for code, label in
-             ((c, f"{c} {h.label.split(' ', 1)[1]}") for c, h in player.gui_classes.items())}
+    wait_for(
+        lambda: (
+            player.last_shown.get("pipeline") == "suim"
+            and player.state.view == "processed"
+            and player.last_shown.get("timings")
+        ),
+        timeout=120,
+        what="a suim frame",
+    )
+    boxes = {
+        code: page.get_by_role("checkbox", name=label)
+        for code, label in ((c, f"{c} {h.label.split(' ', 1)[1]}") for c, h in player.gui_classes.items())
+    }
     boxes["HD"].wait_for(timeout=10_000)  # the per-class toggles appear with the mask output
     time.sleep(1.0)
     page.screenshot(path=str(ARTIFACTS / "player-suim-all-classes.png"))
@@ -79,7 +91,9 @@ def test_default_look_is_named_and_mask_classes_toggle(dash, browser):  # noqa: 
     time.sleep(1.0)
     page.screenshot(path=str(ARTIFACTS / "player-suim-one-class.png"))
     one = drawn_share(player)
-    print(f"suim overlay: all classes {everything:.1%} of the frame drawn, none {0:.1%}, {top} only {one:.1%} "
-          f"(its pixel share {shares[top]:.1%})")
+    print(
+        f"suim overlay: all classes {everything:.1%} of the frame drawn, none {0:.1%}, {top} only {one:.1%} "
+        f"(its pixel share {shares[top]:.1%})"
+    )
     assert 0.5 * shares[top] < one < min(everything, 1.5 * shares[top] + 0.05)
     page.close()

@@ -134,7 +134,10 @@ def test_run_video_with_overlay_burns_hud(tmp_path):
     assert invoke("run", "enhance-uiqm", clip, tmp_path / "plain").exit_code == 0
     r = invoke("run", "enhance-uiqm", clip, tmp_path / "hud", "--overlay")
     assert r.exit_code == 0, r.output
-    with open_media(tmp_path / "plain" / "clip.enhanced.mp4") as a, open_media(tmp_path / "hud" / "clip.enhanced.mp4") as b:
+    with (
+        open_media(tmp_path / "plain" / "clip.enhanced.mp4") as a,
+        open_media(tmp_path / "hud" / "clip.enhanced.mp4") as b,
+    ):
         fa, fb = a.read(1).astype(int), b.read(1).astype(int)
     left = abs(fa[:, :120] - fb[:, :120]).mean()
     right = abs(fa[:, -60:] - fb[:, -60:]).mean()

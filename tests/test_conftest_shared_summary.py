@@ -17,9 +17,15 @@ def test_missing_shared_skips_are_summarised_on_one_line(tmp_path):
         "def test_one():\n    shared_path('data', 'real-dev', 'euvp')\n\n"
         "def test_two():\n    shared_path('data', 'real-dev', 'suim')\n\n"
         "def test_other():\n    pytest.skip('needs a GPU')\n\n"
-        "def test_runs():\n    assert 1 + 1 == 2\n")
-    res = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(suite)],
-                         capture_output=True, text=True, cwd=suite.parent, timeout=120)
+        "def test_runs():\n    assert 1 + 1 == 2\n"
+    )
+    res = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(suite)],
+        capture_output=True,
+        text=True,
+        cwd=suite.parent,
+        timeout=120,
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     lines = [ln for ln in res.stdout.splitlines() if "../shared absent" in ln]
     assert len(lines) == 1, res.stdout

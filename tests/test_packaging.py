@@ -28,8 +28,12 @@ def test_training_is_not_installed_and_every_app_package_is():
     pkgs = set(cfg["PACKAGES"])
     assert not [p for p in pkgs if p == "training" or p.startswith("training.")]
     assert {"app", "synth"} <= pkgs
-    regular = {".".join(f.parent.relative_to(ROOT).parts) for top in ("app", "synth")
-               for f in (ROOT / top).rglob("__init__.py") if "__pycache__" not in f.parts}
+    regular = {
+        ".".join(f.parent.relative_to(ROOT).parts)
+        for top in ("app", "synth")
+        for f in (ROOT / top).rglob("__init__.py")
+        if "__pycache__" not in f.parts
+    }
     assert regular and regular <= pkgs, sorted(regular - pkgs)
 
 
@@ -37,8 +41,11 @@ def test_static_and_sample_media_are_package_data_of_app():
     cfg = _setup_config()
     assert cfg["BUNDLED"] == {"app.static": "static", "app.sample_media": "sample_media"}
     for pkg, folder in cfg["BUNDLED"].items():
-        subdirs = {".".join((pkg, *d.relative_to(ROOT / folder).parts)) for d in (ROOT / folder).rglob("*")
-                   if d.is_dir() and "__pycache__" not in d.parts}
+        subdirs = {
+            ".".join((pkg, *d.relative_to(ROOT / folder).parts))
+            for d in (ROOT / folder).rglob("*")
+            if d.is_dir() and "__pycache__" not in d.parts
+        }
         assert subdirs <= set(cfg["BUNDLED_PACKAGES"]), sorted(subdirs - set(cfg["BUNDLED_PACKAGES"]))
         assert pkg in cfg["BUNDLED_PACKAGES"] and cfg["PACKAGE_DATA"][pkg] == ["**/*"]
     assert "models/**/*" in cfg["PACKAGE_DATA"]["app"]

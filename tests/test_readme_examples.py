@@ -122,8 +122,12 @@ def _run(cmd: str, scratch: Path) -> subprocess.CompletedProcess:
     missing = [a for a in args if a.startswith("$")]
     if missing:
         pytest.fail(f"{cmd}: {missing} come from an earlier example that did not run")
-    env = {**os.environ, "SEASCOPE_DATA_DIR": str(scratch / "seascope-data"),
-           "SEASCOPE_BACKEND": "onnxruntime:fp32", "SEASCOPE_INTRA_OP_THREADS": "2"}
+    env = {
+        **os.environ,
+        "SEASCOPE_DATA_DIR": str(scratch / "seascope-data"),
+        "SEASCOPE_BACKEND": "onnxruntime:fp32",
+        "SEASCOPE_INTRA_OP_THREADS": "2",
+    }
     if SHARED.is_dir() and cmd.removeprefix("seascope ").startswith(SHARED_DEFAULTS):
         env["SEASCOPE_REAL_DEV"] = str(scratch / "mini-real-dev")
     prog = [str(EXE)] if EXE.exists() else [sys.executable, "-m", "app.cli"]
@@ -133,8 +137,9 @@ def _run(cmd: str, scratch: Path) -> subprocess.CompletedProcess:
 def test_the_readme_has_runnable_examples():
     assert len(COMMANDS) >= 25
     assert "seascope version" in COMMANDS
-    assert not [c for c in COMMANDS if re.search(r"…|\[--|\{\w+,|\bN\b|\bDIR\b", c) and not _skip_reason(c)], \
+    assert not [c for c in COMMANDS if re.search(r"…|\[--|\{\w+,|\bN\b|\bDIR\b", c) and not _skip_reason(c)], (
         "synopsis lines (placeholders) where a runnable example belongs"
+    )
 
 
 @pytest.mark.parametrize("cmd", COMMANDS)

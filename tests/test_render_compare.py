@@ -61,9 +61,14 @@ def test_timeline_lanes_from_records():
     from app.views.timeline import build_lanes, events, render_lanes, runs
 
     assert [(s.start, s.end, s.label) for s in runs([(0, "a"), (1, "a"), (2, None), (3, "b"), (5, "b")])] == [
-        (0, 1, "a"), (3, 3, "b"), (5, 5, "b")]
-    records = [{"frame_index": i, "timestamp": i / 10, "outputs": {"uiqm": float(i), "state": "A" if i < 5 else "B"}}
-               for i in range(10)]
+        (0, 1, "a"),
+        (3, 3, "b"),
+        (5, 5, "b"),
+    ]
+    records = [
+        {"frame_index": i, "timestamp": i / 10, "outputs": {"uiqm": float(i), "state": "A" if i < 5 else "B"}}
+        for i in range(10)
+    ]
     lanes = build_lanes(records)
     assert {ln.name for ln in lanes} == {"uiqm", "state"}
     assert [(t.split(": ")[-1], f) for t, f in events(lanes)] == [("A", 0), ("B", 5)]
@@ -79,9 +84,17 @@ def test_gesture_lanes_become_timeline_events():
     for i in range(12):
         tok = "ok" if i < 6 else "3"
         ins = {"text": "MENU 3", "start_frame": 0, "end_frame": 11, "mode": "MENU", "actions": []} if i == 11 else None
-        recs.append({"frame_index": i, "timestamp": i / 15, "outputs": {
-            "tokens": {"left": {"token": tok, "confidence": 0.9}, "right": {"token": tok, "confidence": 0.9}},
-            "fsm_state": {"state": "MENU" if i > 5 else "IDLE"}, "instruction": ins}})
+        recs.append(
+            {
+                "frame_index": i,
+                "timestamp": i / 15,
+                "outputs": {
+                    "tokens": {"left": {"token": tok, "confidence": 0.9}, "right": {"token": tok, "confidence": 0.9}},
+                    "fsm_state": {"state": "MENU" if i > 5 else "IDLE"},
+                    "instruction": ins,
+                },
+            }
+        )
     lanes = {ln.name: ln for ln in build_lanes(recs)}
     assert [s.label for s in lanes["left hand"].segments] == ["ok", "3"]
     assert lanes["instructions"].is_events and lanes["instructions"].segments[0].label == "MENU 3"

@@ -33,12 +33,15 @@ def test_shipped_model_runs_on_odd_size(card_path):
     names = {o["name"] for o in card["outputs"]}
     assert set(out) == names
     scale = int(card.get("scale", 1) or 1)
-    expected = {"enhance": {"enhanced": (73, 97, 3)},
-                "superres": {"sr": (73 * scale, 97 * scale, 3)},
-                "sesr": {"enhanced_lr": (73, 97, 3), "sesr": (73 * scale, 97 * scale, 3), "saliency": (73, 97)},
-                "saliency": {"saliency": (73, 97)},
-                "segment": {"mask": (73, 97, 3)},
-                "quality": {}, "detect": {}}
+    expected = {
+        "enhance": {"enhanced": (73, 97, 3)},
+        "superres": {"sr": (73 * scale, 97 * scale, 3)},
+        "sesr": {"enhanced_lr": (73, 97, 3), "sesr": (73 * scale, 97 * scale, 3), "saliency": (73, 97)},
+        "saliency": {"saliency": (73, 97)},
+        "segment": {"mask": (73, 97, 3)},
+        "quality": {},
+        "detect": {},
+    }
     if card["task"] == "quality":
         assert 0.0 <= float(out["quality"]) <= 1.0
     if card["task"] == "detect":  # decoded boxes in the REST / CLI format, inside the image
@@ -50,18 +53,24 @@ def test_shipped_model_runs_on_odd_size(card_path):
         assert out["mask"].dtype == np.uint8 and sum(c["share"] for c in out["classes"]) == pytest.approx(1, abs=1e-4)
     for name, shape in expected[card["task"]].items():
         assert out[name].shape == shape, name
-    for name in names & {"enhanced", "sr", "sesr", "enhanced_lr"} | ({"saliency"} if card["task"] == "saliency" else set()):
+    for name in names & {"enhanced", "sr", "sesr", "enhanced_lr"} | (
+        {"saliency"} if card["task"] == "saliency" else set()
+    ):
         assert out[name].dtype == np.uint8
 
 
 # the model ids of the restoration issue's contract: each must be installed with its output names
 RESTORATION_CONTRACT = {
-    "funie-gan": ("enhance", {"enhanced"}), "funie-gan-up": ("enhance", {"enhanced"}),
+    "funie-gan": ("enhance", {"enhanced"}),
+    "funie-gan-up": ("enhance", {"enhanced"}),
     "deep-sesr-2x": ("sesr", {"enhanced_lr", "sesr", "saliency"}),
     "deep-sesr-3x": ("sesr", {"enhanced_lr", "sesr", "saliency"}),
     "deep-sesr-4x": ("sesr", {"enhanced_lr", "sesr", "saliency"}),
-    "srdrm-2x": ("superres", {"sr"}), "srdrm-4x": ("superres", {"sr"}), "srdrm-8x": ("superres", {"sr"}),
-    "srdrm-gan-2x": ("superres", {"sr"}), "srdrm-gan-4x": ("superres", {"sr"}),
+    "srdrm-2x": ("superres", {"sr"}),
+    "srdrm-4x": ("superres", {"sr"}),
+    "srdrm-8x": ("superres", {"sr"}),
+    "srdrm-gan-2x": ("superres", {"sr"}),
+    "srdrm-gan-4x": ("superres", {"sr"}),
 }
 
 

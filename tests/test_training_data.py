@@ -47,21 +47,24 @@ def test_mild_degrade_loses_contrast_most_in_red_and_adds_a_blue_green_veil():
         slopes.append(_slopes(d, clean))
         veils.append(d.reshape(-1, 3).mean(0) - clean.reshape(-1, 3).mean(0))
     s = np.array(slopes)
-    assert np.all(s < 1.05) and np.all(s > 0.2)           # contrast is lost, never amplified
-    assert s[:, 0].mean() < s[:, 1].mean() - 0.1           # red attenuates fastest
+    assert np.all(s < 1.05) and np.all(s > 0.2)  # contrast is lost, never amplified
+    assert s[:, 0].mean() < s[:, 1].mean() - 0.1  # red attenuates fastest
     assert 0.5 < s[:, 0].mean() < 0.75 and s[:, 1:].mean() > 0.75
     v = np.array(veils).mean(0)
-    assert v[1] > v[0] and v[2] > v[0]                     # the veil is blue-green
+    assert v[1] > v[0] and v[2] > v[0]  # the veil is blue-green
 
 
 def test_mild_is_milder_than_the_deep_renders_and_both_are_seeded():
     clean = _scene(1)
-    err = {k: np.mean([np.abs(f(clean, np.random.default_rng(i)).astype(float) - clean).mean() for i in range(20)])
-           for k, f in DEGRADERS.items()}
+    err = {
+        k: np.mean([np.abs(f(clean, np.random.default_rng(i)).astype(float) - clean).mean() for i in range(20)])
+        for k, f in DEGRADERS.items()
+    }
     assert err["mild"] < err["strong"]
     assert np.array_equal(mild_degrade(clean, np.random.default_rng(7)), mild_degrade(clean, np.random.default_rng(7)))
-    assert np.array_equal(random_degrade(clean, np.random.default_rng(7)),
-                          random_degrade(clean, np.random.default_rng(7)))
+    assert np.array_equal(
+        random_degrade(clean, np.random.default_rng(7)), random_degrade(clean, np.random.default_rng(7))
+    )
 
 
 def _luma(img: np.ndarray) -> np.ndarray:
@@ -77,13 +80,14 @@ def test_revised_degrade_keeps_exposure_and_casts_the_frame_green_or_blue():
         assert d.shape == clean.shape and d.dtype == np.uint8
         ratios.append(_luma(d).mean() / _luma(clean).mean())
         shift = d.reshape(-1, 3).mean(0) - clean.reshape(-1, 3).mean(0)
-        casts.append(np.argmax(shift[1:]) + 1)             # which of green / blue rose more
+        casts.append(np.argmax(shift[1:]) + 1)  # which of green / blue rose more
         red_loss.append(shift[0] - shift[1:].mean())
-    assert 0.8 < min(ratios) and max(ratios) < 1.2         # auto-exposure: mean luminance 0.85–1.15 (+ noise/JPEG)
-    assert {1, 2} <= set(casts)                            # both green and blue water occur
-    assert np.mean(red_loss) < -15                         # red drops against the water colour (≈ 6 % of range)
-    assert np.array_equal(revised_degrade(clean, np.random.default_rng(9)),
-                          revised_degrade(clean, np.random.default_rng(9)))
+    assert 0.8 < min(ratios) and max(ratios) < 1.2  # auto-exposure: mean luminance 0.85–1.15 (+ noise/JPEG)
+    assert {1, 2} <= set(casts)  # both green and blue water occur
+    assert np.mean(red_loss) < -15  # red drops against the water colour (≈ 6 % of range)
+    assert np.array_equal(
+        revised_degrade(clean, np.random.default_rng(9)), revised_degrade(clean, np.random.default_rng(9))
+    )
 
 
 def test_revised_hue_shift_turns_a_red_object_toward_the_water_colour():

@@ -41,8 +41,9 @@ def _seed_all(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def validation_set(family: str, scale: int, limit: int = 4,
-                   data: str = "mix") -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]]:
+def validation_set(
+    family: str, scale: int, limit: int = 4, data: str = "mix"
+) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]]:
     """(name, input, reference, mask) from real-dev — the *evaluation* split of each family (used
     only to watch progress; checkpoints are not selected by it); with ``--data euvp-real`` the first
     `limit` pairs of the held-out EUVP validation split instead."""
@@ -124,50 +125,86 @@ def _validate(net, family: str, scale: int, vset, bf16: bool) -> dict:
             base_p.append(b["psnr"])
             base_s.append(b["ssim"])
     net.train()
-    return {"psnr": float(np.mean(ps)), "ssim": float(np.mean(ss)),
-            "baseline_psnr": float(np.mean(base_p)), "baseline_ssim": float(np.mean(base_s))}
+    return {
+        "psnr": float(np.mean(ps)),
+        "ssim": float(np.mean(ss)),
+        "baseline_psnr": float(np.mean(base_p)),
+        "baseline_ssim": float(np.mean(base_s)),
+    }
 
 
 def train(
     model: str = typer.Argument(
-        ..., help="funie-gan | funie-gan-up | deep-sesr-2x|3x|4x[-2d] | srdrm-2x|4x|8x | srdrm-gan-2x|4x"),
+        ..., help="funie-gan | funie-gan-up | deep-sesr-2x|3x|4x[-2d] | srdrm-2x|4x|8x | srdrm-gan-2x|4x"
+    ),
     steps: int = typer.Option(0, help="optimisation steps (0 = the model's default recipe)"),
     batch: int = typer.Option(0, help="batch size (0 = default)"),
     patch: int = typer.Option(0, help="training patch size; the LR patch for SR/SESR (0 = default)"),
     resume: bool = typer.Option(False, help="continue from OUT/ckpt.pt"),
-    data: str = typer.Option("mix", help="synth | mix (real-dev training split + synthetic) | euvp-real "
-                                          "(FUnIE-GAN: the real EUVP pairs, training.euvp_real) | DIR"),
+    data: str = typer.Option(
+        "mix",
+        help="synth | mix (real-dev training split + synthetic) | euvp-real "
+        "(FUnIE-GAN: the real EUVP pairs, training.euvp_real) | DIR",
+    ),
     out: Path = typer.Option(Path("runs/train"), help="run directory (checkpoints, logs, plots)"),
     seed: int = typer.Option(0, help="random seed (data, init, augmentation)"),
     bf16: bool = typer.Option(True, help="bf16 autocast on CPU (loss kept in fp32)"),
-    vgg_weights: Optional[Path] = typer.Option(None, help="torchvision VGG-19 state dict: enables the VGG content loss"),
+    vgg_weights: Optional[Path] = typer.Option(
+        None, help="torchvision VGG-19 state dict: enables the VGG content loss"
+    ),
     val_every: int = typer.Option(250, help="validate on real-dev every N steps (0 = never)"),
     width: float = typer.Option(1.0, help="channel width multiplier (1.0 = the published architecture)"),
     lr: float = typer.Option(0.0, help="Adam learning rate (0 = default)"),
     init: Optional[Path] = typer.Option(
-        None, help="initialise from these weights (final.pt/ckpt.pt, or a shipped model.onnx; matching keys)"),
+        None, help="initialise from these weights (final.pt/ckpt.pt, or a shipped model.onnx; matching keys)"
+    ),
     adv_weight: float = typer.Option(-1.0, help="adversarial weight for GAN models (-1 = default)"),
     ckpt_every: int = typer.Option(200, help="checkpoint every N steps"),
     threads: int = typer.Option(2, help="torch intra-op threads"),
-    content_weight: float = typer.Option(-1.0, help="SRDRM: weight of the content term (VGG-19 when --vgg-weights, else the "
-                                                    "(1-SSIM) + Sobel substitute); -1 = 0.1 for SRDRM-GAN, 0 for SRDRM"),
-    residual: bool = typer.Option(False, help="global-skip variant: FUnIE-GAN output = input + correction, SRDRM "
-                                               "output = bicubic + detail; the net starts as that identity/bicubic"),
-    interp_init: bool = typer.Option(True, help="SRDRM: start from bilinear interpolation (see models.srdrm.interpolation_init)"),
-    ema: float = typer.Option(0.0, help="keep an exponential moving average of the weights with this decay "
-                                        "(e.g. 0.995); validation and final.pt then use the average (0 = off)"),
-    identity_weight: float = typer.Option(0.4, help="FUnIE-GAN / Deep SESR mix: sampling weight of each clean real "
-                                                  "frame as an unchanged (identity) pair; 0.4 ≈ 9 % of samples"),
-    warmup: int = typer.Option(-1, help="linear LR warm-up over the first N steps of this session "
-                                        "(-1 = 50 with --init or --resume, else 0): a full first Adam step "
-                                        "knocks a fine-tuned model off its optimum"),
-    substitute: str = typer.Option("ssim+grad", help="content substitute without VGG weights: ssim+grad "
-                                                     "((1-SSIM) + Sobel-gradient L1) | ssim (1-SSIM only)"),
-    shallow: str = typer.Option("mild", help="FUnIE-GAN / Deep SESR mix: how clean frames are degraded on the fly — "
-                                             "mild (one transmission, the UFO-120 statistics) | revised (separate "
-                                             "backscatter, green/blue hue) | shallow (either, equal odds)"),
-    max_minutes: float = typer.Option(0.0, help="wall-clock budget: stop (checkpointed) after this many minutes; "
-                                                 "the LR schedule then follows elapsed time (0 = no limit)"),
+    content_weight: float = typer.Option(
+        -1.0,
+        help="SRDRM: weight of the content term (VGG-19 when --vgg-weights, else the "
+        "(1-SSIM) + Sobel substitute); -1 = 0.1 for SRDRM-GAN, 0 for SRDRM",
+    ),
+    residual: bool = typer.Option(
+        False,
+        help="global-skip variant: FUnIE-GAN output = input + correction, SRDRM "
+        "output = bicubic + detail; the net starts as that identity/bicubic",
+    ),
+    interp_init: bool = typer.Option(
+        True, help="SRDRM: start from bilinear interpolation (see models.srdrm.interpolation_init)"
+    ),
+    ema: float = typer.Option(
+        0.0,
+        help="keep an exponential moving average of the weights with this decay "
+        "(e.g. 0.995); validation and final.pt then use the average (0 = off)",
+    ),
+    identity_weight: float = typer.Option(
+        0.4,
+        help="FUnIE-GAN / Deep SESR mix: sampling weight of each clean real "
+        "frame as an unchanged (identity) pair; 0.4 ≈ 9 % of samples",
+    ),
+    warmup: int = typer.Option(
+        -1,
+        help="linear LR warm-up over the first N steps of this session "
+        "(-1 = 50 with --init or --resume, else 0): a full first Adam step "
+        "knocks a fine-tuned model off its optimum",
+    ),
+    substitute: str = typer.Option(
+        "ssim+grad",
+        help="content substitute without VGG weights: ssim+grad ((1-SSIM) + Sobel-gradient L1) | ssim (1-SSIM only)",
+    ),
+    shallow: str = typer.Option(
+        "mild",
+        help="FUnIE-GAN / Deep SESR mix: how clean frames are degraded on the fly — "
+        "mild (one transmission, the UFO-120 statistics) | revised (separate "
+        "backscatter, green/blue hue) | shallow (either, equal odds)",
+    ),
+    max_minutes: float = typer.Option(
+        0.0,
+        help="wall-clock budget: stop (checkpointed) after this many minutes; "
+        "the LR schedule then follows elapsed time (0 = no limit)",
+    ),
 ) -> None:
     """Train a restoration model on CPU (resumable), logging losses and real-dev validation."""
     import torch
@@ -181,8 +218,10 @@ def train(
 
     torch.set_num_threads(threads)
     if bf16 and not cpu_has_bf16():
-        typer.echo("this CPU has no native bf16 (AVX512-BF16/AMX): bf16 autocast would be emulated and slow; "
-                   "training in fp32", err=True)
+        typer.echo(
+            "this CPU has no native bf16 (AVX512-BF16/AMX): bf16 autocast would be emulated and slow; training in fp32",
+            err=True,
+        )
         bf16 = False
     sp = spec(model)
     fam = sp.family
@@ -234,14 +273,22 @@ def train(
             sd = net.generator_keys(sd)
         own = net.state_dict()
         ok = {k: v for k, v in sd.items() if k in own and own[k].shape == v.shape}
-        ok.update({k: pad_kernel(v, own[k].shape) for k, v in sd.items()
-                   if k in own and k not in ok and pad_kernel(v, own[k].shape) is not None})
+        ok.update(
+            {
+                k: pad_kernel(v, own[k].shape)
+                for k, v in sd.items()
+                if k in own and k not in ok and pad_kernel(v, own[k].shape) is not None
+            }
+        )
         net.load_state_dict(ok, strict=False)
         typer.echo(f"initialised {len(ok)}/{len(own)} tensors from {init}")
         missing = [k for k in own if k not in ok and not k.endswith("num_batches_tracked")]
         if from_onnx and missing:
-            typer.echo(f"warning: {len(missing)} tensors are not in {init.name} (BatchNorm folded into convolutions "
-                       f"by the export, e.g. {missing[0]}); they start from their fresh initialisation", err=True)
+            typer.echo(
+                f"warning: {len(missing)} tensors are not in {init.name} (BatchNorm folded into convolutions "
+                f"by the export, e.g. {missing[0]}); they start from their fresh initialisation",
+                err=True,
+            )
     if fam == "funie-up":
         g_params = list(net.g_f.parameters()) + list(net.g_r.parameters())
         d_params = list(net.d_x.parameters()) + list(net.d_y.parameters())
@@ -265,15 +312,35 @@ def train(
     if shallow != "mild":
         data_desc["shallow"] = shallow
     sampler = Sampler(items, seed)
-    cfg = {"model": model, "steps": steps, "batch": batch, "patch": patch, "data": data, "data_desc": data_desc,
-           "seed": seed, "bf16": bf16, "width": width, "lr": lr, "adv_weight": adv_weight,
-           "content": (("vgg19 relu3_1 (normalised trunk, relative L2, 128² crop)" if type(content).__name__ == "VGGTrunkContent"
-                        else "vgg19") if vgg_weights else {"ssim+grad": "substitute: (1-SSIM) + Sobel-gradient L1",
-                                                    "ssim": "substitute: (1-SSIM)"}[substitute]),
-           "scale": sp.scale, "torch": torch.__version__, "threads": threads,
-           "init": str(init) if init else None,
-           "interp_init": bool(fam == "srdrm" and interp_init and not residual), "residual": residual,
-           "content_weight": content_weight}
+    cfg = {
+        "model": model,
+        "steps": steps,
+        "batch": batch,
+        "patch": patch,
+        "data": data,
+        "data_desc": data_desc,
+        "seed": seed,
+        "bf16": bf16,
+        "width": width,
+        "lr": lr,
+        "adv_weight": adv_weight,
+        "content": (
+            (
+                "vgg19 relu3_1 (normalised trunk, relative L2, 128² crop)"
+                if type(content).__name__ == "VGGTrunkContent"
+                else "vgg19"
+            )
+            if vgg_weights
+            else {"ssim+grad": "substitute: (1-SSIM) + Sobel-gradient L1", "ssim": "substitute: (1-SSIM)"}[substitute]
+        ),
+        "scale": sp.scale,
+        "torch": torch.__version__,
+        "threads": threads,
+        "init": str(init) if init else None,
+        "interp_init": bool(fam == "srdrm" and interp_init and not residual),
+        "residual": residual,
+        "content_weight": content_weight,
+    }
     if warmup < 0:
         warmup = 50 if (init is not None or resume) else 0
     cfg["warmup"] = warmup
@@ -319,13 +386,21 @@ def train(
 
     def save_ckpt(step: int) -> None:
         tmp = ckpt_path.with_suffix(".tmp")
-        torch.save({"model": net.state_dict(), "opt_g": opt_g.state_dict(),
-                    "ema": ema_net.state_dict() if ema_net is not None else None,
-                    "disc": disc.state_dict() if disc is not None else None,
-                    "opt_d": opt_d.state_dict() if opt_d is not None else None,
-                    "step": step, "train_seconds": time.time() - t0 + prior_s, "torch_rng": torch.get_rng_state(),
-                    "np_rng": sampler.rng.bit_generator.state,
-                    "config": cfg}, tmp)
+        torch.save(
+            {
+                "model": net.state_dict(),
+                "opt_g": opt_g.state_dict(),
+                "ema": ema_net.state_dict() if ema_net is not None else None,
+                "disc": disc.state_dict() if disc is not None else None,
+                "opt_d": opt_d.state_dict() if opt_d is not None else None,
+                "step": step,
+                "train_seconds": time.time() - t0 + prior_s,
+                "torch_rng": torch.get_rng_state(),
+                "np_rng": sampler.rng.bit_generator.state,
+                "config": cfg,
+            },
+            tmp,
+        )
         tmp.replace(ckpt_path)
 
     def val(step: int) -> None:
@@ -335,14 +410,23 @@ def train(
         r = {"step": step, **r}
         val_rows.append(r)
         append_csv_row(out / "val.csv", r)
-        typer.echo(f"[val {step}] PSNR {r['psnr']:.2f} (baseline {r['baseline_psnr']:.2f}) "
-                   f"SSIM {r['ssim']:.3f} (baseline {r['baseline_ssim']:.3f})", err=True)
+        typer.echo(
+            f"[val {step}] PSNR {r['psnr']:.2f} (baseline {r['baseline_psnr']:.2f}) "
+            f"SSIM {r['ssim']:.3f} (baseline {r['baseline_ssim']:.3f})",
+            err=True,
+        )
 
     net.train()
     t0 = time.time()
     ac = dict(device_type="cpu", dtype=torch.bfloat16, enabled=bf16)
-    with Progress(TextColumn(f"[bold]{model}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                  TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn()) as prog:
+    with Progress(
+        TextColumn(f"[bold]{model}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+    ) as prog:
         task = prog.add_task("train", total=steps, completed=start, info="")
         for step in range(start, steps):
             # cosine decay to 10 % over the last half of the run
@@ -380,8 +464,9 @@ def train(
                 with torch.autocast(**ac):
                     terms, fy, fx = L.funie_unpaired_losses(x, y, net, lambda_cyc=0.1, lambda_adv=adv_weight)
                 with torch.autocast(**ac):
-                    ld = (L.lsgan_d(net.d_y(y).float(), net.d_y(fy.detach()).float())
-                          + L.lsgan_d(net.d_x(x).float(), net.d_x(fx.detach()).float()))
+                    ld = L.lsgan_d(net.d_y(y).float(), net.d_y(fy.detach()).float()) + L.lsgan_d(
+                        net.d_x(x).float(), net.d_x(fx.detach()).float()
+                    )
                 loss = terms["total"].float()
                 opt_g.zero_grad(set_to_none=True)
                 loss.backward()
@@ -408,8 +493,10 @@ def train(
 
                     with torch.autocast(**ac):
                         dr, df = disc(hrb).float(), disc(pred.detach()).float()
-                    ld = 0.5 * (F.binary_cross_entropy_with_logits(dr, torch.ones_like(dr))
-                                + F.binary_cross_entropy_with_logits(df, torch.zeros_like(df)))
+                    ld = 0.5 * (
+                        F.binary_cross_entropy_with_logits(dr, torch.ones_like(dr))
+                        + F.binary_cross_entropy_with_logits(df, torch.zeros_like(df))
+                    )
                     opt_d.zero_grad(set_to_none=True)
                     ld.backward()
                     opt_d.step()
@@ -427,11 +514,21 @@ def train(
                 opt_g.step()
             if ema_net is not None:
                 ema_update(ema_net, net, ema)
-            row = {"step": step + 1, "time_s": round(time.time() - t0, 2), "lr": lr_now,
-                   **{k: round(float(v.detach() if hasattr(v, 'detach') else v), 6) for k, v in terms.items()}}
+            row = {
+                "step": step + 1,
+                "time_s": round(time.time() - t0, 2),
+                "lr": lr_now,
+                **{k: round(float(v.detach() if hasattr(v, "detach") else v), 6) for k, v in terms.items()},
+            }
             if log_w is None:
                 extra = set(row) | {"adv", "d"}  # the adversarial terms start later in the run
-                keys = ["step", "time_s", "lr", "total", *sorted(k for k in extra if k not in ("step", "time_s", "lr", "total"))]
+                keys = [
+                    "step",
+                    "time_s",
+                    "lr",
+                    "total",
+                    *sorted(k for k in extra if k not in ("step", "time_s", "lr", "total")),
+                ]
                 log_w = csv.DictWriter(log_f, fieldnames=keys, extrasaction="ignore", restval="")
                 if log_f.tell() == 0:
                     log_w.writeheader()
@@ -458,8 +555,12 @@ def train(
         final["model_raw"] = net.state_dict()  # the last iterate; "model" is the moving average
     torch.save(final, out / "final.pt")
     _plots(out)
-    summary = {"config": cfg, "steps": steps_done, "train_seconds_this_session": round(time.time() - t0, 1),
-               "val": val_rows[-1] if val_rows else None}
+    summary = {
+        "config": cfg,
+        "steps": steps_done,
+        "train_seconds_this_session": round(time.time() - t0, 1),
+        "val": val_rows[-1] if val_rows else None,
+    }
     (out / "log.json").write_text(json.dumps(summary, indent=2, default=str))
     typer.echo(json.dumps(summary, default=str))
 
@@ -472,17 +573,24 @@ def _plots(out: Path) -> None:
             rows = list(csv.DictReader(f))
         if rows:
             keys = [k for k in rows[0] if k not in ("step", "time_s", "lr") and rows[0][k] != ""]
-            series = {k: ([float(r["step"]) for r in rows if r.get(k)], [float(r[k]) for r in rows if r.get(k)])
-                      for k in keys[:6]}
+            series = {
+                k: ([float(r["step"]) for r in rows if r.get(k)], [float(r[k]) for r in rows if r.get(k)])
+                for k in keys[:6]
+            }
             line_plot(out / "loss.png", series, title="training loss terms (smoothed)", log_y=True, smooth=25)
         if (out / "val.csv").exists():
             with open(out / "val.csv") as f:
                 v = list(csv.DictReader(f))
             if v:
                 st = [float(r["step"]) for r in v]
-                line_plot(out / "val.png", {"PSNR": (st, [float(r["psnr"]) for r in v]),
-                                            "baseline PSNR": (st, [float(r["baseline_psnr"]) for r in v])},
-                          title="real-dev validation PSNR (dB)")
+                line_plot(
+                    out / "val.png",
+                    {
+                        "PSNR": (st, [float(r["psnr"]) for r in v]),
+                        "baseline PSNR": (st, [float(r["baseline_psnr"]) for r in v]),
+                    },
+                    title="real-dev validation PSNR (dB)",
+                )
     except (OSError, ValueError, KeyError):
         pass
 

@@ -77,7 +77,9 @@ def jpeg(img: np.ndarray, q: int) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(buf.getvalue())).convert("RGB"))
 
 
-def make_lr(hr: np.ndarray, scale: int, rng: np.random.Generator | None = None, sigma: float | None = None) -> np.ndarray:
+def make_lr(
+    hr: np.ndarray, scale: int, rng: np.random.Generator | None = None, sigma: float | None = None
+) -> np.ndarray:
     """LR of an HR image: optional light 7×7 Gaussian blur + PIL bicubic down-sampling + JPEG.
 
     USR-248's own LR images match PIL (antialiased) bicubic followed by JPEG at PIL's default
@@ -218,8 +220,7 @@ def shallow_degrade(clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return (mild_degrade if rng.random() < 0.5 else revised_degrade)(clean, rng)
 
 
-DEGRADERS = {"strong": random_degrade, "mild": mild_degrade, "revised": revised_degrade,
-             "shallow": shallow_degrade}
+DEGRADERS = {"strong": random_degrade, "mild": mild_degrade, "revised": revised_degrade, "shallow": shallow_degrade}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -279,14 +280,20 @@ def cached_synth(cache_dir: Path, n: int = 96, size: tuple[int, int] = (320, 240
     if cache.exists():
         z = np.load(cache)
         masks = z["mask"] if "mask" in z else [None] * len(z["clean"])
-        return [{"clean": c, "degraded": d, "mask": m if m is not None and m.any() else None}
-                for c, d, m in zip(z["clean"], z["degraded"], masks)]
+        return [
+            {"clean": c, "degraded": d, "mask": m if m is not None and m.any() else None}
+            for c, d, m in zip(z["clean"], z["degraded"], masks)
+        ]
     items = synth_frames(n, size, seed)
     cache.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(cache, clean=np.stack([i["clean"] for i in items]),
-                        degraded=np.stack([i["degraded"] for i in items]),
-                        mask=np.stack([i["mask"] if i["mask"] is not None else np.zeros(i["clean"].shape[:2], np.uint8)
-                                       for i in items]))
+    np.savez_compressed(
+        cache,
+        clean=np.stack([i["clean"] for i in items]),
+        degraded=np.stack([i["degraded"] for i in items]),
+        mask=np.stack(
+            [i["mask"] if i["mask"] is not None else np.zeros(i["clean"].shape[:2], np.uint8) for i in items]
+        ),
+    )
     return items
 
 
@@ -358,8 +365,9 @@ def _synth_items(cache_dir: Path, seed: int, with_pairs: bool = True, n: int = 0
     return items
 
 
-def training_items(model: str, data: str, cache_dir: Path, seed: int = 0,
-                   identity_weight: float = 0.4, shallow: str = "mild") -> tuple[list[Item], dict]:
+def training_items(
+    model: str, data: str, cache_dir: Path, seed: int = 0, identity_weight: float = 0.4, shallow: str = "mild"
+) -> tuple[list[Item], dict]:
     """The training items for a model family (`funie`, `sesr`, `srdrm`) and a data choice.
     `identity_weight`: sampling weight of each clean real frame as an identity pair in the enhancement
     mixes (0.4 ≈ 9 % of samples). `shallow`: the DEGRADERS key that degrades the clean real and
@@ -374,8 +382,9 @@ def training_items(model: str, data: str, cache_dir: Path, seed: int = 0,
             raise ValueError(f"--data {data} is a FUnIE-GAN training mix")
         from .euvp_real import BROAD_WEIGHTS, training_mix
 
-        return training_mix(shallow if shallow != "mild" else "shallow",
-                            weights=BROAD_WEIGHTS if data == "euvp-real-broad" else None)
+        return training_mix(
+            shallow if shallow != "mild" else "shallow", weights=BROAD_WEIGHTS if data == "euvp-real-broad" else None
+        )
     if data not in ("synth", "mix"):
         folder = Path(data)
         if not folder.is_dir():
@@ -389,40 +398,70 @@ def training_items(model: str, data: str, cache_dir: Path, seed: int = 0,
             # real distortions and an enhancer fitted mostly to them over-corrects real frames, while
             # UFO-120 pairs alone do not teach the contrast restoration real footage needs
             items += [Item(i.target, i.input, None, 4.0, i.name) for i in _ufo_pairs(rd / "ufo120")]
-            items += [Item(i.target, None, None, 1.5, i.name, shallow) for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
+            items += [
+                Item(i.target, None, None, 1.5, i.name, shallow) for i in _clean_folder(rd / "usr248" / "hr", "usr248")
+            ]
             items += [Item(i.target, None, None, 1.5, i.name + ":clean", shallow) for i in _ufo_pairs(rd / "ufo120")]
             # identity pairs (~9 %): a frame that is already good must pass through unchanged — without
             # them the enhancer re-coloured clear blue-water frames (−3 dB on such a frame)
-            items += [Item(i.target, i.target, None, identity_weight, i.name + ":identity")
-                      for i in _clean_folder(rd / "usr248" / "hr", "usr248") + _ufo_pairs(rd / "ufo120")]
-            desc["real"] = ("UFO-120 lrd→hr (11 pairs, ~43 % of samples) + USR-248 hr (12) and UFO-120 hr (11) under "
-                            f"the '{shallow}' shallow-range degradation (~33 %, data.DEGRADERS) "
-                            "and unchanged (identity pairs, ~9 %)")
+            items += [
+                Item(i.target, i.target, None, identity_weight, i.name + ":identity")
+                for i in _clean_folder(rd / "usr248" / "hr", "usr248") + _ufo_pairs(rd / "ufo120")
+            ]
+            desc["real"] = (
+                "UFO-120 lrd→hr (11 pairs, ~43 % of samples) + USR-248 hr (12) and UFO-120 hr (11) under "
+                f"the '{shallow}' shallow-range degradation (~33 %, data.DEGRADERS) "
+                "and unchanged (identity pairs, ~9 %)"
+            )
         elif family == "sesr":  # the same proportions as FUnIE-GAN, with EUVP (UFO-120 is its eval set)
             items += [Item(i.target, i.input, None, 4.0, i.name) for i in _paired_folder(rd / "euvp", "euvp")]
-            items += [Item(i.target, None, None, 1.5, i.name, shallow) for i in _clean_folder(rd / "usr248" / "hr", "usr248")]
-            items += [Item(i.target, None, None, 1.5, i.name + ":clean", shallow)
-                      for i in _paired_folder(rd / "euvp", "euvp")]
-            items += [Item(i.target, i.target, None, identity_weight, i.name + ":identity")
-                      for i in _clean_folder(rd / "usr248" / "hr", "usr248") + _paired_folder(rd / "euvp", "euvp")]
-            desc["real"] = ("EUVP pairs (11, ~43 % of samples) + USR-248 hr (12) and EUVP references (11) under "
-                            f"the '{shallow}' shallow-range degradation (~33 %, data.DEGRADERS) "
-                            "and unchanged (identity pairs, ~9 %)")
+            items += [
+                Item(i.target, None, None, 1.5, i.name, shallow) for i in _clean_folder(rd / "usr248" / "hr", "usr248")
+            ]
+            items += [
+                Item(i.target, None, None, 1.5, i.name + ":clean", shallow) for i in _paired_folder(rd / "euvp", "euvp")
+            ]
+            items += [
+                Item(i.target, i.target, None, identity_weight, i.name + ":identity")
+                for i in _clean_folder(rd / "usr248" / "hr", "usr248") + _paired_folder(rd / "euvp", "euvp")
+            ]
+            desc["real"] = (
+                "EUVP pairs (11, ~43 % of samples) + USR-248 hr (12) and EUVP references (11) under "
+                f"the '{shallow}' shallow-range degradation (~33 %, data.DEGRADERS) "
+                "and unchanged (identity pairs, ~9 %)"
+            )
         else:
             items += [Item(i.target, None, None, 3.0, i.name) for i in _clean_folder(rd / "ufo120" / "hr", "ufo120")]
             items += [Item(i.target, None, None, 2.0, i.name) for i in _clean_folder(rd / "euvp" / "reference", "euvp")]
             items += [Item(i.target, None, None, 1.0, i.name) for i in _clean_folder(rd / "usod_mixed", "usod")]
-            items += [Item(i.target, None, None, 0.3, i.name) for i in _clean_folder(rd / "divers" / "sequence", "divers")]
-            desc["real"] = ("UFO-120 hr (11) + EUVP reference (11) + USOD-mixed (28) + diver sequence (51 frames), "
-                            "LR = PIL bicubic ↓ after a 7×7 Gaussian (σ 0–0.6), then JPEG q 60–92 with p 0.85")
+            items += [
+                Item(i.target, None, None, 0.3, i.name) for i in _clean_folder(rd / "divers" / "sequence", "divers")
+            ]
+            desc["real"] = (
+                "UFO-120 hr (11) + EUVP reference (11) + USOD-mixed (28) + diver sequence (51 frames), "
+                "LR = PIL bicubic ↓ after a 7×7 Gaussian (σ 0–0.6), then JPEG q 60–92 with p 0.85"
+            )
         if not items:
             desc["real"] = "real-dev not found: synthetic only"
     synth = _synth_items(cache_dir, seed, with_pairs=family != "srdrm")
-    if family in ("funie", "sesr") and data != "synth":  # see above: deep renders ~15 %, their clean frames mild-degraded
-        synth = [Item(i.target, i.input, i.mask, 0.05 if i.input is not None else 0.1, i.name,
-                      "strong" if i.input is not None else shallow) for i in synth]
+    if (
+        family in ("funie", "sesr") and data != "synth"
+    ):  # see above: deep renders ~15 %, their clean frames mild-degraded
+        synth = [
+            Item(
+                i.target,
+                i.input,
+                i.mask,
+                0.05 if i.input is not None else 0.1,
+                i.name,
+                "strong" if i.input is not None else shallow,
+            )
+            for i in synth
+        ]
     items += synth
-    desc["synthetic"] = "synth.sample_clip renders (clean/degraded/object mask) + random degradation of their clean frames"
+    desc["synthetic"] = (
+        "synth.sample_clip renders (clean/degraded/object mask) + random degradation of their clean frames"
+    )
     desc["n_items"] = len(items)
     return items, desc
 
@@ -456,8 +495,14 @@ class Sampler:
         h, w = base.shape[:2]
         if h < ph or w < pw:
             f = max(ph / h, pw / w)
-            arrays = [None if a is None else cv2.resize(a, (int(np.ceil(a.shape[1] * f)), int(np.ceil(a.shape[0] * f))),
-                                                         interpolation=cv2.INTER_CUBIC) for a in arrays]
+            arrays = [
+                None
+                if a is None
+                else cv2.resize(
+                    a, (int(np.ceil(a.shape[1] * f)), int(np.ceil(a.shape[0] * f))), interpolation=cv2.INTER_CUBIC
+                )
+                for a in arrays
+            ]
             h, w = next(a for a in arrays if a is not None).shape[:2]
         y = int(self.rng.integers(0, h - ph + 1))
         x = int(self.rng.integers(0, w - pw + 1))
@@ -476,15 +521,19 @@ class Sampler:
             return arrs
         h, w = item.target.shape[:2]
         size = (max(8, int(w * f)), max(8, int(h * f)))
-        return [None if a is None else cv2.resize(a, size, interpolation=cv2.INTER_AREA if f < 1 else cv2.INTER_CUBIC)
-                for a in arrs]
+        return [
+            None if a is None else cv2.resize(a, size, interpolation=cv2.INTER_AREA if f < 1 else cv2.INTER_CUBIC)
+            for a in arrs
+        ]
 
     # -- enhancement (FUnIE-GAN) -------------------------------------------------------------
     def enhance_batch(self, batch: int, patch: int) -> tuple[np.ndarray, np.ndarray]:
         xs, ys = [], []
         for _ in range(batch):
             it = self._pick()
-            tgt, inp, _ = self._rescale(it, 0.45, 0.9) if it.target.shape[0] > 1.5 * patch else (it.target, it.input, None)
+            tgt, inp, _ = (
+                self._rescale(it, 0.45, 0.9) if it.target.shape[0] > 1.5 * patch else (it.target, it.input, None)
+            )
             tgt, inp = self._crop([tgt, inp], patch, patch)
             if inp is None:
                 inp = DEGRADERS[it.degrade](tgt, self.rng)

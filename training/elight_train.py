@@ -50,8 +50,12 @@ import typer
 
 DEFAULT_INIT_G = Path("/tmp/runs/funie-gan/final.pt")
 #: ../shared/data/train (beside the real-dev root, which SEASCOPE_REAL_DEV moves)
-TRAIN_DATA = Path(os.environ.get("SEASCOPE_REAL_DEV", Path(__file__).resolve().parents[2] / "shared" / "data" / "real-dev")
-                  ).parent / "train"
+TRAIN_DATA = (
+    Path(
+        os.environ.get("SEASCOPE_REAL_DEV", Path(__file__).resolve().parents[2] / "shared" / "data" / "real-dev")
+    ).parent
+    / "train"
+)
 GRADES = "ABCDE"  #: RUIE UIQS visibility grades, best first
 
 
@@ -59,8 +63,11 @@ DEFAULT_INIT_E = Path(__file__).resolve().parents[1] / "app" / "models" / "e-lig
 
 
 def train_elight(
-    objective: str = typer.Option("rank", help="rank: E-Light alone on RUIE grades + EUVP pairs (issue #18); "
-                                               "entangled: the dissertation's BCE against FUnIE-GAN's D"),
+    objective: str = typer.Option(
+        "rank",
+        help="rank: E-Light alone on RUIE grades + EUVP pairs (issue #18); "
+        "entangled: the dissertation's BCE against FUnIE-GAN's D",
+    ),
     steps: int = typer.Option(3000, help="optimisation steps (the budget usually stops earlier)"),
     batch: int = typer.Option(8),
     patch: int = typer.Option(128),
@@ -80,17 +87,41 @@ def train_elight(
     per_grade: int = typer.Option(6, help="rank: RUIE frames per grade per batch"),
     pairs: int = typer.Option(8, help="rank: EUVP (distorted, reference) pairs per batch"),
     anchor: float = typer.Option(0.1, help="rank: weight of the BCE anchor (A, reference → 1; E, distorted → 0)"),
-    init_e: Optional[Path] = typer.Option(DEFAULT_INIT_E, help="rank: start from these E-Light weights "
-                                                                "(model.onnx / final.pt; missing = from scratch)"),
+    init_e: Optional[Path] = typer.Option(
+        DEFAULT_INIT_E, help="rank: start from these E-Light weights (model.onnx / final.pt; missing = from scratch)"
+    ),
     data_root: Path = typer.Option(TRAIN_DATA, help="rank: folder with ruie/uiqs/{A..E} and euvp_dark/"),
     val_every: int = typer.Option(100, help="rank: held-out validation every N steps (0 = only at the end)"),
 ) -> None:
     """Train E-Light: ranking on real graded frames (default) or entangled with FUnIE-GAN (G, D) by BCE."""
     if objective == "rank":
-        res = train_rank(steps, per_grade, pairs, lr, e_width, anchor, init_e, out, data_root, seed, max_minutes,
-                         resume, threads, ckpt_every, val_every)
-        typer.echo(json.dumps({"config": res["config"], "best_step": (res["best"] or {}).get("step"),
-                               "val": (res["best"] or {}).get("metrics")}, default=str))
+        res = train_rank(
+            steps,
+            per_grade,
+            pairs,
+            lr,
+            e_width,
+            anchor,
+            init_e,
+            out,
+            data_root,
+            seed,
+            max_minutes,
+            resume,
+            threads,
+            ckpt_every,
+            val_every,
+        )
+        typer.echo(
+            json.dumps(
+                {
+                    "config": res["config"],
+                    "best_step": (res["best"] or {}).get("step"),
+                    "val": (res["best"] or {}).get("metrics"),
+                },
+                default=str,
+            )
+        )
         return
     if objective != "entangled":
         raise typer.BadParameter(f"objective must be rank or entangled, not {objective!r}")
@@ -121,11 +152,24 @@ def train_elight(
     items, desc = training_items("funie-gan", "mix", cache, seed)
     sampler = Sampler(items, seed)
     content = L.make_content(None)
-    cfg = {"steps": steps, "batch": batch, "patch": patch, "lr": lr, "width": width, "d_width": d_width,
-           "e_width": e_width, "adv_weight": adv_weight, "init_g": g_init, "seed": seed, "threads": threads,
-           "max_minutes": max_minutes, "data_desc": desc, "e_parameters": count_params(E),
-           "loss_e": "BCE(E patch logits, clip(D(img, x), 0, 1)) on [reference, G(x), x]",
-           "torch": torch.__version__}
+    cfg = {
+        "steps": steps,
+        "batch": batch,
+        "patch": patch,
+        "lr": lr,
+        "width": width,
+        "d_width": d_width,
+        "e_width": e_width,
+        "adv_weight": adv_weight,
+        "init_g": g_init,
+        "seed": seed,
+        "threads": threads,
+        "max_minutes": max_minutes,
+        "data_desc": desc,
+        "e_parameters": count_params(E),
+        "loss_e": "BCE(E patch logits, clip(D(img, x), 0, 1)) on [reference, G(x), x]",
+        "torch": torch.__version__,
+    }
     ckpt_path, start, prior = out / "ckpt.pt", 0, 0.0
     if resume and ckpt_path.exists():
         ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
@@ -148,13 +192,31 @@ def train_elight(
         tmp = ckpt_path.with_suffix(".tmp")
         state = {k: m.state_dict() for k, m in (("g", G), ("d", D), ("e", E))}
         state.update({"opt_" + k: o.state_dict() for k, o in opts.items()})
-        state.update(step=step, train_seconds=elapsed(), np_rng=sampler.rng.bit_generator.state,
-                     torch_rng=torch.get_rng_state(), config=cfg)
+        state.update(
+            step=step,
+            train_seconds=elapsed(),
+            np_rng=sampler.rng.bit_generator.state,
+            torch_rng=torch.get_rng_state(),
+            config=cfg,
+        )
         torch.save(state, tmp)
         tmp.replace(ckpt_path)
 
-    fields = ["step", "time_s", "lr", "d", "g_total", "g_adv", "e_bce", "e_real", "e_fake", "e_input",
-              "d_real", "d_fake", "d_input"]
+    fields = [
+        "step",
+        "time_s",
+        "lr",
+        "d",
+        "g_total",
+        "g_adv",
+        "e_bce",
+        "e_real",
+        "e_fake",
+        "e_input",
+        "d_real",
+        "d_fake",
+        "d_input",
+    ]
     log_f, log_w = open_csv_log(out / "log.csv", fields)
     for m in (G, D, E):
         m.train()
@@ -193,24 +255,41 @@ def train_elight(
         with torch.no_grad():
             es = torch.sigmoid(e_logits).mean(dim=(1, 2, 3))
             dc = d_t.clamp(0, 1).mean(dim=(1, 2, 3))
-        row = {"step": step, "time_s": round(elapsed(), 1), "lr": f"{lr_now:.3g}", "d": round(float(ld.detach()), 5),
-               "g_total": round(float(terms["total"].detach()), 5), "g_adv": round(float(terms["adv"]), 5),
-               "e_bce": round(float(le.detach()), 5),
-               **{f"e_{k}": round(float(es[i * n:(i + 1) * n].mean()), 4) for i, k in enumerate(("real", "fake", "input"))},
-               **{f"d_{k}": round(float(dc[i * n:(i + 1) * n].mean()), 4) for i, k in enumerate(("real", "fake", "input"))}}
+        row = {
+            "step": step,
+            "time_s": round(elapsed(), 1),
+            "lr": f"{lr_now:.3g}",
+            "d": round(float(ld.detach()), 5),
+            "g_total": round(float(terms["total"].detach()), 5),
+            "g_adv": round(float(terms["adv"]), 5),
+            "e_bce": round(float(le.detach()), 5),
+            **{
+                f"e_{k}": round(float(es[i * n : (i + 1) * n].mean()), 4)
+                for i, k in enumerate(("real", "fake", "input"))
+            },
+            **{
+                f"d_{k}": round(float(dc[i * n : (i + 1) * n].mean()), 4)
+                for i, k in enumerate(("real", "fake", "input"))
+            },
+        }
         log_w.writerow(row)
         if step % 10 == 0:
             log_f.flush()
-            typer.echo(f"step {step} D {row['d']:.3f} E {row['e_bce']:.3f} E(real/fake/input) "
-                       f"{row['e_real']:.2f}/{row['e_fake']:.2f}/{row['e_input']:.2f} {elapsed():.0f}s", err=True)
+            typer.echo(
+                f"step {step} D {row['d']:.3f} E {row['e_bce']:.3f} E(real/fake/input) "
+                f"{row['e_real']:.2f}/{row['e_fake']:.2f}/{row['e_input']:.2f} {elapsed():.0f}s",
+                err=True,
+            )
         if step % ckpt_every == 0:
             save(step)
     log_f.close()
     save(step)
     cfg.update(steps_done=step, train_seconds_total=round(elapsed(), 1))
     torch.save({"model": E.state_dict(), "config": cfg, "step": step}, out / "final.pt")
-    torch.save({"model": G.state_dict(), "config": {**cfg, "what": "generator trained alongside"}, "step": step},
-               out / "generator.pt")
+    torch.save(
+        {"model": G.state_dict(), "config": {**cfg, "what": "generator trained alongside"}, "step": step},
+        out / "generator.pt",
+    )
     with open(out / "log.csv") as f:
         rows = list(csv.DictReader(f))
     if rows:
@@ -221,7 +300,6 @@ def train_elight(
 
 
 # -- ranking objective: RUIE grades A > … > E and EUVP distorted < reference ----------------------------
-
 
 
 def ruie_heldout(stem: str) -> bool:
@@ -245,11 +323,18 @@ def rank_files(root: Path = TRAIN_DATA, heldout: bool = False) -> dict:
     from .data import list_images
 
     root = Path(root)
-    ruie = {g: [p for p in list_images(root / "ruie" / "uiqs" / g) if ruie_heldout(p.stem) == heldout]
-            if (root / "ruie" / "uiqs" / g).is_dir() else [] for g in GRADES}
+    ruie = {
+        g: [p for p in list_images(root / "ruie" / "uiqs" / g) if ruie_heldout(p.stem) == heldout]
+        if (root / "ruie" / "uiqs" / g).is_dir()
+        else []
+        for g in GRADES
+    }
     ed = root / "euvp_dark"
-    euvp = [(p, ed / "reference" / p.name) for p in (list_images(ed / "distorted") if (ed / "distorted").is_dir() else [])
-            if (ed / "reference" / p.name).exists() and euvp_heldout(p.stem) == heldout]
+    euvp = [
+        (p, ed / "reference" / p.name)
+        for p in (list_images(ed / "distorted") if (ed / "distorted").is_dir() else [])
+        if (ed / "reference" / p.name).exists() and euvp_heldout(p.stem) == heldout
+    ]
     return {"ruie": ruie, "euvp": euvp}
 
 
@@ -321,7 +406,9 @@ def elight_from_onnx(path: Path, width: float = 1.0):
         for node, i in zip(convs, tconvs):
             w, b = inits[node.input[1]], inits[node.input[2]]
             if tuple(mods[i].weight.shape) != w.shape:
-                raise ValueError(f"{path}: conv {i} is {w.shape}, E-Light(width={width}) has {tuple(mods[i].weight.shape)}")
+                raise ValueError(
+                    f"{path}: conv {i} is {w.shape}, E-Light(width={width}) has {tuple(mods[i].weight.shape)}"
+                )
             mods[i].weight.copy_(torch.from_numpy(w.copy()))
             mods[i].bias.copy_(torch.from_numpy(b.copy()))
             bn = mods[i + 1] if i + 1 < len(mods) and isinstance(mods[i + 1], torch.nn.BatchNorm2d) else None
@@ -374,9 +461,15 @@ def rank_metrics(scores: dict) -> dict:
     bad = scores.get("D", []) + scores.get("E", []) + d
     if good and bad:
         t = youden_threshold(good + bad, [1] * len(good) + [0] * len(bad))
-        out["gate"] = {"threshold": t["threshold"], "youden_j": t["j"], "tpr": t["tpr"], "fpr": t["fpr"],
-                       "auc": _auc(good, bad), "good": "RUIE A+B and EUVP reference (held-out)",
-                       "bad": "RUIE D+E and EUVP distorted (held-out)"}
+        out["gate"] = {
+            "threshold": t["threshold"],
+            "youden_j": t["j"],
+            "tpr": t["tpr"],
+            "fpr": t["fpr"],
+            "auc": _auc(good, bad),
+            "good": "RUIE A+B and EUVP reference (held-out)",
+            "bad": "RUIE D+E and EUVP distorted (held-out)",
+        }
     return out
 
 
@@ -408,6 +501,7 @@ def torch_scorer(net):
     def fn(img):
         with torch.no_grad():
             return float(net.score(net_input(img))[0])
+
     return fn
 
 
@@ -435,7 +529,7 @@ class RankData:
     def _crop(self, img, box):
         h, w = img.shape[:2]
         y, x, ch, cw, flip = box
-        c = img[int(y * h): int(y * h) + max(8, int(ch * h)), int(x * w): int(x * w) + max(8, int(cw * w))]
+        c = img[int(y * h) : int(y * h) + max(8, int(ch * h)), int(x * w) : int(x * w) + max(8, int(cw * w))]
         return c[:, ::-1] if flip else c
 
     def _box(self):
@@ -449,11 +543,11 @@ class RankData:
 
         imgs, grade = [], []
         for gi, g in enumerate(GRADES):
-            for k in (self.rng.integers(0, len(self.ruie[g]), per_grade) if self.ruie[g] else []):
+            for k in self.rng.integers(0, len(self.ruie[g]), per_grade) if self.ruie[g] else []:
                 imgs.append(self._crop(self.ruie[g][k], self._box()))
                 grade.append(gi)
         better, worse = [], []
-        for k in (self.rng.integers(0, len(self.euvp), pairs) if self.euvp else []):
+        for k in self.rng.integers(0, len(self.euvp), pairs) if self.euvp else []:
             box = self._box()  # the same crop on both images of a pair
             d, r = self.euvp[k]
             worse.append(len(imgs))
@@ -465,9 +559,24 @@ class RankData:
         return x, torch.tensor(grade), torch.tensor(better, dtype=torch.long), torch.tensor(worse, dtype=torch.long)
 
 
-def train_rank(steps: int, per_grade: int, pairs: int, lr: float, e_width: float, anchor: float,
-               init_e: Optional[Path], out: Path, data_root: Path, seed: int, max_minutes: float, resume: bool,
-               threads: int, ckpt_every: int, val_every: int, val_limit: int = 0) -> dict:
+def train_rank(
+    steps: int,
+    per_grade: int,
+    pairs: int,
+    lr: float,
+    e_width: float,
+    anchor: float,
+    init_e: Optional[Path],
+    out: Path,
+    data_root: Path,
+    seed: int,
+    max_minutes: float,
+    resume: bool,
+    threads: int,
+    ckpt_every: int,
+    val_every: int,
+    val_limit: int = 0,
+) -> dict:
     """Train E-Light alone on the ranking objective (module docstring, "ranking objective"); keeps
     ``best.pt`` (highest held-out AUC A>E, ties → gate AUC), writes ``final.pt`` = best weights in the
     format :func:`ship` reads, and ``val.json`` with the held-out metrics and the gate threshold."""
@@ -492,14 +601,28 @@ def train_rank(steps: int, per_grade: int, pairs: int, lr: float, e_width: float
         init_normal(E)
     opt = torch.optim.Adam(E.parameters(), lr=lr, betas=(0.9, 0.99))
     data = RankData(data_root, seed)
-    cfg = {"objective": "rank", "steps": steps, "per_grade": per_grade, "pairs": pairs, "lr": lr, "e_width": e_width,
-           "anchor": anchor, "init_e": e_init, "seed": seed, "threads": threads, "max_minutes": max_minutes,
-           "data_desc": {"data": "real", **data.describe(),
-                         "split": "RUIE md5(stem) % 5 == 0 and EUVP md5(stem) % 10 == 0 held out (never trained on)"},
-           "e_parameters": count_params(E),
-           "loss_e": "RankNet softplus(z_worse - z_better) on score logits over RUIE grade pairs (A>...>E) and "
-                     f"EUVP reference > distorted, + {anchor} x BCE(score; A, reference -> 1; E, distorted -> 0)",
-           "torch": torch.__version__}
+    cfg = {
+        "objective": "rank",
+        "steps": steps,
+        "per_grade": per_grade,
+        "pairs": pairs,
+        "lr": lr,
+        "e_width": e_width,
+        "anchor": anchor,
+        "init_e": e_init,
+        "seed": seed,
+        "threads": threads,
+        "max_minutes": max_minutes,
+        "data_desc": {
+            "data": "real",
+            **data.describe(),
+            "split": "RUIE md5(stem) % 5 == 0 and EUVP md5(stem) % 10 == 0 held out (never trained on)",
+        },
+        "e_parameters": count_params(E),
+        "loss_e": "RankNet softplus(z_worse - z_better) on score logits over RUIE grade pairs (A>...>E) and "
+        f"EUVP reference > distorted, + {anchor} x BCE(score; A, reference -> 1; E, distorted -> 0)",
+        "torch": torch.__version__,
+    }
     ckpt_path, start, prior, best = out / "ckpt.pt", 0, 0.0, None
     if resume and ckpt_path.exists():
         ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
@@ -521,9 +644,19 @@ def train_rank(steps: int, per_grade: int, pairs: int, lr: float, e_width: float
 
     def save(step: int) -> None:
         tmp = ckpt_path.with_suffix(".tmp")
-        torch.save({"e": E.state_dict(), "opt_e": opt.state_dict(), "step": step, "train_seconds": elapsed(),
-                    "np_rng": data.rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "best": best,
-                    "config": cfg}, tmp)
+        torch.save(
+            {
+                "e": E.state_dict(),
+                "opt_e": opt.state_dict(),
+                "step": step,
+                "train_seconds": elapsed(),
+                "np_rng": data.rng.bit_generator.state,
+                "torch_rng": torch.get_rng_state(),
+                "best": best,
+                "config": cfg,
+            },
+            tmp,
+        )
         tmp.replace(ckpt_path)
 
     def validate(step: int) -> dict:
@@ -532,9 +665,15 @@ def train_rank(steps: int, per_grade: int, pairs: int, lr: float, e_width: float
         m = rank_metrics(val_scores)
         E.train()
         key = (m["auc_a_over_e"] or 0.0, (m.get("gate") or {}).get("auc") or 0.0)
-        row = {"step": step, "time_s": round(elapsed(), 1), "auc_a_over_e": m["auc_a_over_e"],
-               "auc_ab_over_de": m["auc_ab_over_de"], "gate_auc": (m.get("gate") or {}).get("auc"),
-               "euvp_pair_accuracy": m.get("euvp_pair_accuracy"), "threshold": (m.get("gate") or {}).get("threshold")}
+        row = {
+            "step": step,
+            "time_s": round(elapsed(), 1),
+            "auc_a_over_e": m["auc_a_over_e"],
+            "auc_ab_over_de": m["auc_ab_over_de"],
+            "gate_auc": (m.get("gate") or {}).get("auc"),
+            "euvp_pair_accuracy": m.get("euvp_pair_accuracy"),
+            "threshold": (m.get("gate") or {}).get("threshold"),
+        }
         new = not (out / "val.csv").exists()
         with open(out / "val.csv", "a", newline="") as vf:
             w = csv.DictWriter(vf, fieldnames=list(row))
@@ -544,11 +683,16 @@ def train_rank(steps: int, per_grade: int, pairs: int, lr: float, e_width: float
         if best is None or tuple(key) > tuple(best["key"]):
             best = {"key": list(key), "step": step, "metrics": m}
             torch.save({"model": E.state_dict(), "config": cfg, "step": step, "val": m}, out / "best.pt")
+
         def f3(v):
             return "n/a" if v is None else f"{v:.3f}"
-        typer.echo(f"[val {step}] AUC A>E {f3(m['auc_a_over_e'])} AB>DE {f3(m['auc_ab_over_de'])} "
-                   f"EUVP pairs {f3(m.get('euvp_pair_accuracy'))} gate t={f3(row['threshold'])} "
-                   f"(best step {best['step']})", err=True)
+
+        typer.echo(
+            f"[val {step}] AUC A>E {f3(m['auc_a_over_e'])} AB>DE {f3(m['auc_ab_over_de'])} "
+            f"EUVP pairs {f3(m.get('euvp_pair_accuracy'))} gate t={f3(row['threshold'])} "
+            f"(best step {best['step']})",
+            err=True,
+        )
         return m
 
     fields = ["step", "time_s", "lr", "loss", "rank", "anchor"]
@@ -578,13 +722,22 @@ def train_rank(steps: int, per_grade: int, pairs: int, lr: float, e_width: float
         loss.backward()
         opt.step()
         step += 1
-        log_w.writerow({"step": step, "time_s": round(elapsed(), 1), "lr": f"{lr_now:.3g}",
-                        "loss": round(float(loss.detach()), 5), "rank": round(float(lr_term.detach()), 5),
-                        "anchor": round(float(an.detach()), 5)})
+        log_w.writerow(
+            {
+                "step": step,
+                "time_s": round(elapsed(), 1),
+                "lr": f"{lr_now:.3g}",
+                "loss": round(float(loss.detach()), 5),
+                "rank": round(float(lr_term.detach()), 5),
+                "anchor": round(float(an.detach()), 5),
+            }
+        )
         if step % 10 == 0:
             log_f.flush()
-            typer.echo(f"step {step} loss {float(loss.detach()):.4f} rank {float(lr_term.detach()):.4f} "
-                       f"{elapsed():.0f}s", err=True)
+            typer.echo(
+                f"step {step} loss {float(loss.detach()):.4f} rank {float(lr_term.detach()):.4f} {elapsed():.0f}s",
+                err=True,
+            )
         if val_every > 0 and step % val_every == 0:
             validate(step)
         if step % ckpt_every == 0:
@@ -596,8 +749,9 @@ def train_rank(steps: int, per_grade: int, pairs: int, lr: float, e_width: float
     cfg.update(steps_done=step, train_seconds_total=round(elapsed(), 1))
     if (out / "best.pt").exists():
         ck = torch.load(out / "best.pt", map_location="cpu", weights_only=False)
-        torch.save({"model": ck["model"], "config": {**cfg, "best_step": ck["step"]}, "step": ck["step"]},
-                   out / "final.pt")
+        torch.save(
+            {"model": ck["model"], "config": {**cfg, "best_step": ck["step"]}, "step": ck["step"]}, out / "final.pt"
+        )
     else:
         torch.save({"model": E.state_dict(), "config": cfg, "step": step}, out / "final.pt")
     res = {"config": cfg, "best": best}
@@ -606,19 +760,29 @@ def train_rank(steps: int, per_grade: int, pairs: int, lr: float, e_width: float
         rows = list(csv.DictReader(f))
     if rows:
         st = [float(r["step"]) for r in rows]
-        line_plot(out / "loss.png", {k: (st, [float(r[k]) for r in rows]) for k in ("loss", "rank", "anchor")},
-                  title="E-Light ranking: RankNet + anchor BCE (smoothed)", smooth=25)
+        line_plot(
+            out / "loss.png",
+            {k: (st, [float(r[k]) for r in rows]) for k in ("loss", "rank", "anchor")},
+            title="E-Light ranking: RankNet + anchor BCE (smoothed)",
+            smooth=25,
+        )
     return res
 
 
 def measure_elight(
-    weights: Path = typer.Argument(DEFAULT_INIT_E, help="model.onnx (served through onnxruntime) or a training "
-                                                        "file (final.pt / best.pt)"),
+    weights: Path = typer.Argument(
+        DEFAULT_INIT_E, help="model.onnx (served through onnxruntime) or a training file (final.pt / best.pt)"
+    ),
     data_root: Path = typer.Option(TRAIN_DATA, help="folder with ruie/uiqs/{A..E} and euvp_dark/"),
     json_path: Optional[Path] = typer.Option(None, "--json", help="write the metrics (+ per-image scores) here"),
-    write_card: bool = typer.Option(False, help="store the metrics in app/models/e-light/card.json (metrics.ruie_heldout)"),
-    set_threshold: bool = typer.Option(False, help="also make the held-out gate threshold the card's operating "
-                                                   "threshold (what on-demand-enhance reads; use with the shipped model)"),
+    write_card: bool = typer.Option(
+        False, help="store the metrics in app/models/e-light/card.json (metrics.ruie_heldout)"
+    ),
+    set_threshold: bool = typer.Option(
+        False,
+        help="also make the held-out gate threshold the card's operating "
+        "threshold (what on-demand-enhance reads; use with the shipped model)",
+    ),
     limit: int = typer.Option(0, help="at most this many held-out images per grade (0 = all)"),
 ) -> None:
     """Held-out ranking metrics of E-Light (AUC A>E, …) and the on-demand-enhance threshold picked
@@ -657,16 +821,23 @@ def record_heldout(m: dict, weights: str, models_dir: Path | None = None, thresh
 
     def rnd(v):
         return round(v, 4) if isinstance(v, float) else {k: rnd(x) for k, x in v.items()} if isinstance(v, dict) else v
+
     card.setdefault("metrics", {})["ruie_heldout"] = {
-        "weights": weights, "protocol": "held-out RUIE uiqs (md5(stem) % 5 == 0, ~40 per grade) and EUVP underwater_dark "
+        "weights": weights,
+        "protocol": "held-out RUIE uiqs (md5(stem) % 5 == 0, ~40 per grade) and EUVP underwater_dark "
         "pairs (md5(stem) % 10 == 0); AUC = P(score(better) > score(worse)); `python -m training.elight_train measure`",
-        **rnd(m)}
+        **rnd(m),
+    }
     if threshold and m.get("gate"):
         card["operating_threshold"] = {
-            "youden_j": round(float(m["gate"]["threshold"]), 4), "dissertation_range": [0.4, 0.55],
-            "note": ("Youden-J threshold picked on the held-out validation split (RUIE A+B and EUVP reference = good, "
-                     "RUIE D+E and EUVP distorted = bad; RUIE md5 % 5 == 0, EUVP md5 % 10 == 0), not on real-dev "
-                     "EUVP; the key keeps the name the on-demand-enhance gate reads")}
+            "youden_j": round(float(m["gate"]["threshold"]), 4),
+            "dissertation_range": [0.4, 0.55],
+            "note": (
+                "Youden-J threshold picked on the held-out validation split (RUIE A+B and EUVP reference = good, "
+                "RUIE D+E and EUVP distorted = bad; RUIE md5 % 5 == 0, EUVP md5 % 10 == 0), not on real-dev "
+                "EUVP; the key keeps the name the on-demand-enhance gate reads"
+            ),
+        }
     p.write_text(json.dumps(card, indent=2, default=str))
 
 
@@ -715,9 +886,17 @@ def ship(weights: Path, models_dir: Path | None = None) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "model.onnx"
     with torch.no_grad():
-        torch.onnx.export(wrapper, (torch.zeros(1, 3, 240, 320),), str(path), input_names=["input"],
-                          output_names=["quality"], opset_version=17, dynamo=False, do_constant_folding=True,
-                          dynamic_axes={"input": {2: "height", 3: "width"}})
+        torch.onnx.export(
+            wrapper,
+            (torch.zeros(1, 3, 240, 320),),
+            str(path),
+            input_names=["input"],
+            output_names=["quality"],
+            opset_version=17,
+            dynamo=False,
+            do_constant_folding=True,
+            dynamic_axes={"input": {2: "height", 3: "width"}},
+        )
     x = np.random.default_rng(0).uniform(-1, 1, (1, 3, 300, 400)).astype(np.float32)
     so = ort.SessionOptions()
     so.intra_op_num_threads = 1
@@ -731,37 +910,70 @@ def ship(weights: Path, models_dir: Path | None = None) -> Path:
     ms = (time.time() - t0) / 10 * 1000
     params = count_params(net)
     rank = cfg.get("objective") == "rank"
-    arch = ("pairwise-ranking quality critic (Ch. 8 E-Light geometry) trained on RUIE grades and EUVP pairs"
-            if rank else "E-Light (Ch. 8): shallow unconditional PatchGAN-style critic entangled with FUnIE-GAN's "
-                         "discriminator through BCE")
+    arch = (
+        "pairwise-ranking quality critic (Ch. 8 E-Light geometry) trained on RUIE grades and EUVP pairs"
+        if rank
+        else "E-Light (Ch. 8): shallow unconditional PatchGAN-style critic entangled with FUnIE-GAN's "
+        "discriminator through BCE"
+    )
     card = {
-        "id": "e-light", "name": "E-Light quality discriminator", "task": "quality", "kind": "onnx",
+        "id": "e-light",
+        "name": "E-Light quality discriminator",
+        "task": "quality",
+        "kind": "onnx",
         "version": "0.2.0" if rank else "0.1.0",
         "architecture": f"{arch}; 4 stride-2 4x4 conv + LeakyReLU(0.2) (+BN) + 4x4 logit conv; "
-                        f"score = mean patch sigmoid on the frame resized to {NET_SIZE}x{NET_SIZE} inside the graph",
+        f"score = mean patch sigmoid on the frame resized to {NET_SIZE}x{NET_SIZE} inside the graph",
         "parameters": params,
         "inputs": [{"name": "image", "value_range": [-1, 1], "resize": "none"}],
-        "outputs": [{"name": "quality", "kind": "scalar", "dtype": "float", "value_range": [0, 1], "onnx_output": 0,
-                     "description": "image-quality score in [0, 1] (1 = good); the dissertation gates enhancement "
-                                    "at 0.40-0.55"}],
+        "outputs": [
+            {
+                "name": "quality",
+                "kind": "scalar",
+                "dtype": "float",
+                "value_range": [0, 1],
+                "onnx_output": 0,
+                "description": "image-quality score in [0, 1] (1 = good); the dissertation gates enhancement "
+                "at 0.40-0.55",
+            }
+        ],
         "selection_size": [320, 240],
-        "weights": {"file": "model.onnx", "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
-                    "bytes": path.stat().st_size, "precision": "fp32"},
+        "weights": {
+            "file": "model.onnx",
+            "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+            "bytes": path.stat().st_size,
+            "precision": "fp32",
+        },
         "training": {**{k: v for k, v in cfg.items()}, "weights": str(weights)},
         "metrics": {},
-        "onnx": {"opset": 17, "input": "input (1, 3, H, W) float32 RGB in [-1, 1], any size",
-                 "max_abs_diff_vs_torch": float(np.abs(o - r).max()), "ms_per_frame_cpu_1_thread": round(ms, 2)},
-        "deviations": [d.format(params=params, kb=round(params * 4 / 1024), width=cfg.get("width"),
-                                init=cfg.get("init_g") if not rank else (cfg.get("init_e") or "scratch"),
-                                steps=cfg.get("steps_done"), batch=cfg.get("batch"), anchor=cfg.get("anchor"),
-                                minutes=cfg.get("max_minutes")) for d in (RANK_DEVIATIONS if rank else DEVIATIONS)],
+        "onnx": {
+            "opset": 17,
+            "input": "input (1, 3, H, W) float32 RGB in [-1, 1], any size",
+            "max_abs_diff_vs_torch": float(np.abs(o - r).max()),
+            "ms_per_frame_cpu_1_thread": round(ms, 2),
+        },
+        "deviations": [
+            d.format(
+                params=params,
+                kb=round(params * 4 / 1024),
+                width=cfg.get("width"),
+                init=cfg.get("init_g") if not rank else (cfg.get("init_e") or "scratch"),
+                steps=cfg.get("steps_done"),
+                batch=cfg.get("batch"),
+                anchor=cfg.get("anchor"),
+                minutes=cfg.get("max_minutes"),
+            )
+            for d in (RANK_DEVIATIONS if rank else DEVIATIONS)
+        ],
         "license": "MIT",
-        "references": ["Islam 2021 dissertation, Ch. 8 'How to Enable On-demand Image Enhancement?'",
-                       "Islam, Xia, Sattar: Fast underwater image enhancement for improved visual perception, "
-                       "RA-L 2020 (FUnIE-GAN)"],
+        "references": [
+            "Islam 2021 dissertation, Ch. 8 'How to Enable On-demand Image Enhancement?'",
+            "Islam, Xia, Sattar: Fast underwater image enhancement for improved visual perception, "
+            "RA-L 2020 (FUnIE-GAN)",
+        ],
         "dissertation": "Chapter 8, 'How to Enable On-demand Image Enhancement?' (E-Light)",
         "notes": "Metrics: `seascope eval quality` (real-dev EUVP distorted vs reference); held-out RUIE/EUVP "
-                 "ranking and the gate threshold: `python -m training.elight_train measure --write-card`.",
+        "ranking and the gate threshold: `python -m training.elight_train measure --write-card`.",
     }
     old = folder / "card.json"
     if old.exists():
@@ -790,6 +1002,7 @@ def _main() -> None:
     def _ship(weights: Path = typer.Argument(..., help="final.pt of a run")) -> None:
         """Export final.pt to app/models/e-light (model.onnx + card.json; metrics and threshold kept)."""
         typer.echo(str(ship(weights)))
+
     app()
 
 

@@ -61,8 +61,9 @@ def read_pairs(split: str, root: Path | None = None, limit: int = 0) -> list[tup
     return out
 
 
-def training_mix(shallow: str = "shallow", root: Path | None = None,
-                 weights: tuple[float, float, float] | None = None) -> tuple[list, dict]:
+def training_mix(
+    shallow: str = "shallow", root: Path | None = None, weights: tuple[float, float, float] | None = None
+) -> tuple[list, dict]:
     """The ``--data euvp-real`` items for FUnIE-GAN (see the module docstring) and their description;
     `weights` = (pair, degraded reference, identity) sampling weights (``euvp-real-broad``: BROAD_WEIGHTS)."""
     from .data import Item
@@ -76,11 +77,15 @@ def training_mix(shallow: str = "shallow", root: Path | None = None,
     items += [Item(y, None, None, w_deg, f"euvp:{n}:degraded", shallow) for n, _x, y in pairs]
     items += [Item(y, y, None, w_id, f"euvp:{n}:identity") for n, _x, y in pairs]
     tot = w_pair + w_deg + w_id
-    desc = {"data": "euvp-real" if weights is None else "euvp-real-broad",
-            "real": (f"EUVP underwater_dark training pairs ({len(pairs)} of {len(euvp_pairs('all', root))}; "
-                     f"validation = md5(stem) % 10 == 0, {len(euvp_pairs('val', root))} pairs held out): real pairs "
-                     f"{w_pair / tot:.0%} of samples, their references under the '{shallow}' degradation "
-                     f"{w_deg / tot:.0%}, identity pairs {w_id / tot:.0%}"),
-            "licence": "EUVP (Islam et al. 2020) research dataset terms",
-            "n_items": len(items)}
+    desc = {
+        "data": "euvp-real" if weights is None else "euvp-real-broad",
+        "real": (
+            f"EUVP underwater_dark training pairs ({len(pairs)} of {len(euvp_pairs('all', root))}; "
+            f"validation = md5(stem) % 10 == 0, {len(euvp_pairs('val', root))} pairs held out): real pairs "
+            f"{w_pair / tot:.0%} of samples, their references under the '{shallow}' degradation "
+            f"{w_deg / tot:.0%}, identity pairs {w_id / tot:.0%}"
+        ),
+        "licence": "EUVP (Islam et al. 2020) research dataset terms",
+        "n_items": len(items),
+    }
     return items, desc

@@ -30,8 +30,15 @@ def _mean(v: list[float]) -> float:
     return float(np.mean(v)) if v else float("nan")
 
 
-def evaluate_model(model_id: str, input_dir: Path, ref_dir: Path, mask_dir: Path | None = None,
-                   threads: int = 2, limit: int = 0, backend: str | None = None) -> dict:
+def evaluate_model(
+    model_id: str,
+    input_dir: Path,
+    ref_dir: Path,
+    mask_dir: Path | None = None,
+    threads: int = 2,
+    limit: int = 0,
+    backend: str | None = None,
+) -> dict:
     """`backend`: pin the serving backend (e.g. ``onnxruntime:fp32`` = run the shipped file as it is);
     None = the engine's automatic selection, what a user gets by default."""
     from app.inference.registry import Registry
@@ -63,8 +70,14 @@ def evaluate_model(model_id: str, input_dir: Path, ref_dir: Path, mask_dir: Path
         if task == "enhance":
             pred = out["enhanced"]
             q, b = paired_quality(pred, ref), paired_quality(x, ref)
-            row.update(psnr=q["psnr"], ssim=q["ssim"], uiqm=uiqm(pred, (256, 256))["uiqm"],
-                       input_psnr=b["psnr"], input_ssim=b["ssim"], input_uiqm=uiqm(x, (256, 256))["uiqm"])
+            row.update(
+                psnr=q["psnr"],
+                ssim=q["ssim"],
+                uiqm=uiqm(pred, (256, 256))["uiqm"],
+                input_psnr=b["psnr"],
+                input_ssim=b["ssim"],
+                input_uiqm=uiqm(x, (256, 256))["uiqm"],
+            )
         else:
             key = "sr" if task == "superres" else "sesr"
             pred = out[key]
@@ -74,14 +87,24 @@ def evaluate_model(model_id: str, input_dir: Path, ref_dir: Path, mask_dir: Path
                 pred = resize(pred, (ref.shape[1], ref.shape[0]))
             bic = resize(x, (ref.shape[1], ref.shape[0]))
             q, b = paired_quality(pred, ref, size=None), paired_quality(bic, ref, size=None)
-            row.update(psnr=q["psnr"], ssim=q["ssim"], uiqm=uiqm(pred)["uiqm"],
-                       bicubic_psnr=b["psnr"], bicubic_ssim=b["ssim"], bicubic_uiqm=uiqm(bic)["uiqm"])
+            row.update(
+                psnr=q["psnr"],
+                ssim=q["ssim"],
+                uiqm=uiqm(pred)["uiqm"],
+                bicubic_psnr=b["psnr"],
+                bicubic_ssim=b["ssim"],
+                bicubic_uiqm=uiqm(bic)["uiqm"],
+            )
             if task == "sesr":
                 lr_ref = resize(ref, (x.shape[1], x.shape[0]))
                 e = paired_quality(out["enhanced_lr"], lr_ref, size=None)
                 e0 = paired_quality(x, lr_ref, size=None)
-                row.update(enhanced_lr_psnr=e["psnr"], enhanced_lr_ssim=e["ssim"],
-                           input_lr_psnr=e0["psnr"], input_lr_ssim=e0["ssim"])
+                row.update(
+                    enhanced_lr_psnr=e["psnr"],
+                    enhanced_lr_ssim=e["ssim"],
+                    input_lr_psnr=e0["psnr"],
+                    input_lr_ssim=e0["ssim"],
+                )
                 if mask_dir is not None and (mask_dir / p.name).exists():
                     gt = read_mask(mask_dir / p.name, (x.shape[1], x.shape[0]))
                     sal_pred.append(np.clip(out["saliency"] * 255.0, 0, 255).astype(np.uint8))
@@ -89,8 +112,15 @@ def evaluate_model(model_id: str, input_dir: Path, ref_dir: Path, mask_dir: Path
         rows.append(row)
     if not rows:
         raise ValueError(f"no (input, reference) pairs in {input_dir} / {ref_dir}")
-    res: dict = {"model": model_id, "task": task, "scale": scale, "n": len(rows), "input": str(input_dir),
-                 "reference": str(ref_dir), "per_image": rows}
+    res: dict = {
+        "model": model_id,
+        "task": task,
+        "scale": scale,
+        "n": len(rows),
+        "input": str(input_dir),
+        "reference": str(ref_dir),
+        "per_image": rows,
+    }
     if task == "sesr" and scale > 1 and any(r.get("lr_derived") for r in rows):
         res["lr_note"] = f"LR for {scale}× = the 2× LR input ↓ PIL bicubic to HR/{scale} (only 2× LR is in the dev set)"
     for r in rows:
@@ -125,10 +155,18 @@ PSNR_CAP = 100.0
 #: or None = as stored, description)
 COMPARE_SETS = {
     "euvp": ("euvp/distorted", "euvp/reference", None, "real-dev EUVP test pairs"),
-    "ufo120": ("ufo120/lrd", "ufo120/hr", (320, 240),
-               "UFO-120 generalisation row: lrd as input, hr resized to 320x240 (PIL bicubic) as reference"),
-    "euvp-val": ("../train/euvp_dark/distorted", "../train/euvp_dark/reference", None,
-                 "held-out EUVP validation split (md5(stem) % 10 == 0 of train/euvp_dark)"),
+    "ufo120": (
+        "ufo120/lrd",
+        "ufo120/hr",
+        (320, 240),
+        "UFO-120 generalisation row: lrd as input, hr resized to 320x240 (PIL bicubic) as reference",
+    ),
+    "euvp-val": (
+        "../train/euvp_dark/distorted",
+        "../train/euvp_dark/reference",
+        None,
+        "held-out EUVP validation split (md5(stem) % 10 == 0 of train/euvp_dark)",
+    ),
 }
 DEFAULT_COMPARE_SETS = ("euvp", "ufo120")
 
@@ -157,8 +195,10 @@ def enhancement_methods(registry, only: list[str] | None = None, skip: list[str]
     ids = registry.ids()
     classical = [m for m in ids if registry.card(m).task == "enhance" and registry.card(m).kind == "classical"]
     learned = [m for m in ids if registry.card(m).task == "enhance" and m not in classical]
-    sesr = sorted((m for m in ids if registry.card(m).task == "sesr"),
-                  key=lambda m: int(getattr(registry.card(m), "scale", 0) or 0))
+    sesr = sorted(
+        (m for m in ids if registry.card(m).task == "sesr"),
+        key=lambda m: int(getattr(registry.card(m), "scale", 0) or 0),
+    )
 
     def runner(mid: str, key: str):
         holder: dict = {}
@@ -167,10 +207,14 @@ def enhancement_methods(registry, only: list[str] | None = None, skip: list[str]
             if "m" not in holder:
                 holder["m"] = registry.get(mid)
             return holder["m"].predict(img)[key]
+
         return fn
 
-    for kind, group, key, suffix in (("classical", classical, "enhanced", ""), ("learned", learned, "enhanced", ""),
-                                     ("learned", sesr, "enhanced_lr", ":enhanced_lr")):
+    for kind, group, key, suffix in (
+        ("classical", classical, "enhanced", ""),
+        ("learned", learned, "enhanced", ""),
+        ("learned", sesr, "enhanced_lr", ":enhanced_lr"),
+    ):
         for mid in group:
             rid = mid + suffix
             if only and rid not in only and mid not in only:
@@ -188,12 +232,21 @@ def _pair_metrics(pred: np.ndarray, ref: np.ndarray) -> dict:
     if pred.shape != ref.shape:
         pred = resize(pred, (ref.shape[1], ref.shape[0]))
     a = paired_quality(pred, ref)  # the authors' convention: L-channel PSNR, RGB SSIM, both at 256x256
-    return {"psnr": min(PSNR_CAP, psnr(pred, ref)), "ssim": ssim(pred, ref),
-            "psnr_l256": min(PSNR_CAP, a["psnr"]), "ssim_256": a["ssim"], "uiqm": uiqm(pred, (256, 256))["uiqm"]}
+    return {
+        "psnr": min(PSNR_CAP, psnr(pred, ref)),
+        "ssim": ssim(pred, ref),
+        "psnr_l256": min(PSNR_CAP, a["psnr"]),
+        "ssim_256": a["ssim"],
+        "uiqm": uiqm(pred, (256, 256))["uiqm"],
+    }
 
 
-def compare_enhancement(methods: list[tuple[str, str, object]], pairs: list[tuple[Path, Path]],
-                        ref_size: tuple[int, int] | None = None, progress=None) -> dict:
+def compare_enhancement(
+    methods: list[tuple[str, str, object]],
+    pairs: list[tuple[Path, Path]],
+    ref_size: tuple[int, int] | None = None,
+    progress=None,
+) -> dict:
     """Every method on every pair → ``{"n", "rows": {row id: {kind, psnr, ssim, psnr_l256, ssim_256,
     uiqm, ms, n}}}`` (means over the images). PSNR/SSIM on RGB at the reference size (issue #18's
     acceptance protocol; PSNR capped at :data:`PSNR_CAP`), the authors' L-channel PSNR / SSIM at
@@ -216,8 +269,10 @@ def compare_enhancement(methods: list[tuple[str, str, object]], pairs: list[tupl
             ms = (time.perf_counter() - t0) * 1000.0
             for k, v in {**_pair_metrics(pred, ref), "ms": ms}.items():
                 acc[rid].setdefault(k, []).append(float(v))
-    rows = {rid: {"kind": kind, **{k: round(_mean(v), 4) for k, v in acc[rid].items()}, "n": len(pairs)}
-            for rid, kind, _ in methods}
+    rows = {
+        rid: {"kind": kind, **{k: round(_mean(v), 4) for k, v in acc[rid].items()}, "n": len(pairs)}
+        for rid, kind, _ in methods
+    }
     return {"n": len(pairs), "rows": rows, "margins": margins(rows)}
 
 
@@ -233,8 +288,12 @@ def margins(rows: dict) -> dict:
         m = {"psnr_over_input": round(v["psnr"] - rows["input"]["psnr"], 3)} if "input" in rows else {}
         if cl:
             bp, bs = max(cl, key=lambda k: cl[k]["psnr"]), max(cl, key=lambda k: cl[k]["ssim"])
-            m.update(psnr_over_best_classical=round(v["psnr"] - cl[bp]["psnr"], 3), best_classical_psnr=bp,
-                     ssim_over_best_classical=round(v["ssim"] - cl[bs]["ssim"], 4), best_classical_ssim=bs)
+            m.update(
+                psnr_over_best_classical=round(v["psnr"] - cl[bp]["psnr"], 3),
+                best_classical_psnr=bp,
+                ssim_over_best_classical=round(v["ssim"] - cl[bs]["ssim"], 4),
+                best_classical_ssim=bs,
+            )
         out[r] = m
     return out
 
@@ -291,16 +350,30 @@ def comparison_plot(res: dict, path: Path, metric: str = "psnr") -> Path:
                 y = int(h - bottom - (v - lo) / (hi - lo) * (h - bottom - top))
                 col = COLOURS[i % len(COLOURS)][::-1] if m != "input" else (128, 128, 128)
                 cv2.rectangle(img, (int(x), y), (int(x + bw - 2), h - bottom), col, -1)
-                cv2.putText(img, f"{v:.1f}" if metric != "ssim" else f"{v:.2f}", (int(x), y - 3),
-                            cv2.FONT_HERSHEY_SIMPLEX, 0.3, (0, 0, 0), 1)
+                cv2.putText(
+                    img,
+                    f"{v:.1f}" if metric != "ssim" else f"{v:.2f}",
+                    (int(x), y - 3),
+                    cv2.FONT_HERSHEY_SIMPLEX,
+                    0.3,
+                    (0, 0, 0),
+                    1,
+                )
                 # method names, rotated: drawn on a strip then rotated into place under the bar
                 strip = np.full((int(bw), bottom - 30, 3), 255, np.uint8)
-                cv2.putText(strip, m.replace(":enhanced_lr", " LR")[:18], (2, int(bw) - 4),
-                            cv2.FONT_HERSHEY_SIMPLEX, 0.32, (0, 0, 0), 1)
+                cv2.putText(
+                    strip,
+                    m.replace(":enhanced_lr", " LR")[:18],
+                    (2, int(bw) - 4),
+                    cv2.FONT_HERSHEY_SIMPLEX,
+                    0.32,
+                    (0, 0, 0),
+                    1,
+                )
                 rot = cv2.rotate(strip, cv2.ROTATE_90_COUNTERCLOCKWISE)  # reads bottom to top
                 y0, x0 = h - bottom + 4, int(x)
                 rh, rw = rot.shape[:2]
-                img[y0:y0 + rh, x0:x0 + rw] = np.minimum(img[y0:y0 + rh, x0:x0 + rw], rot[: h - y0, : w - x0])
+                img[y0 : y0 + rh, x0 : x0 + rw] = np.minimum(img[y0 : y0 + rh, x0 : x0 + rw], rot[: h - y0, : w - x0])
             x += bw
         x += bw
     cv2.line(img, (left - 5, h - bottom), (w - 10, h - bottom), (0, 0, 0), 1)
@@ -310,9 +383,16 @@ def comparison_plot(res: dict, path: Path, metric: str = "psnr") -> Path:
     return path
 
 
-def run_comparison(registry, sets: list[str], root: Path | None = None, limit: int = 0,
-                   only: list[str] | None = None, skip: list[str] = (),
-                   custom: tuple[Path, Path] | None = None, progress=None) -> dict:
+def run_comparison(
+    registry,
+    sets: list[str],
+    root: Path | None = None,
+    limit: int = 0,
+    only: list[str] | None = None,
+    skip: list[str] = (),
+    custom: tuple[Path, Path] | None = None,
+    progress=None,
+) -> dict:
     """`compare_enhancement` over the named sets of :data:`COMPARE_SETS` (folders relative to
     the real-dev root, or `root`) and/or a `custom` (input, reference) folder pair."""
     base = Path(root) if root is not None else REAL_DEV
@@ -320,37 +400,52 @@ def run_comparison(registry, sets: list[str], root: Path | None = None, limit: i
     todo = {s: COMPARE_SETS[s] for s in sets}
     if custom is not None:
         todo["custom"] = (str(custom[0]), str(custom[1]), None, f"{custom[0]} vs {custom[1]}")
-    out: dict = {"protocol": ("PSNR/SSIM: RGB at the reference size (PSNR capped at 100 dB); psnr_l256/ssim_256: "
-                              "the authors' L-channel PSNR / RGB SSIM at 256x256; UIQM of the output at 256x256"),
-                 "methods": [m[0] for m in methods], "sets": {}}
+    out: dict = {
+        "protocol": (
+            "PSNR/SSIM: RGB at the reference size (PSNR capped at 100 dB); psnr_l256/ssim_256: "
+            "the authors' L-channel PSNR / RGB SSIM at 256x256; UIQM of the output at 256x256"
+        ),
+        "methods": [m[0] for m in methods],
+        "sets": {},
+    }
     for s, (d_in, d_ref, size, desc) in todo.items():
         d_in, d_ref = (Path(d_in), Path(d_ref)) if s == "custom" else (base / d_in, base / d_ref)
         pairs = compare_pairs(s, d_in, d_ref)
         if limit:
             pairs = pairs[:limit]
-        r = compare_enhancement(methods, pairs, size,
-                                None if progress is None else (lambda msg, s=s: progress(f"{s}: {msg} pairs")))
+        r = compare_enhancement(
+            methods, pairs, size, None if progress is None else (lambda msg, s=s: progress(f"{s}: {msg} pairs"))
+        )
         out["sets"][s] = {"description": desc, "input": str(d_in), "reference": str(d_ref), **r}
     return out
 
 
 def eval_restoration(
-    model: str = typer.Argument(..., help="model id (funie-gan, deep-sesr-2x, srdrm-4x, …), or `enhance`: one "
-                                          "table of the input, every classical and every learned enhancer"),
+    model: str = typer.Argument(
+        ...,
+        help="model id (funie-gan, deep-sesr-2x, srdrm-4x, …), or `enhance`: one "
+        "table of the input, every classical and every learned enhancer",
+    ),
     input: Optional[Path] = typer.Option(None, help="folder of inputs (default: the real-dev eval set of the task)"),
     ref: Optional[Path] = typer.Option(None, help="folder of references, paired by file name"),
     mask: Optional[Path] = typer.Option(None, help="saliency masks (SESR)"),
     json_path: Optional[Path] = typer.Option(None, "--json", help="also write the full result here"),
     threads: int = typer.Option(2, help="onnxruntime threads"),
-    sets: str = typer.Option(",".join(DEFAULT_COMPARE_SETS),
-                             help="`enhance` only: comma-separated sets out of " + ", ".join(COMPARE_SETS)
-                                  + " (euvp-val = the held-out EUVP validation split of train/euvp_dark)"),
+    sets: str = typer.Option(
+        ",".join(DEFAULT_COMPARE_SETS),
+        help="`enhance` only: comma-separated sets out of "
+        + ", ".join(COMPARE_SETS)
+        + " (euvp-val = the held-out EUVP validation split of train/euvp_dark)",
+    ),
     table: Optional[Path] = typer.Option(None, help="`enhance` only: also write the markdown table here"),
     plot: Optional[Path] = typer.Option(None, help="`enhance` only: PSNR bar chart (PNG)"),
     limit: int = typer.Option(0, help="`enhance` only: at most this many pairs per set (0 = all)"),
     only: str = typer.Option("", help="`enhance` only: comma-separated method ids to keep (the input row stays)"),
-    skip: str = typer.Option("", help="`enhance` only: comma-separated method ids to leave out "
-                                      "(e.g. deep-sesr-4x: Deep SESR runs its full SR branch, seconds per image)"),
+    skip: str = typer.Option(
+        "",
+        help="`enhance` only: comma-separated method ids to leave out "
+        "(e.g. deep-sesr-4x: Deep SESR runs its full SR branch, seconds per image)",
+    ),
 ) -> None:
     """PSNR/SSIM/UIQM of an SR / SESR / enhancement model vs bicubic / raw input (+ saliency Fβ, MAE);
     `enhance`: the input, the five classical methods and every learned enhancer side by side."""
@@ -395,7 +490,9 @@ def _eval_compare(threads, sets, input, ref, json_path, table, plot, limit, only
     names = [s.strip() for s in sets.split(",") if s.strip()] if not (input and ref) else []
     bad = [s for s in names if s not in COMPARE_SETS]
     if bad:
-        typer.secho(f"error: unknown set(s) {', '.join(bad)}; choose from {', '.join(COMPARE_SETS)}", err=True, fg="red")
+        typer.secho(
+            f"error: unknown set(s) {', '.join(bad)}; choose from {', '.join(COMPARE_SETS)}", err=True, fg="red"
+        )
         raise typer.Exit(2)
     if (input is None) != (ref is None):
         raise typer.BadParameter("give both --input and --ref (or neither)")
@@ -405,9 +502,15 @@ def _eval_compare(threads, sets, input, ref, json_path, table, plot, limit, only
         typer.secho(f"error: {msg}", err=True, fg="red")
         raise typer.Exit(2)
     try:
-        res = run_comparison(Registry(intra_op_threads=threads), names, limit=limit,
-                             only=[s for s in only.split(",") if s] or None, skip=[s for s in skip.split(",") if s],
-                             custom=(input, ref) if input else None, progress=lambda m: typer.echo(m, err=True))
+        res = run_comparison(
+            Registry(intra_op_threads=threads),
+            names,
+            limit=limit,
+            only=[s for s in only.split(",") if s] or None,
+            skip=[s for s in skip.split(",") if s],
+            custom=(input, ref) if input else None,
+            progress=lambda m: typer.echo(m, err=True),
+        )
     except (FileNotFoundError, ValueError) as exc:
         typer.secho(f"error: {exc}", err=True, fg="red")
         raise typer.Exit(2) from None

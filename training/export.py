@@ -57,8 +57,17 @@ def export_onnx(net, model_id: str, path: Path, sample_hw: tuple[int, int] | Non
             dyn[n] = {2: "out_height", 3: "out_width"}
     path.parent.mkdir(parents=True, exist_ok=True)
     with torch.no_grad():
-        torch.onnx.export(net, (dummy,), str(path), input_names=["input"], output_names=names,
-                          opset_version=17, dynamic_axes=dyn, dynamo=False, do_constant_folding=True)
+        torch.onnx.export(
+            net,
+            (dummy,),
+            str(path),
+            input_names=["input"],
+            output_names=names,
+            opset_version=17,
+            dynamic_axes=dyn,
+            dynamo=False,
+            do_constant_folding=True,
+        )
     return path
 
 
@@ -76,8 +85,9 @@ def to_fp16_storage(src: Path, dst: Path) -> Path:
             arr = numpy_helper.to_array(init).astype(np.float16)
             name16 = init.name + "__fp16"
             new_inits.append(numpy_helper.from_array(arr, name16))
-            casts.append(helper.make_node("Cast", [name16], [init.name], to=TensorProto.FLOAT,
-                                          name=init.name + "__cast"))
+            casts.append(
+                helper.make_node("Cast", [name16], [init.name], to=TensorProto.FLOAT, name=init.name + "__cast")
+            )
         else:
             new_inits.append(init)
     del g.initializer[:]
@@ -127,8 +137,15 @@ def to_int8(src: Path, dst: Path, frames: list[np.ndarray]) -> Path:
             x = next(self.it, None)
             return None if x is None else {"input": x}
 
-    quantize_static(str(src), str(dst), Reader(), quant_format=QuantFormat.QDQ, per_channel=True,
-                    activation_type=QuantType.QInt8, weight_type=QuantType.QInt8)
+    quantize_static(
+        str(src),
+        str(dst),
+        Reader(),
+        quant_format=QuantFormat.QDQ,
+        per_channel=True,
+        activation_type=QuantType.QInt8,
+        weight_type=QuantType.QInt8,
+    )
     return dst
 
 
@@ -182,9 +199,13 @@ def compare_variants(model_id: str, variants: dict[str, Path], eval_frames: list
                 lo = 0.0 if a.shape[1] == 1 else -1.0
                 fid.append(_psnr(_u8(a, lo), _u8(b, lo)))
                 mad = max(mad, float(np.abs(a - b).max()))
-        res[k] = {"ms_per_frame": round(float(np.median(ts)), 2), "psnr_vs_fp32_db": round(min(float(min(fid)), 200.0), 2),
-                  "max_abs_diff_vs_fp32": round(mad, 5), "bytes": variants[k].stat().st_size,
-                  "bench_input": list(x_b.shape)}
+        res[k] = {
+            "ms_per_frame": round(float(np.median(ts)), 2),
+            "psnr_vs_fp32_db": round(min(float(min(fid)), 200.0), 2),
+            "max_abs_diff_vs_fp32": round(mad, 5),
+            "bytes": variants[k].stat().st_size,
+            "bench_input": list(x_b.shape),
+        }
     del ref
     return res
 
@@ -225,75 +246,152 @@ def card_for(model_id: str, cfg: dict, params: int, precision: str, variants: di
     width = float(cfg.get("width", 1.0))
     wtxt = "" if width == 1.0 else f" — narrowed CPU-trainable variant, width ×{width} (all channel counts ×{width})"
     if cfg.get("residual"):
-        skip = {"funie": "output = clip(input + correction) instead of tanh; output conv zero-initialised so training "
-                         "starts at the identity",
-                "funie-up": "output = clip(input + correction) instead of tanh, identity start",
-                "sesr": "enhanced_lr = clip(input + Δ), sesr = clip(bicubic↑(input) + Δ) instead of tanh; both output "
-                        "convs zero-initialised",
-                "srdrm": "output = clip(bicubic↑(input) + detail) instead of tanh (VDSR-style global residual); output "
-                         "conv zero-initialised so training starts at bicubic"}[sp.family]
-        wtxt += ("; deviation (global skip): " + skip + " — with 11–50 real training images and a 2-core CPU budget "
-                 "the published tanh head started far below the raw input / bicubic and did not reach it in time")
+        skip = {
+            "funie": "output = clip(input + correction) instead of tanh; output conv zero-initialised so training "
+            "starts at the identity",
+            "funie-up": "output = clip(input + correction) instead of tanh, identity start",
+            "sesr": "enhanced_lr = clip(input + Δ), sesr = clip(bicubic↑(input) + Δ) instead of tanh; both output "
+            "convs zero-initialised",
+            "srdrm": "output = clip(bicubic↑(input) + detail) instead of tanh (VDSR-style global residual); output "
+            "conv zero-initialised so training starts at bicubic",
+        }[sp.family]
+        wtxt += (
+            "; deviation (global skip): " + skip + " — with 11–50 real training images and a 2-core CPU budget "
+            "the published tanh head started far below the raw input / bicubic and did not reach it in time"
+        )
     common = {
-        "id": model_id, "version": "0.1.0", "kind": "onnx", "license": "MIT",
-        "parameters": params, "source": "builtin",
-        "training": {k: cfg.get(k) for k in ("steps_done", "steps", "batch", "patch", "data", "data_desc", "seed",
-                                              "lr", "adv_weight", "content", "width", "bf16", "train_seconds_total",
-                                              "init", "torch", "residual", "content_weight", "warmup", "ema")},
-        "precision_comparison": variants, "fidelity_floor_db": FIDELITY_DB,
+        "id": model_id,
+        "version": "0.1.0",
+        "kind": "onnx",
+        "license": "MIT",
+        "parameters": params,
+        "source": "builtin",
+        "training": {
+            k: cfg.get(k)
+            for k in (
+                "steps_done",
+                "steps",
+                "batch",
+                "patch",
+                "data",
+                "data_desc",
+                "seed",
+                "lr",
+                "adv_weight",
+                "content",
+                "width",
+                "bf16",
+                "train_seconds_total",
+                "init",
+                "torch",
+                "residual",
+                "content_weight",
+                "warmup",
+                "ema",
+            )
+        },
+        "precision_comparison": variants,
+        "fidelity_floor_db": FIDELITY_DB,
         "notes": "Our own weights (MIT), trained on CPU in this repository with `seascope train`; "
-                 "not the authors' released weights (use `seascope import-weights` for those).",
-        "references": ["Islam, M. J. (2021). Robot-to-Robot and Human-to-Robot Interaction in Underwater Robotics "
-                       "(PhD dissertation, University of Minnesota)."],
+        "not the authors' released weights (use `seascope import-weights` for those).",
+        "references": [
+            "Islam, M. J. (2021). Robot-to-Robot and Human-to-Robot Interaction in Underwater Robotics "
+            "(PhD dissertation, University of Minnesota)."
+        ],
     }
     if sp.family in ("funie", "funie-up"):
         card = {
-            "name": "FUnIE-GAN" + (" (unpaired)" if sp.family == "funie-up" else ""), "task": "enhance",
+            "name": "FUnIE-GAN" + (" (unpaired)" if sp.family == "funie-up" else ""),
+            "task": "enhance",
             "architecture": "FUnIE-GAN generator, the released Keras graph topology (5 stride-2 conv encoder, "
-                            "4 Up2+conv decoder with skips, Keras-'same' padding, BN eps 1e-3)" + wtxt,
+            "4 Up2+conv decoder with skips, Keras-'same' padding, BN eps 1e-3)" + wtxt,
             "dissertation": "Chapter 5 (FUnIE-GAN, EUVP)",
             "inputs": [{"name": "image", "value_range": [-1, 1], "network_size": [256, 256], "resize": "tile"}],
-            "outputs": [{"name": "enhanced", "kind": "image", "shape": "(H, W, 3)", "value_range": [-1, 1],
-                         "onnx_output": 0, "description": "enhanced image, same size as the input"}],
+            "outputs": [
+                {
+                    "name": "enhanced",
+                    "kind": "image",
+                    "shape": "(H, W, 3)",
+                    "value_range": [-1, 1],
+                    "onnx_output": 0,
+                    "description": "enhanced image, same size as the input",
+                }
+            ],
             "tile_overlap": 32,
         }
     elif sp.family == "sesr":
         card = {
-            "name": f"Deep SESR {sp.scale}×", "task": "sesr", "scale": sp.scale,
+            "name": f"Deep SESR {sp.scale}×",
+            "task": "sesr",
+            "scale": sp.scale,
             "architecture": f"Deep SESR with FENet-{sp.fenet} (RDBs, global fusion, AAN saliency head, LR-enhanced "
-                            f"head, {sp.scale}× SESR head)" + wtxt
-                            + ("" if sp.scale == 2 else f"; deviation: the {sp.scale}× head uses nearest ×{sp.scale} "
-                               "up-sampling in place of ×2 (layer details not released)"),
+            f"head, {sp.scale}× SESR head)"
+            + wtxt
+            + (
+                ""
+                if sp.scale == 2
+                else f"; deviation: the {sp.scale}× head uses nearest ×{sp.scale} "
+                "up-sampling in place of ×2 (layer details not released)"
+            ),
             "dissertation": "Chapter 6 (Deep SESR, UFO-120)",
             "inputs": [{"name": "image", "value_range": [-1, 1], "resize": "none"}],
             "outputs": [
-                {"name": "enhanced_lr", "kind": "image", "shape": "(H, W, 3)", "value_range": [-1, 1], "onnx_output": 0,
-                 "description": "enhanced image at input resolution"},
-                {"name": "sesr", "kind": "image", "shape": f"({sp.scale}H, {sp.scale}W, 3)", "value_range": [-1, 1],
-                 "onnx_output": 1, "description": f"enhanced and {sp.scale}× super-resolved image"},
-                {"name": "saliency", "kind": "score_map", "shape": "(H, W)", "value_range": [0, 1], "dtype": "float32",
-                 "onnx_output": 2, "description": "saliency map (AAN head), input resolution"},
+                {
+                    "name": "enhanced_lr",
+                    "kind": "image",
+                    "shape": "(H, W, 3)",
+                    "value_range": [-1, 1],
+                    "onnx_output": 0,
+                    "description": "enhanced image at input resolution",
+                },
+                {
+                    "name": "sesr",
+                    "kind": "image",
+                    "shape": f"({sp.scale}H, {sp.scale}W, 3)",
+                    "value_range": [-1, 1],
+                    "onnx_output": 1,
+                    "description": f"enhanced and {sp.scale}× super-resolved image",
+                },
+                {
+                    "name": "saliency",
+                    "kind": "score_map",
+                    "shape": "(H, W)",
+                    "value_range": [0, 1],
+                    "dtype": "float32",
+                    "onnx_output": 2,
+                    "description": "saliency map (AAN head), input resolution",
+                },
             ],
         }
     else:
         card = {
-            "name": ("SRDRM-GAN" if sp.gan else "SRDRM") + f" {sp.scale}×", "task": "superres", "scale": sp.scale,
+            "name": ("SRDRM-GAN" if sp.gan else "SRDRM") + f" {sp.scale}×",
+            "task": "superres",
+            "scale": sp.scale,
             "architecture": f"{'SRDRM-GAN generator' if sp.gan else 'SRDRM'}: {int(np.log2(sp.scale))} deep residual "
-                            f"multiplier block(s) (8 residual blocks each, nearest ×2 + conv), "
-                            f"{9 if sp.gan else 5}×{9 if sp.gan else 5} output conv"
-                            + ("" if cfg.get("residual") else ", tanh") + wtxt,
+            f"multiplier block(s) (8 residual blocks each, nearest ×2 + conv), "
+            f"{9 if sp.gan else 5}×{9 if sp.gan else 5} output conv" + ("" if cfg.get("residual") else ", tanh") + wtxt,
             "dissertation": "Chapter 8, 'Is a Standalone Super-resolution Module Useful?' (SRDRM, USR-248)",
             "inputs": [{"name": "image", "value_range": [-1, 1], "resize": "none"}],
-            "outputs": [{"name": "sr", "kind": "image", "shape": f"({sp.scale}H, {sp.scale}W, 3)", "value_range": [-1, 1],
-                         "onnx_output": 0, "description": f"{sp.scale}× super-resolved image"}],
+            "outputs": [
+                {
+                    "name": "sr",
+                    "kind": "image",
+                    "shape": f"({sp.scale}H, {sp.scale}W, 3)",
+                    "value_range": [-1, 1],
+                    "onnx_output": 0,
+                    "description": f"{sp.scale}× super-resolved image",
+                }
+            ],
         }
     card.update(common)
     card.update(extra)
     return card
 
 
-def install(model_id: str, weights: Path, cfg: dict, results: dict, precision: str, path: Path,
-            metrics: dict | None = None) -> Path:
+def install(
+    model_id: str, weights: Path, cfg: dict, results: dict, precision: str, path: Path, metrics: dict | None = None
+) -> Path:
     """Copy one exported variant to app/models/<id>/model.onnx and write its card."""
     import shutil
 
@@ -307,11 +405,18 @@ def install(model_id: str, weights: Path, cfg: dict, results: dict, precision: s
     shutil.copyfile(path, dst)
     net, _ = load_trained(model_id, weights)
     card = card_for(model_id, cfg, count_params(net), precision, results, {"metrics": metrics or {}})
-    card["weights"] = {"file": "model.onnx", "sha256": sha256_file(dst), "bytes": dst.stat().st_size,
-                       "precision": precision, "format": "onnx"}
-    card["precision_choice"] = (f"{precision}: int8 ships only when ≥ 1.3× faster than fp32 with ≥ {FIDELITY_DB:.0f} dB "
-                                "vs the fp32 output, fp16 (weights stored fp16, computed fp32) only when fp32 "
-                                "exceeds 30 MiB; timings: onnxruntime CPU, 2 threads, on a shared 2-core machine")
+    card["weights"] = {
+        "file": "model.onnx",
+        "sha256": sha256_file(dst),
+        "bytes": dst.stat().st_size,
+        "precision": precision,
+        "format": "onnx",
+    }
+    card["precision_choice"] = (
+        f"{precision}: int8 ships only when ≥ 1.3× faster than fp32 with ≥ {FIDELITY_DB:.0f} dB "
+        "vs the fp32 output, fp16 (weights stored fp16, computed fp32) only when fp32 "
+        "exceeds 30 MiB; timings: onnxruntime CPU, 2 threads, on a shared 2-core machine"
+    )
     (dst_dir / "card.json").write_text(json.dumps(card, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
     return dst_dir
 

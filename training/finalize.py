@@ -16,15 +16,30 @@ from .export import MODELS_DIR, export_all_variants, install, update_card
 from .zoo import spec
 
 DISSERTATION = {
-    "funie": {"table": "Ch. 5, EUVP 1K paired test images", "FUnIE-GAN": {"psnr": 21.92, "ssim": 0.8876},
-              "FUnIE-GAN-UP": {"psnr": 21.36, "ssim": 0.8164}, "input": {"psnr": 17.27, "ssim": 0.62}},
-    "sesr": {"table": "Ch. 6, UFO-120 SESR", "2x": {"psnr": 28.57, "ssim": 0.85, "uiqm": 3.09},
-             "4x": {"psnr": 24.75, "ssim": 0.66, "uiqm": 2.55}},
-    "srdrm": {"table": "Ch. 8, USR-248 test set (SRDRM / SRDRM-GAN)",
-              "SRDRM": {"2x": {"psnr": 28.36, "ssim": 0.80, "uiqm": 2.78}, "4x": {"psnr": 24.64, "ssim": 0.68, "uiqm": 2.46},
-                        "8x": {"psnr": 21.20, "ssim": 0.60, "uiqm": 2.18}},
-              "SRDRM-GAN": {"2x": {"psnr": 28.55, "ssim": 0.81, "uiqm": 2.77}, "4x": {"psnr": 24.62, "ssim": 0.69, "uiqm": 2.48},
-                            "8x": {"psnr": 20.25, "ssim": 0.61, "uiqm": 2.17}}},
+    "funie": {
+        "table": "Ch. 5, EUVP 1K paired test images",
+        "FUnIE-GAN": {"psnr": 21.92, "ssim": 0.8876},
+        "FUnIE-GAN-UP": {"psnr": 21.36, "ssim": 0.8164},
+        "input": {"psnr": 17.27, "ssim": 0.62},
+    },
+    "sesr": {
+        "table": "Ch. 6, UFO-120 SESR",
+        "2x": {"psnr": 28.57, "ssim": 0.85, "uiqm": 3.09},
+        "4x": {"psnr": 24.75, "ssim": 0.66, "uiqm": 2.55},
+    },
+    "srdrm": {
+        "table": "Ch. 8, USR-248 test set (SRDRM / SRDRM-GAN)",
+        "SRDRM": {
+            "2x": {"psnr": 28.36, "ssim": 0.80, "uiqm": 2.78},
+            "4x": {"psnr": 24.64, "ssim": 0.68, "uiqm": 2.46},
+            "8x": {"psnr": 21.20, "ssim": 0.60, "uiqm": 2.18},
+        },
+        "SRDRM-GAN": {
+            "2x": {"psnr": 28.55, "ssim": 0.81, "uiqm": 2.77},
+            "4x": {"psnr": 24.62, "ssim": 0.69, "uiqm": 2.48},
+            "8x": {"psnr": 20.25, "ssim": 0.61, "uiqm": 2.17},
+        },
+    },
 }
 # classical models on the same real-dev EUVP pairs (`seascope eval enhance --model ID`, measured here)
 CLASSICAL_EUVP = {
@@ -72,16 +87,24 @@ def finalize(model_id: str, run: Path) -> dict:
     d_in, d_ref, d_mask = DEFAULT_SETS[task]
 
     def _evaluate(backend: str | None = None) -> dict:
-        return evaluate_model(model_id, REAL_DEV / d_in.format(s=sp.scale), REAL_DEV / d_ref,
-                              REAL_DEV / d_mask if d_mask else None, backend=backend)
+        return evaluate_model(
+            model_id,
+            REAL_DEV / d_in.format(s=sp.scale),
+            REAL_DEV / d_ref,
+            REAL_DEV / d_mask if d_mask else None,
+            backend=backend,
+        )
 
     guard = None
     if chosen != "fp32":  # both files run as they are (no runtime re-quantisation) for the comparison
         r_red = _evaluate(PINNED)
         _install("fp32")
         r32 = _evaluate(PINNED)
-        guard = {chosen: {"psnr": r_red["psnr"], "ssim": r_red["ssim"]}, "fp32": {"psnr": r32["psnr"], "ssim": r32["ssim"]},
-                 "rule": f"{chosen} ships only within {GUARD_PSNR_DB} dB PSNR / {GUARD_SSIM} SSIM of fp32 on the eval set"}
+        guard = {
+            chosen: {"psnr": r_red["psnr"], "ssim": r_red["ssim"]},
+            "fp32": {"psnr": r32["psnr"], "ssim": r32["ssim"]},
+            "rule": f"{chosen} ships only within {GUARD_PSNR_DB} dB PSNR / {GUARD_SSIM} SSIM of fp32 on the eval set",
+        }
         guard["shipped"] = chosen if keeps_quality(r_red, r32) else "fp32"
         if guard["shipped"] == chosen:
             _install(chosen)
@@ -89,27 +112,39 @@ def finalize(model_id: str, run: Path) -> dict:
     as_file = _evaluate(PINNED)
     summary = {k: v for k, v in res.items() if k not in ("per_image", "input", "reference")}
     fam = "funie" if sp.family.startswith("funie") else sp.family
-    metrics = {"eval_set": EVAL_SPLIT[sp.family],
-               "protocol": "PSNR on 8-bit luminance, SSIM on RGB (app.metrics.image_quality.paired_quality); "
-                           + ("both at 256×256" if task == "enhance" else "at the HR reference's native size")
-                           + "; UIQM of the output",
-               "ours": summary, "dissertation": DISSERTATION[fam]}
+    metrics = {
+        "eval_set": EVAL_SPLIT[sp.family],
+        "protocol": "PSNR on 8-bit luminance, SSIM on RGB (app.metrics.image_quality.paired_quality); "
+        + ("both at 256×256" if task == "enhance" else "at the HR reference's native size")
+        + "; UIQM of the output",
+        "ours": summary,
+        "dissertation": DISSERTATION[fam],
+    }
     if fam == "funie":
         metrics["classical_same_set"] = CLASSICAL_EUVP
         best = max(v["psnr"] for v in CLASSICAL_EUVP.values())
         best_s = max(v["ssim"] for v in CLASSICAL_EUVP.values())
         metrics["beats_input_and_classical"] = bool(summary["psnr"] > best and summary["ssim"] > best_s)
     else:
-        metrics["beats_bicubic"] = bool(summary["psnr"] > summary["bicubic_psnr"] and summary["ssim"] > summary["bicubic_ssim"])
-    metrics["ours_file_as_is"] = {"backend": PINNED, **{k: as_file[k] for k in ("psnr", "ssim", "uiqm") if k in as_file}}
+        metrics["beats_bicubic"] = bool(
+            summary["psnr"] > summary["bicubic_psnr"] and summary["ssim"] > summary["bicubic_ssim"]
+        )
+    metrics["ours_file_as_is"] = {
+        "backend": PINNED,
+        **{k: as_file[k] for k in ("psnr", "ssim", "uiqm") if k in as_file},
+    }
     if guard is not None:
         metrics["precision_guard"] = guard
     if (run / "log.json").exists():
         metrics["training_log"] = {"final_val": json.loads((run / "log.json").read_text()).get("val")}
     update_card(model_id, metrics=metrics)
     card = json.loads((MODELS_DIR / model_id / "card.json").read_text())
-    out = {"model": model_id, "metrics": summary, "precision": card["weights"]["precision"],
-           "precision_comparison": card["precision_comparison"]}
+    out = {
+        "model": model_id,
+        "metrics": summary,
+        "precision": card["weights"]["precision"],
+        "precision_comparison": card["precision_comparison"],
+    }
     print(json.dumps(out, indent=2, default=float))
     return out
 

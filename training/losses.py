@@ -180,7 +180,7 @@ class VGGTrunkContent(nn.Module):
             ch, cw = min(h, self.crop), min(w, self.crop)
             y0 = int(torch.randint(0, h - ch + 1, ()))
             x0 = int(torch.randint(0, w - cw + 1, ()))
-            pred, target = pred[..., y0:y0 + ch, x0:x0 + cw], target[..., y0:y0 + ch, x0:x0 + cw]
+            pred, target = pred[..., y0 : y0 + ch, x0 : x0 + cw], target[..., y0 : y0 + ch, x0 : x0 + cw]
         fp = self.trunk((pred.float() + 1.0) * 0.5)
         with torch.no_grad():
             ft = self.trunk((target.float() + 1.0) * 0.5)
@@ -212,8 +212,15 @@ def make_content(vgg_weights: str | Path | None, layer: int = 31, substitute: st
 # ----------------------------------------------------------------------------------------------
 
 
-def funie_paired_g(fake: torch.Tensor, target: torch.Tensor, d_fake: torch.Tensor | None, content,
-                   lambda_1: float = 0.7, lambda_c: float = 0.3, lambda_adv: float = 1.0) -> dict:
+def funie_paired_g(
+    fake: torch.Tensor,
+    target: torch.Tensor,
+    d_fake: torch.Tensor | None,
+    content,
+    lambda_1: float = 0.7,
+    lambda_c: float = 0.3,
+    lambda_adv: float = 1.0,
+) -> dict:
     """Generator objective L_cGAN + λ1·L1 + λc·L_con (dissertation Ch. 5, λ1 0.7, λc 0.3)."""
     l1 = (fake - target).abs().mean()
     con = content(fake, target)
@@ -222,8 +229,9 @@ def funie_paired_g(fake: torch.Tensor, target: torch.Tensor, d_fake: torch.Tenso
     return {"total": total, "adv": adv.detach(), "l1": l1.detach(), "content": con.detach()}
 
 
-def funie_unpaired_losses(x: torch.Tensor, y: torch.Tensor, model, lambda_cyc: float = 0.1,
-                          lambda_adv: float = 1.0) -> tuple[dict, torch.Tensor, torch.Tensor]:
+def funie_unpaired_losses(
+    x: torch.Tensor, y: torch.Tensor, model, lambda_cyc: float = 0.1, lambda_adv: float = 1.0
+) -> tuple[dict, torch.Tensor, torch.Tensor]:
     """FUnIE-GAN-UP generator objective: L_cGAN(G_F, D_Y) + L_cGAN(G_R, D_X) + λcyc·L_cyc.
 
     x: distorted batch, y: (unpaired) good-quality batch. Returns (terms, fake_y, fake_x); the
@@ -256,8 +264,13 @@ def cmi(img: torch.Tensor, mask: torch.Tensor, eps: float = 1e-6) -> torch.Tenso
     return (f - b) / (f + b + eps)
 
 
-def contrast_loss(pred: torch.Tensor, target: torch.Tensor, pred_mask: torch.Tensor, mask: torch.Tensor,
-                  weight: torch.Tensor | None = None) -> torch.Tensor:
+def contrast_loss(
+    pred: torch.Tensor,
+    target: torch.Tensor,
+    pred_mask: torch.Tensor,
+    mask: torch.Tensor,
+    weight: torch.Tensor | None = None,
+) -> torch.Tensor:
     """L2 of CMI(E) − CMI(Ê) with S as E's foreground and Ŝ as Ê's (per-sample weights optional)."""
     d = (cmi(target, mask) - cmi(pred, pred_mask)) ** 2
     return _wmean(d, weight)
@@ -307,9 +320,15 @@ def sharpness(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 SESR_LAMBDAS = {"saliency": 0.1, "colour": 1.0, "content": 0.1, "contrast": 0.5, "sharpness": 0.05, "l1": 0.5}
 
 
-def deep_sesr_loss(out: tuple[torch.Tensor, torch.Tensor, torch.Tensor], lr_target: torch.Tensor,
-                   hr_target: torch.Tensor, mask: torch.Tensor, has_mask: torch.Tensor, content,
-                   lambdas: dict | None = None) -> dict:
+def deep_sesr_loss(
+    out: tuple[torch.Tensor, torch.Tensor, torch.Tensor],
+    lr_target: torch.Tensor,
+    hr_target: torch.Tensor,
+    mask: torch.Tensor,
+    has_mask: torch.Tensor,
+    content,
+    lambdas: dict | None = None,
+) -> dict:
     """Total = λs·Saliency + [λc·Colour + λf·Content + λt·Contrast]_LR + [λc·Colour + λf·Content +
     λg·Sharpness]_HR (+ λl1·L1 at LR and HR, our addition for PSNR stability).
 
@@ -332,9 +351,14 @@ def deep_sesr_loss(out: tuple[torch.Tensor, torch.Tensor, torch.Tensor], lr_targ
         "sharpness": sharpness(sr, hr_target),
         "l1": (enh - lr_target).abs().mean() + (sr - hr_target).abs().mean(),
     }
-    total = (lam["saliency"] * terms["saliency"] + lam["colour"] * (terms["colour_lr"] + terms["colour_hr"])
-             + lam["content"] * (terms["content_lr"] + terms["content_hr"]) + lam["contrast"] * terms["contrast"]
-             + lam["sharpness"] * terms["sharpness"] + lam["l1"] * terms["l1"])
+    total = (
+        lam["saliency"] * terms["saliency"]
+        + lam["colour"] * (terms["colour_lr"] + terms["colour_hr"])
+        + lam["content"] * (terms["content_lr"] + terms["content_hr"])
+        + lam["contrast"] * terms["contrast"]
+        + lam["sharpness"] * terms["sharpness"]
+        + lam["l1"] * terms["l1"]
+    )
     return {"total": total, **{k: v.detach() for k, v in terms.items()}}
 
 

@@ -67,8 +67,15 @@ def e2e_loss(logits: dict[str, torch.Tensor], y: torch.Tensor, edge: str = "abs"
     td = wce_ble(logits["td"], y, edge)
     tdr = bce(logits["tdr"], y)
     total = LAMBDA_AUX * aux + LAMBDA_BU * bu["total"] + LAMBDA_TD * td["total"] + LAMBDA_TDR * tdr
-    return {"total": total, "aux_bce": aux, "bu_wce": bu["wce"], "bu_ble": bu["ble"], "td_wce": td["wce"],
-            "td_ble": td["ble"], "tdr_bce": tdr}
+    return {
+        "total": total,
+        "aux_bce": aux,
+        "bu_wce": bu["wce"],
+        "bu_ble": bu["ble"],
+        "td_wce": td["wce"],
+        "td_ble": td["ble"],
+        "tdr_bce": tdr,
+    }
 
 
 def pretrain_loss(td_logit: torch.Tensor, y: torch.Tensor) -> dict[str, torch.Tensor]:

@@ -18,8 +18,14 @@ def _smooth(v: np.ndarray, k: int) -> np.ndarray:
     return np.concatenate([v[: k - 1], s])
 
 
-def line_plot(path: str | Path, series: dict[str, tuple[list[float], list[float]]], title: str = "",
-              log_y: bool = False, size: tuple[int, int] = (900, 420), smooth: int = 1) -> Path:
+def line_plot(
+    path: str | Path,
+    series: dict[str, tuple[list[float], list[float]]],
+    title: str = "",
+    log_y: bool = False,
+    size: tuple[int, int] = (900, 420),
+    smooth: int = 1,
+) -> Path:
     """Draw `series` {name: (x, y)} as lines with axes, ticks and a legend; write a PNG."""
     w, h = size
     img = np.full((h, w, 3), 255, np.uint8)
@@ -37,19 +43,22 @@ def line_plot(path: str | Path, series: dict[str, tuple[list[float], list[float]
             y1 = y0 + 1.0
 
         def px(x, y):
-            return (int(left + (x - x0) / (x1 - x0) * (w - left - right)),
-                    int(h - bottom - (np.clip(y, y0, y1) - y0) / (y1 - y0) * (h - top - bottom)))
+            return (
+                int(left + (x - x0) / (x1 - x0) * (w - left - right)),
+                int(h - bottom - (np.clip(y, y0, y1) - y0) / (y1 - y0) * (h - top - bottom)),
+            )
 
         cv2.rectangle(img, (left, top), (w - right, h - bottom), (0, 0, 0), 1)
         for t in np.linspace(y0, y1, 5):
             p = px(x0, t)
-            lab = f"{10 ** t:.3g}" if log_y else f"{t:.3g}"
+            lab = f"{10**t:.3g}" if log_y else f"{t:.3g}"
             cv2.putText(img, lab, (5, p[1] + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
             cv2.line(img, (left, p[1]), (w - right, p[1]), (225, 225, 225), 1)
         for t in np.linspace(x0, x1, 6):
             p = px(t, y0)
-            cv2.putText(img, f"{t:.0f}", (p[0] - 12, h - bottom + 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1,
-                        cv2.LINE_AA)
+            cv2.putText(
+                img, f"{t:.0f}", (p[0] - 12, h - bottom + 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA
+            )
         for i, (name, (x, y)) in enumerate(pts.items()):
             y = _smooth(y, smooth)
             if log_y:
@@ -60,8 +69,9 @@ def line_plot(path: str | Path, series: dict[str, tuple[list[float], list[float]
                 cv2.polylines(img, [poly], False, col, 1, cv2.LINE_AA)
             elif len(poly) == 1:
                 cv2.circle(img, tuple(poly[0]), 3, col, -1)
-            cv2.putText(img, name, (w - right - 170, top + 16 + 16 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, col, 1,
-                        cv2.LINE_AA)
+            cv2.putText(
+                img, name, (w - right - 170, top + 16 + 16 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, col, 1, cv2.LINE_AA
+            )
     cv2.putText(img, title, (left, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
     cv2.putText(img, "step", (w // 2, h - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
     path = Path(path)

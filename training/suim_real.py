@@ -20,8 +20,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-TRAIN_ROOT = Path(os.environ.get("SEASCOPE_TRAIN_DATA", Path(__file__).resolve().parents[1].parent
-                                  / "shared" / "data" / "train"))
+TRAIN_ROOT = Path(
+    os.environ.get("SEASCOPE_TRAIN_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data" / "train")
+)
 SUIM_DIR = TRAIN_ROOT / "suim"
 
 
@@ -70,14 +71,17 @@ def read_pair(img_path: Path, mask_path: Path, size: tuple[int, int] | None = No
     return img, lab
 
 
-def load_split(split: str, size: tuple[int, int], cache_dir: Path = Path("runs/.cache"),
-               root: Path | None = None) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def load_split(
+    split: str, size: tuple[int, int], cache_dir: Path = Path("runs/.cache"), root: Path | None = None
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Images (n, H, W, 3) uint8, labels (n, H, W) uint8 and stems of a split at ``size`` = (W, H),
     cached as ``suim_real_<split>_<W>x<H>.npz``. Raises FileNotFoundError when the data is absent."""
     pairs = suim_pairs(split, root)
     if not pairs:
-        raise FileNotFoundError(f"no SUIM training pairs under {root or SUIM_DIR} "
-                                "(set SEASCOPE_TRAIN_DATA to the folder holding suim/images and suim/masks)")
+        raise FileNotFoundError(
+            f"no SUIM training pairs under {root or SUIM_DIR} "
+            "(set SEASCOPE_TRAIN_DATA to the folder holding suim/images and suim/masks)"
+        )
     path = Path(cache_dir) / f"suim_real_{split}_{size[0]}x{size[1]}.npz"
     stems = [p.stem for p, _ in pairs]
     if path.exists():

@@ -38,8 +38,13 @@ CACHE_SIZE = (320, 256)  # render size (W, H); cached at half of it
 TRAIN_HW = {"rsb": (120, 160), "vgg": (128, 160), "mnv2": (192, 256)}
 #: serving size (H, W) of the pretrained-encoder segmenter (SUIM-Net's are training.models.suim_net.INPUT_HW)
 MNV2_HW = (240, 320)
-MNV2_PRETRAINED = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "pretrained" / \
-    "mobilenet_v2_imagenet_int8.tflite"
+MNV2_PRETRAINED = (
+    Path(__file__).resolve().parents[1].parent
+    / "shared"
+    / "reference"
+    / "pretrained"
+    / "mobilenet_v2_imagenet_int8.tflite"
+)
 
 
 def serve_hw(arch: str) -> tuple[int, int]:
@@ -85,8 +90,15 @@ def build_cache(path: Path, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return imgs, labs
 
 
-def sample_batch(imgs: np.ndarray, labs: np.ndarray, batch: int, hw: tuple[int, int],
-                 rng: np.random.Generator, zoom: float = 2.5, jitter: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def sample_batch(
+    imgs: np.ndarray,
+    labs: np.ndarray,
+    batch: int,
+    hw: tuple[int, int],
+    rng: np.random.Generator,
+    zoom: float = 2.5,
+    jitter: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
     """Random augmented batch: x (B,3,h,w) float32 in [0,1], labels (B,h,w) int64.
 
     Augmentation: horizontal flip; with p 0.7 a zoom-in crop (scale 1..`zoom`, image bilinear,
@@ -157,10 +169,14 @@ def train_suim(
     ckpt_every: int = typer.Option(50),
     balance: bool = typer.Option(True, help="frequency-balanced class weights (CE) and positive weights (BCE)"),
     zoom: float = typer.Option(2.5, help="max zoom-in of the crop augmentation (1 = none)"),
-    data: str = typer.Option("synth", help="synth (data-engine renders) | real (../shared/data/train/suim, "
-                                           "the 90 % train split; validation = training.suim_real)"),
-    train_size: str = typer.Option("", help="training crop H,W (default: half the published size for synth, "
-                                            "the published size for real)"),
+    data: str = typer.Option(
+        "synth",
+        help="synth (data-engine renders) | real (../shared/data/train/suim, "
+        "the 90 % train split; validation = training.suim_real)",
+    ),
+    train_size: str = typer.Option(
+        "", help="training crop H,W (default: half the published size for synth, the published size for real)"
+    ),
     init: Optional[Path] = typer.Option(None, help="start from a final.pt / ckpt.pt of the same arch and width"),
     pretrained: Path = typer.Option(MNV2_PRETRAINED, help="mnv2: the ImageNet MobileNetV2 tflite file for the encoder"),
     encoder_lr_scale: float = typer.Option(0.1, help="mnv2: encoder learning rate = lr × this (pretrained layers)"),
@@ -189,13 +205,16 @@ def train_suim(
         h_pub, w_pub = serve_hw(arch)
         imgs, labs, _ = load_split("train", (w_pub, h_pub))
         hw = (h_pub, w_pub)
-        data_desc = (f"real SUIM train split ({len(imgs)} images of ../shared/data/train/suim, md5(stem) % 10 != 0), "
-                     f"resized to {w_pub}x{h_pub}")
+        data_desc = (
+            f"real SUIM train split ({len(imgs)} images of ../shared/data/train/suim, md5(stem) % 10 != 0), "
+            f"resized to {w_pub}x{h_pub}"
+        )
     else:
         imgs, labs = build_cache(cache, n_cache, seed)
         hw = TRAIN_HW[arch]
-        data_desc = (f"synth.datasets.SyntheticDataset('suim', n={n_cache}, size={CACHE_SIZE}, seed={seed}) "
-                     "cached at 160x128")
+        data_desc = (
+            f"synth.datasets.SyntheticDataset('suim', n={n_cache}, size={CACHE_SIZE}, seed={seed}) cached at 160x128"
+        )
     if train_size:
         try:
             hw = tuple(int(v) for v in train_size.split(","))  # type: ignore[assignment]
@@ -208,8 +227,10 @@ def train_suim(
         ck0 = torch.load(init, map_location="cpu", weights_only=False)
         net.load_state_dict(ck0["model"])
     if arch == "mnv2":  # the pretrained encoder moves slower than the new decoder
-        groups = [{"params": list(net.encoder.parameters()), "lr_scale": encoder_lr_scale},
-                  {"params": list(net.decoder.parameters()), "lr_scale": 1.0}]
+        groups = [
+            {"params": list(net.encoder.parameters()), "lr_scale": encoder_lr_scale},
+            {"params": list(net.decoder.parameters()), "lr_scale": 1.0},
+        ]
     else:
         groups = [{"params": list(net.parameters()), "lr_scale": 1.0}]
     opt = torch.optim.Adam(groups, lr=lr, betas=(0.9, 0.999))
@@ -217,16 +238,28 @@ def train_suim(
     ce_w, pos_w = class_weights(labs)
     w_ce = torch.from_numpy(ce_w) if balance else None
     w_pos = torch.from_numpy(pos_w) if balance else None
-    cfg = {"arch": arch, "width": width, "steps": steps, "batch": batch, "lr": lr, "n_cache": n_cache,
-           "train_hw": list(hw), "seed": seed, "max_minutes": max_minutes, "threads": threads,
-           "data": data_desc, "data_kind": data, "init": str(init) if init else None,
-           "pretrained": (f"{Path(pretrained).name} (ImageNet-1k MobileNetV2, Apache-2.0)" if arch == "mnv2" else None),
-           "encoder_lr_scale": encoder_lr_scale if arch == "mnv2" else None,
-           "loss": "BCE(5 sigmoid maps) + CE(8-class softmax)" + (" class-balanced" if balance else ""),
-           "ce_weights": [round(float(v), 3) for v in ce_w] if balance else None,
-           "bce_pos_weights": [round(float(v), 3) for v in pos_w] if balance else None,
-           "augmentation": f"flip, zoom-in crop 1..{zoom} (p 0.7), colour jitter (p 0.8)",
-           "torch": torch.__version__}
+    cfg = {
+        "arch": arch,
+        "width": width,
+        "steps": steps,
+        "batch": batch,
+        "lr": lr,
+        "n_cache": n_cache,
+        "train_hw": list(hw),
+        "seed": seed,
+        "max_minutes": max_minutes,
+        "threads": threads,
+        "data": data_desc,
+        "data_kind": data,
+        "init": str(init) if init else None,
+        "pretrained": (f"{Path(pretrained).name} (ImageNet-1k MobileNetV2, Apache-2.0)" if arch == "mnv2" else None),
+        "encoder_lr_scale": encoder_lr_scale if arch == "mnv2" else None,
+        "loss": "BCE(5 sigmoid maps) + CE(8-class softmax)" + (" class-balanced" if balance else ""),
+        "ce_weights": [round(float(v), 3) for v in ce_w] if balance else None,
+        "bce_pos_weights": [round(float(v), 3) for v in pos_w] if balance else None,
+        "augmentation": f"flip, zoom-in crop 1..{zoom} (p 0.7), colour jitter (p 0.8)",
+        "torch": torch.__version__,
+    }
     ckpt_path, start, prior = out / "ckpt.pt", 0, 0.0
     if resume and ckpt_path.exists():
         ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
@@ -246,8 +279,18 @@ def train_suim(
 
     def save(step: int) -> None:
         tmp = ckpt_path.with_suffix(".tmp")
-        torch.save({"model": net.state_dict(), "opt": opt.state_dict(), "step": step, "train_seconds": elapsed(),
-                    "np_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "config": cfg}, tmp)
+        torch.save(
+            {
+                "model": net.state_dict(),
+                "opt": opt.state_dict(),
+                "step": step,
+                "train_seconds": elapsed(),
+                "np_rng": rng.bit_generator.state,
+                "torch_rng": torch.get_rng_state(),
+                "config": cfg,
+            },
+            tmp,
+        )
         tmp.replace(ckpt_path)
 
     log_f, log_w = open_csv_log(out / "log.csv", ["step", "time_s", "lr", "total", "bce5", "ce8"])
@@ -270,8 +313,15 @@ def train_suim(
         loss.backward()
         opt.step()
         step += 1
-        log_w.writerow({"step": step, "time_s": round(elapsed(), 1), "lr": f"{lr_now:.3g}",
-                        "total": round(float(loss.detach()), 5), **{k: round(v, 5) for k, v in terms.items()}})
+        log_w.writerow(
+            {
+                "step": step,
+                "time_s": round(elapsed(), 1),
+                "lr": f"{lr_now:.3g}",
+                "total": round(float(loss.detach()), 5),
+                **{k: round(v, 5) for k, v in terms.items()},
+            }
+        )
         if step % 10 == 0:
             log_f.flush()
             typer.echo(f"step {step} loss {float(loss):.4f} {elapsed():.0f}s", err=True)
@@ -285,15 +335,22 @@ def train_suim(
         rows = list(csv.DictReader(f))
     if rows:
         st = [float(r["step"]) for r in rows]
-        line_plot(out / "loss.png", {k: (st, [float(r[k]) for r in rows]) for k in ("total", "bce5", "ce8")},
-                  title=f"SUIM-Net {arch} x{width} training loss (smoothed)", log_y=True, smooth=25)
+        line_plot(
+            out / "loss.png",
+            {k: (st, [float(r[k]) for r in rows]) for k in ("total", "bce5", "ce8")},
+            title=f"SUIM-Net {arch} x{width} training loss (smoothed)",
+            log_y=True,
+            smooth=25,
+        )
     typer.echo(json.dumps(cfg))
 
 
 # -- export ----------------------------------------------------------------------------------------
 
-REFERENCES = ["Islam, Edge, Xiao, Luo, Mehtaz, Morse, Enan, Sattar: Semantic segmentation of underwater imagery: "
-              "dataset and benchmark, IROS 2020"]
+REFERENCES = [
+    "Islam, Edge, Xiao, Luo, Mehtaz, Morse, Enan, Sattar: Semantic segmentation of underwater imagery: "
+    "dataset and benchmark, IROS 2020"
+]
 MODEL_IDS = {"rsb": "suim-net-rsb", "vgg": "suim-net-vgg", "mnv2": "suim-mobilenetv2"}
 DEVIATIONS = [
     "width multiplier {width} (every channel count x{width}) so that training fits a 1-thread CPU budget of "
@@ -331,8 +388,16 @@ def ship(arch: str, weights: Path, models_dir: Path | None = None) -> Path:
     path = folder / "model.onnx"
     wrapper = SuimExport(net).eval()  # export restores the wrapper's mode: it must be eval, not train
     with torch.no_grad():
-        torch.onnx.export(wrapper, (torch.zeros(1, 3, h, w),), str(path), input_names=["input"],
-                          output_names=["probs5", "probs8"], opset_version=17, dynamo=False, do_constant_folding=True)
+        torch.onnx.export(
+            wrapper,
+            (torch.zeros(1, 3, h, w),),
+            str(path),
+            input_names=["input"],
+            output_names=["probs5", "probs8"],
+            opset_version=17,
+            dynamo=False,
+            do_constant_folding=True,
+        )
     # fidelity of fp16 storage (recorded; fp32 is shipped: it is small enough)
     rng = np.random.default_rng(0)
     x = rng.random((1, 3, h, w), dtype=np.float32)
@@ -358,33 +423,61 @@ def ship(arch: str, weights: Path, models_dir: Path | None = None) -> Path:
     card_path = folder / "card.json"
     old = json.loads(card_path.read_text()) if card_path.exists() else {}
     card = {
-        "id": mid, "name": desc.pop("name"), "task": "segment",
-        "version": "0.2.0" if cfg.get("data_kind") == "real" else "0.1.0", "kind": "onnx", "decoder": "suim",
+        "id": mid,
+        "name": desc.pop("name"),
+        "task": "segment",
+        "version": "0.2.0" if cfg.get("data_kind") == "real" else "0.1.0",
+        "kind": "onnx",
+        "decoder": "suim",
         **desc,
         "inputs": [{"name": "image", "value_range": [0.0, 1.0], "network_size": [w, h], "resize": "resize"}],
-        "outputs": [{"name": "mask", "kind": "mask", "shape": "(H, W, 3)", "dtype": "uint8", "value_range": [0.0, 255.0],
-                     "description": "SUIM RGB codes (BW 000, HD 001, PF 010, WR 011, RO 100, RI 101, FV 110, SR 111) "
-                                    "at the input size"},
-                    {"name": "classes", "kind": "json", "dtype": "json",
-                     "description": "[{code, name, rgb, share}] pixel share of each class the head outputs"}],
+        "outputs": [
+            {
+                "name": "mask",
+                "kind": "mask",
+                "shape": "(H, W, 3)",
+                "dtype": "uint8",
+                "value_range": [0.0, 255.0],
+                "description": "SUIM RGB codes (BW 000, HD 001, PF 010, WR 011, RO 100, RI 101, FV 110, SR 111) "
+                "at the input size",
+            },
+            {
+                "name": "classes",
+                "kind": "json",
+                "dtype": "json",
+                "description": "[{code, name, rgb, share}] pixel share of each class the head outputs",
+            },
+        ],
         "params": {"classes": 8, "threshold": 0.5},
-        "weights": {"file": "model.onnx", "sha256": sha256_file(path), "bytes": path.stat().st_size,
-                    "precision": "fp32", "format": "onnx"},
+        "weights": {
+            "file": "model.onnx",
+            "sha256": sha256_file(path),
+            "bytes": path.stat().st_size,
+            "precision": "fp32",
+            "format": "onnx",
+        },
         "training": {**cfg, "weights": str(weights), **({"pretrained": pretrained} if pretrained else {})},
         "metrics": {k: v for k, v in old.get("metrics", {}).items() if k != "validation"},
-        "license": licence or "MIT (code and weights; trained on the SUIM dataset, whose authors' research terms apply)",
+        "license": licence
+        or "MIT (code and weights; trained on the SUIM dataset, whose authors' research terms apply)",
         "references": REFERENCES,
         "dissertation": "Chapter 8, 'Semantic Segmentation of Underwater Imagery' (SUIM-Net and the segmenters it is "
-                        "benchmarked against)",
-        "notes": ("Metrics: `metrics.validation` is the held-out 10 % of the real SUIM training set "
-                  "(training.suim_real; `python -m training.validation segment ID`), `real_dev_*` the 4 real-dev SUIM "
-                  "test images (`seascope eval suim`)."),
-        "onnx": {"opset": 17, "input": f"input (1, 3, {h}, {w}) float32 RGB in [0, 1]",
-                 "outputs": ["probs5 (1, 5, H, W) sigmoid RO, FV, HD, RI, WR", "probs8 (1, 8, H, W) softmax SUIM order"],
-                 "max_abs_diff_vs_torch": float(max(np.abs(o - r.numpy()).max() for o, r in zip(o32, ref))),
-                 "fp16_storage_max_abs_diff": float(max(np.abs(a - b).max() for a, b in zip(o32, o16))),
-                 "fp16_bytes": fp16.stat().st_size, "fp32_bytes": path.stat().st_size,
-                 "ms_per_frame_cpu_1_thread": round(ms, 1)},
+        "benchmarked against)",
+        "notes": (
+            "Metrics: `metrics.validation` is the held-out 10 % of the real SUIM training set "
+            "(training.suim_real; `python -m training.validation segment ID`), `real_dev_*` the 4 real-dev SUIM "
+            "test images (`seascope eval suim`)."
+        ),
+        "onnx": {
+            "opset": 17,
+            "input": f"input (1, 3, {h}, {w}) float32 RGB in [0, 1]",
+            "outputs": ["probs5 (1, 5, H, W) sigmoid RO, FV, HD, RI, WR", "probs8 (1, 8, H, W) softmax SUIM order"],
+            "max_abs_diff_vs_torch": float(max(np.abs(o - r.numpy()).max() for o, r in zip(o32, ref))),
+            "fp16_storage_max_abs_diff": float(max(np.abs(a - b).max() for a, b in zip(o32, o16))),
+            "fp16_bytes": fp16.stat().st_size,
+            "fp32_bytes": path.stat().st_size,
+            "ms_per_frame_cpu_1_thread": round(ms, 1),
+        },
     }
     ModelCard.model_validate(card)  # the card is the contract: fail here, not when the app loads it
     if arch == "mnv2":  # the derived weights carry the pretrained file's licence text
@@ -414,46 +507,72 @@ def describe(arch: str, net, cfg: dict) -> dict:
 
     h, w = serve_hw(arch)
     real = cfg.get("data_kind") == "real"
-    fmt = {"width": cfg.get("width"), "steps": cfg.get("steps_done"), "batch": cfg.get("batch"),
-           "crop": "x".join(str(v) for v in cfg.get("train_hw", [])), "lr": cfg.get("lr")}
+    fmt = {
+        "width": cfg.get("width"),
+        "steps": cfg.get("steps_done"),
+        "batch": cfg.get("batch"),
+        "crop": "x".join(str(v) for v in cfg.get("train_hw", [])),
+        "lr": cfg.get("lr"),
+    }
     if arch == "mnv2":
         return {
             "name": "SUIM MobileNetV2 + Lite R-ASPP",
-            "architecture": ("ImageNet MobileNetV2 1.0 encoder (BN folded, conv+bias+ReLU6; blocks 1-17, stride 8/16/32 "
-                             "taps) + Lite R-ASPP decoder (MobileNetV3 paper 6.3) with the SUIM-Net 5-class sigmoid and "
-                             f"8-class softmax heads; input {w}x{h} RGB/255, ImageNet normalisation inside the graph"),
+            "architecture": (
+                "ImageNet MobileNetV2 1.0 encoder (BN folded, conv+bias+ReLU6; blocks 1-17, stride 8/16/32 "
+                "taps) + Lite R-ASPP decoder (MobileNetV3 paper 6.3) with the SUIM-Net 5-class sigmoid and "
+                f"8-class softmax heads; input {w}x{h} RGB/255, ImageNet normalisation inside the graph"
+            ),
             "parameters": count_params(net),
-            "pretrained": {"file": "mobilenet_v2_imagenet_int8.tflite", "sha256_16": "2778683128d56fe4",
-                           "what": "torchvision MobileNetV2 1.0, ImageNet-1k, int8 per-channel, BN folded",
-                           "source": "tensorflow/tflite-micro (third_party/xtensa/examples/pytorch_to_tflite)",
-                           "licence": "Apache-2.0", "dequantised": "(q - zero_point) x scale per output channel"},
+            "pretrained": {
+                "file": "mobilenet_v2_imagenet_int8.tflite",
+                "sha256_16": "2778683128d56fe4",
+                "what": "torchvision MobileNetV2 1.0, ImageNet-1k, int8 per-channel, BN folded",
+                "source": "tensorflow/tflite-micro (third_party/xtensa/examples/pytorch_to_tflite)",
+                "licence": "Apache-2.0",
+                "dequantised": "(q - zero_point) x scale per output channel",
+            },
             "deviations": [
                 "not a dissertation model: a pretrained-encoder segmenter of the kind Ch. 8 benchmarks SUIM-Net "
                 "against (DeepLabV3 / PSPNet / FCN with ImageNet encoders), here MobileNetV2 + Lite R-ASPP for the CPU",
                 "encoder weights come from an int8 post-training-quantised file (dequantised; BN folded), fine-tuned "
                 "in fp32 at lr x{scale} of the decoder's".format(scale=cfg.get("encoder_lr_scale")),
-            ] + [d.format(**fmt) for d in REAL_DEVIATIONS[:1] + REAL_DEVIATIONS[1:]],
+            ]
+            + [d.format(**fmt) for d in REAL_DEVIATIONS[:1] + REAL_DEVIATIONS[1:]],
             "licence_note": "Apache-2.0",  # derived from the Apache-2.0 MobileNetV2 weights: LICENSE goes in the folder
         }
     w_ = float(cfg["width"])
-    deviations = ([d.format(**fmt) for d in REAL_DEVIATIONS] if real else
-                  [d.format(width=w_, steps=cfg.get("steps_done")) for d in DEVIATIONS])
+    deviations = (
+        [d.format(**fmt) for d in REAL_DEVIATIONS]
+        if real
+        else [d.format(width=w_, steps=cfg.get("steps_done")) for d in DEVIATIONS]
+    )
     deviations.insert(0, DEVIATIONS[0].format(width=w_))
     if real and len(deviations) > 1 and deviations[1].startswith("width"):
         deviations.pop(1)
     if arch == "vgg":
-        deviations.append("VGG-16 encoder: no ImageNet VGG-16 offline" + (
-            f"; initialised from {cfg['init_note']}" if cfg.get("init_note") else "; randomly initialised"))
+        deviations.append(
+            "VGG-16 encoder: no ImageNet VGG-16 offline"
+            + (f"; initialised from {cfg['init_note']}" if cfg.get("init_note") else "; randomly initialised")
+        )
     return {
         "name": f"SUIM-Net {arch.upper()}",
-        "architecture": (f"SUIM-Net_{arch.upper()} (architectures.md §5.{2 if arch == 'rsb' else 3}), width x{w_}, "
-                         "shared trunk + 5-class sigmoid head (RO, FV, HD, RI, WR) + 8-class softmax head; "
-                         f"input {w}x{h} RGB/255"),
+        "architecture": (
+            f"SUIM-Net_{arch.upper()} (architectures.md §5.{2 if arch == 'rsb' else 3}), width x{w_}, "
+            "shared trunk + 5-class sigmoid head (RO, FV, HD, RI, WR) + 8-class softmax head; "
+            f"input {w}x{h} RGB/255"
+        ),
         "parameters": count_params(net),
-        "parameters_single_head": {"5": param_count(arch, 5, w_), "8": param_count(arch, 8, w_),
-                                   "1": param_count(arch, 1, w_)},
-        "parameters_published": {"5": param_count(arch, 5), "8": param_count(arch, 8), "1": param_count(arch, 1),
-                                 "dissertation": "3.864 M" if arch == "rsb" else "12.219 M"},
+        "parameters_single_head": {
+            "5": param_count(arch, 5, w_),
+            "8": param_count(arch, 8, w_),
+            "1": param_count(arch, 1, w_),
+        },
+        "parameters_published": {
+            "5": param_count(arch, 5),
+            "8": param_count(arch, 8),
+            "1": param_count(arch, 1),
+            "dissertation": "3.864 M" if arch == "rsb" else "12.219 M",
+        },
         "deviations": deviations,
     }
 
@@ -496,17 +615,24 @@ def install_fp16_if_faithful(model_id: str, floor: float = 0.002, models_dir: Pa
         set_weights(fp32, "fp16")
         s16 = measure("segment", [model_id], Path(tmp) / "val")[model_id]
         ok = s32["score"] - s16["score"] <= floor
-        comparison = {"split": s32["split"], "floor_mean_f5": floor,
-                      "fp32": {k: s32[k] for k in ("score", "miou5", "mean_f8", "miou8")},
-                      "fp16_storage": {k: s16[k] for k in ("score", "miou5", "mean_f8", "miou8")},
-                      "fp32_bytes": keep.stat().st_size, "fp16_bytes": fp16.stat().st_size,
-                      "shipped": "fp16" if ok else "fp32"}
+        comparison = {
+            "split": s32["split"],
+            "floor_mean_f5": floor,
+            "fp32": {k: s32[k] for k in ("score", "miou5", "mean_f8", "miou8")},
+            "fp16_storage": {k: s16[k] for k in ("score", "miou5", "mean_f8", "miou8")},
+            "fp32_bytes": keep.stat().st_size,
+            "fp16_bytes": fp16.stat().st_size,
+            "shipped": "fp16" if ok else "fp32",
+        }
         if not ok:
             shutil.copy2(keep, fp32)
             set_weights(fp32, "fp32")
         card = json.loads(card_path.read_text())
         card["precision_comparison"] = comparison
-        card["precision_choice"] = (f"fp16 storage: validation 5-class mean F {s16['score']} vs fp32 {s32['score']} "
-                                    f"(floor {floor})" if ok else "fp32: fp16 storage fell below the floor")
+        card["precision_choice"] = (
+            f"fp16 storage: validation 5-class mean F {s16['score']} vs fp32 {s32['score']} (floor {floor})"
+            if ok
+            else "fp32: fp16 storage fell below the floor"
+        )
         card_path.write_text(json.dumps(card, indent=2, ensure_ascii=False) + "\n")
     return comparison

@@ -49,8 +49,16 @@ def export_onnx(module, path: Path, size: int) -> Path:
 
     path.parent.mkdir(parents=True, exist_ok=True)
     with torch.no_grad():
-        torch.onnx.export(module, (torch.zeros(1, 3, size, size),), str(path), input_names=["input"],
-                          output_names=["saliency"], opset_version=17, dynamo=False, do_constant_folding=True)
+        torch.onnx.export(
+            module,
+            (torch.zeros(1, 3, size, size),),
+            str(path),
+            input_names=["input"],
+            output_names=["saliency"],
+            opset_version=17,
+            dynamo=False,
+            do_constant_folding=True,
+        )
     return path
 
 
@@ -93,33 +101,74 @@ def compare(variants: dict[str, Path], evalf: list[np.ndarray], repeats: int = 1
             mse = float(np.mean((a - b) ** 2))
             ps.append(200.0 if mse == 0 else 10 * np.log10(255.0**2 / mse))
             mad = max(mad, float(np.abs(o - r).max()))
-        res[k] = {"ms_per_frame": round(float(np.median(ts)), 2), "psnr_vs_fp32_db": round(min(min(ps), 200.0), 2),
-                  "max_abs_diff_vs_fp32": round(mad, 5), "bytes": variants[k].stat().st_size,
-                  "bench_input": list(evalf[0].shape)}
+        res[k] = {
+            "ms_per_frame": round(float(np.median(ts)), 2),
+            "psnr_vs_fp32_db": round(min(min(ps), 200.0), 2),
+            "max_abs_diff_vs_fp32": round(mad, 5),
+            "bytes": variants[k].stat().st_size,
+            "bench_input": list(evalf[0].shape),
+        }
     return res
 
 
 def card_for(model_id: str, cfg: dict, params: int, size: int) -> dict:
     light = model_id == "svam-net-light"
     width = float(cfg.get("width", 1.0))
-    arch = ("SVAM-Net Light: VGG-16 e1–e5 (to conv5_3) → SAM^bu (add(pool4, conv5_3), bilinear ×4, 2 conv 256 "
-            "ReLU, bilinear ×4, conv 1, sigmoid)" if light else
-            "SVAM-Net (top-down inference): VGG-16 e1–e5 → SAM^td (d5→d2 with asymmetric skips e4~d5 … e1~d2, "
-            "Up2, conv 128) → RRM (2 residual conv–BN–ReLU blocks + conv, added to r1) → conv 1, sigmoid")
+    arch = (
+        "SVAM-Net Light: VGG-16 e1–e5 (to conv5_3) → SAM^bu (add(pool4, conv5_3), bilinear ×4, 2 conv 256 "
+        "ReLU, bilinear ×4, conv 1, sigmoid)"
+        if light
+        else "SVAM-Net (top-down inference): VGG-16 e1–e5 → SAM^td (d5→d2 with asymmetric skips e4~d5 … e1~d2, "
+        "Up2, conv 128) → RRM (2 residual conv–BN–ReLU blocks + conv, added to r1) → conv 1, sigmoid"
+    )
     arch += f"; narrowed CPU-trainable variant, width ×{width} (all channel counts ×{width})" if width != 1.0 else ""
     full_params = {"svam-net": 24973121, "svam-net-light": 16486977}[model_id]
     return {
-        "id": model_id, "name": "SVAM-Net Light" if light else "SVAM-Net", "task": "saliency", "version": "0.1.0",
-        "kind": "onnx", "license": "MIT", "source": "builtin", "architecture": arch, "parameters": params,
+        "id": model_id,
+        "name": "SVAM-Net Light" if light else "SVAM-Net",
+        "task": "saliency",
+        "version": "0.1.0",
+        "kind": "onnx",
+        "license": "MIT",
+        "source": "builtin",
+        "architecture": arch,
+        "parameters": params,
         "parameters_published_architecture": full_params,
         "dissertation": "Chapter 7 (SVAM-Net, saliency-guided visual attention modeling; USOD)",
         "inputs": [{"name": "image", "value_range": [-1, 1], "network_size": [size, size], "resize": "resize"}],
-        "outputs": [{"name": "saliency", "kind": "image", "shape": "(H, W)", "dtype": "uint8", "value_range": [0, 1],
-                     "onnx_output": 0, "description": "saliency map, 8-bit, input size (values < 0.2 zeroed, "
-                                                      "normalised by the per-image maximum, as the authors' inference)"}],
-        "training": {k: cfg.get(k) for k in ("stage", "data", "width", "size", "batch", "lr", "optimizer", "steps_done",
-                                              "train_seconds_total", "seed", "real_share", "zoom_share", "edge", "init",
-                                              "threads", "torch")},
+        "outputs": [
+            {
+                "name": "saliency",
+                "kind": "image",
+                "shape": "(H, W)",
+                "dtype": "uint8",
+                "value_range": [0, 1],
+                "onnx_output": 0,
+                "description": "saliency map, 8-bit, input size (values < 0.2 zeroed, "
+                "normalised by the per-image maximum, as the authors' inference)",
+            }
+        ],
+        "training": {
+            k: cfg.get(k)
+            for k in (
+                "stage",
+                "data",
+                "width",
+                "size",
+                "batch",
+                "lr",
+                "optimizer",
+                "steps_done",
+                "train_seconds_total",
+                "seed",
+                "real_share",
+                "zoom_share",
+                "edge",
+                "init",
+                "threads",
+                "torch",
+            )
+        },
         "deviations": [
             f"width ×{width}: every channel count scaled (CPU training budget); the width-1.0 graph reproduces the "
             f"published {full_params:,} parameters (tests/training/test_svam_net.py)",
@@ -137,17 +186,20 @@ def card_for(model_id: str, cfg: dict, params: int, size: int) -> dict:
             "the authors' inference post-processing (< 0.2 → 0, ÷ per-image max) is part of the ONNX graph",
         ],
         "notes": "Our own weights (MIT), trained on CPU in this repository with `seascope train-saliency` (two "
-                 "runs: --stage pretrain, then --stage e2e --init); not the authors' released weights. Trained "
-                 "for minutes, not GPU-days: expect far lower scores than the dissertation's.",
-        "references": ["Islam, M. J. (2021). Robot-to-Robot and Human-to-Robot Interaction in Underwater Robotics "
-                       "(PhD dissertation, University of Minnesota), Ch. 7.",
-                       "Islam, Wang, Sattar: SVAM: Saliency-guided Visual Attention Modeling by Autonomous Underwater "
-                       "Robots (arXiv 2011.06252)."],
+        "runs: --stage pretrain, then --stage e2e --init); not the authors' released weights. Trained "
+        "for minutes, not GPU-days: expect far lower scores than the dissertation's.",
+        "references": [
+            "Islam, M. J. (2021). Robot-to-Robot and Human-to-Robot Interaction in Underwater Robotics "
+            "(PhD dissertation, University of Minnesota), Ch. 7.",
+            "Islam, Wang, Sattar: SVAM: Saliency-guided Visual Attention Modeling by Autonomous Underwater "
+            "Robots (arXiv 2011.06252).",
+        ],
     }
 
 
-def ship(weights: Path, work: Path = Path("/tmp/svam/export"), size: int | None = None,
-         extra: dict | None = None) -> list[Path]:
+def ship(
+    weights: Path, work: Path = Path("/tmp/svam/export"), size: int | None = None, extra: dict | None = None
+) -> list[Path]:
     """Export both branches, compare precisions, copy the chosen file + card into app/models/<id>/."""
     from app.store.files import sha256_file
 
@@ -174,16 +226,35 @@ def ship(weights: Path, work: Path = Path("/tmp/svam/export"), size: int | None 
         card = card_for(mid, cfg, count_params(mod), size)
         card["precision_comparison"] = res
         card["fidelity_floor_db"] = FIDELITY_DB
-        card["precision_choice"] = (f"{best}: int8 ships only when ≥ 1.3× faster than fp32 with ≥ {FIDELITY_DB:.0f} dB "
-                                    "vs the fp32 map, fp16 storage only when fp32 exceeds 30 MiB (training/export.choose)")
-        card["weights"] = {"file": "model.onnx", "sha256": sha256_file(dst), "bytes": dst.stat().st_size,
-                           "precision": best, "format": "onnx"}
+        card["precision_choice"] = (
+            f"{best}: int8 ships only when ≥ 1.3× faster than fp32 with ≥ {FIDELITY_DB:.0f} dB "
+            "vs the fp32 map, fp16 storage only when fp32 exceeds 30 MiB (training/export.choose)"
+        )
+        card["weights"] = {
+            "file": "model.onnx",
+            "sha256": sha256_file(dst),
+            "bytes": dst.stat().st_size,
+            "precision": best,
+            "format": "onnx",
+        }
         if cfg.get("init") and Path(cfg["init"]).is_file():
             import torch
 
             pre = torch.load(cfg["init"], map_location="cpu", weights_only=False).get("config", {})
-            card["training"]["pretrain"] = {k: pre.get(k) for k in ("stage", "data", "lr", "optimizer", "batch", "size",
-                                                                     "steps_done", "train_seconds_total", "seed")}
+            card["training"]["pretrain"] = {
+                k: pre.get(k)
+                for k in (
+                    "stage",
+                    "data",
+                    "lr",
+                    "optimizer",
+                    "batch",
+                    "size",
+                    "steps_done",
+                    "train_seconds_total",
+                    "seed",
+                )
+            }
         card.update((extra or {}).get(mid, {}))
         (d / "card.json").write_text(json.dumps(card, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
         dirs.append(d)
@@ -206,22 +277,35 @@ DISSERTATION_UFO120 = {
 }
 
 
-def record_metrics(models: tuple[str, ...] = ("svam-net", "svam-net-light", "spectral-residual", "deep-sesr-2x")) -> dict:
+def record_metrics(
+    models: tuple[str, ...] = ("svam-net", "svam-net-light", "spectral-residual", "deep-sesr-2x"),
+) -> dict:
     """Score the shipped models (and baselines) on real-dev UFO-120 and write the numbers into both cards."""
     from app.inference.registry import Registry
     from app.metrics.saliency_eval import default_real_dev, evaluate_models
 
     rd = default_real_dev() / "ufo120"
     rep = evaluate_models(Registry(intra_op_threads=2), list(models), rd / "lrd", rd / "mask")
-    table = {m.model: ({k: getattr(m, k) for k in ("n", "fbeta_max", "s_measure", "mae", "mean_fbeta_curve_max",
-                                                   "ms_per_image")} if m.status == "ok" else {"status": m.status})
-             for m in rep.models}
+    table = {
+        m.model: (
+            {k: getattr(m, k) for k in ("n", "fbeta_max", "s_measure", "mae", "mean_fbeta_curve_max", "ms_per_image")}
+            if m.status == "ok"
+            else {"status": m.status}
+        )
+        for m in rep.models
+    }
     for mid in IDS:
-        update_card(mid, metrics={
-            "eval_set": "real-dev UFO-120 (11 lrd 320×240 images + saliency masks thresholded at 128), never trained on",
-            "protocol": "seascope eval saliency --model …: Fβmax (β²=0.3, max of the mean PR curve over 256 "
-                        "thresholds), S-measure (α=0.5, Fan et al.), MAE; maps scored at the mask size",
-            "ours": table.get(mid), "same_set": table, "dissertation": DISSERTATION_UFO120})
+        update_card(
+            mid,
+            metrics={
+                "eval_set": "real-dev UFO-120 (11 lrd 320×240 images + saliency masks thresholded at 128), never trained on",
+                "protocol": "seascope eval saliency --model …: Fβmax (β²=0.3, max of the mean PR curve over 256 "
+                "thresholds), S-measure (α=0.5, Fan et al.), MAE; maps scored at the mask size",
+                "ours": table.get(mid),
+                "same_set": table,
+                "dissertation": DISSERTATION_UFO120,
+            },
+        )
     return table
 
 

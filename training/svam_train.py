@@ -43,7 +43,9 @@ def synth_cache(cache_dir: Path, n: int, size: int, seed: int) -> tuple[np.ndarr
     xs, ys = [], []
     for img, sal in ds:
         xs.append(cv2.resize(img, (size, size), interpolation=cv2.INTER_AREA))
-        ys.append((cv2.resize(sal.astype(np.float32), (size, size), interpolation=cv2.INTER_LINEAR) >= 0.5).astype(np.uint8))
+        ys.append(
+            (cv2.resize(sal.astype(np.float32), (size, size), interpolation=cv2.INTER_LINEAR) >= 0.5).astype(np.uint8)
+        )
     x, y = np.stack(xs), np.stack(ys)
     path.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(path, x=x, y=y)
@@ -83,8 +85,9 @@ def ufo_eval_items(size: int) -> list[tuple[str, np.ndarray, np.ndarray]]:
     return out
 
 
-def augment_pair(img: np.ndarray, mask: np.ndarray, size: int, rng: np.random.Generator,
-                 min_scale: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+def augment_pair(
+    img: np.ndarray, mask: np.ndarray, size: int, rng: np.random.Generator, min_scale: float = 0.5
+) -> tuple[np.ndarray, np.ndarray]:
     """Random crop (area share ≥ `min_scale`, aspect 3:4–4:3), flip, brightness/contrast jitter, → size²."""
     h, w = mask.shape
     s = float(rng.uniform(min_scale, 1.0))
@@ -101,7 +104,9 @@ def augment_pair(img: np.ndarray, mask: np.ndarray, size: int, rng: np.random.Ge
     return img, mask
 
 
-def object_crop(img: np.ndarray, mask: np.ndarray, size: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def object_crop(
+    img: np.ndarray, mask: np.ndarray, size: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
     """Square crop (side 35–70 % of the shorter side) centred near a random salient pixel, → size².
 
     The synthetic renders hold small objects (≈3 % of the pixels) while real underwater SOD masks
@@ -126,8 +131,16 @@ def to_input(imgs: np.ndarray) -> np.ndarray:
 class Batches:
     """Batches mixing the synthetic cache (flip/crop augmented) and real SUIM pairs (share `real_share`)."""
 
-    def __init__(self, sx: np.ndarray, sy: np.ndarray, real: list, size: int, real_share: float, seed: int,
-                 zoom_share: float = 0.0) -> None:
+    def __init__(
+        self,
+        sx: np.ndarray,
+        sy: np.ndarray,
+        real: list,
+        size: int,
+        real_share: float,
+        seed: int,
+        zoom_share: float = 0.0,
+    ) -> None:
         self.sx, self.sy, self.real, self.size, self.zoom_share = sx, sy, real, size, zoom_share
         self.real_share = real_share if real else 0.0
         self.rng = np.random.default_rng(seed)
@@ -177,8 +190,13 @@ def watch_scores(net, sets: dict[str, tuple[list, list]], size: int) -> dict[str
             continue
         for tag, mod in (("td", SvamTopDown(net)), ("bu", SvamLight(net))):
             r = evaluate_saliency_maps(predict_maps(mod, imgs, size), masks)
-            row.update({f"{name}_{tag}_fbeta": round(r["fbeta_max"], 4), f"{name}_{tag}_smeasure": round(r["s_measure"], 4),
-                        f"{name}_{tag}_mae": round(r["mae"], 4)})
+            row.update(
+                {
+                    f"{name}_{tag}_fbeta": round(r["fbeta_max"], 4),
+                    f"{name}_{tag}_smeasure": round(r["s_measure"], 4),
+                    f"{name}_{tag}_mae": round(r["mae"], 4),
+                }
+            )
     net.train()
     return row
 
@@ -240,16 +258,32 @@ def train_saliency(
     real = real_suim_items() if stage == "e2e" else []
     batches = Batches(sx, sy, real, size, real_share, seed, zoom_share if stage == "e2e" else 0.0)
     ufo = ufo_eval_items(size)
-    watch = {"synth": ([x for x in hx], [y.astype(bool) for y in hy]),
-             "ufo": ([u[1] for u in ufo], [u[2] for u in ufo])}
-    cfg = {"stage": stage, "width": width, "size": size, "batch": batch, "steps": steps, "lr": lr,
-           "optimizer": "Adam(β1 0.9)" if stage == "pretrain" else "Adam(β1 0.5)", "seed": seed,
-           "n_synth": n_synth, "real_share": batches.real_share, "real_items": len(real), "edge": edge,
-           "zoom_share": batches.zoom_share,
-           "init": str(init) if init else None, "threads": threads, "max_minutes": max_minutes,
-           "parameters": count_params(net), "torch": torch.__version__,
-           "data": ("synthetic saliency set (synth.datasets 'saliency', 160×120 → %d², n=%d)" % (size, n_synth))
-           + (f" + real-dev SUIM ×{len(real)} (HD|RO|FV|WR)" if real else "")}
+    watch = {
+        "synth": ([x for x in hx], [y.astype(bool) for y in hy]),
+        "ufo": ([u[1] for u in ufo], [u[2] for u in ufo]),
+    }
+    cfg = {
+        "stage": stage,
+        "width": width,
+        "size": size,
+        "batch": batch,
+        "steps": steps,
+        "lr": lr,
+        "optimizer": "Adam(β1 0.9)" if stage == "pretrain" else "Adam(β1 0.5)",
+        "seed": seed,
+        "n_synth": n_synth,
+        "real_share": batches.real_share,
+        "real_items": len(real),
+        "edge": edge,
+        "zoom_share": batches.zoom_share,
+        "init": str(init) if init else None,
+        "threads": threads,
+        "max_minutes": max_minutes,
+        "parameters": count_params(net),
+        "torch": torch.__version__,
+        "data": ("synthetic saliency set (synth.datasets 'saliency', 160×120 → %d², n=%d)" % (size, n_synth))
+        + (f" + real-dev SUIM ×{len(real)} (HD|RO|FV|WR)" if real else ""),
+    }
     start, prior_s = 0, 0.0
     if resume and ckpt_path.exists():
         ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
@@ -271,8 +305,18 @@ def train_saliency(
 
     def save_ckpt(step: int) -> None:
         tmp = ckpt_path.with_suffix(".tmp")
-        torch.save({"model": net.state_dict(), "opt": opt.state_dict(), "step": step, "train_seconds": elapsed(),
-                    "torch_rng": torch.get_rng_state(), "np_rng": batches.rng.bit_generator.state, "config": cfg}, tmp)
+        torch.save(
+            {
+                "model": net.state_dict(),
+                "opt": opt.state_dict(),
+                "step": step,
+                "train_seconds": elapsed(),
+                "torch_rng": torch.get_rng_state(),
+                "np_rng": batches.rng.bit_generator.state,
+                "config": cfg,
+            },
+            tmp,
+        )
         tmp.replace(ckpt_path)
 
     def val(step: int) -> None:
@@ -286,8 +330,13 @@ def train_saliency(
     step = start
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    with Progress(TextColumn(f"[bold]svam {stage}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                  TextColumn("{task.fields[info]}"), TimeElapsedColumn()) as prog:
+    with Progress(
+        TextColumn(f"[bold]svam {stage}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+    ) as prog:
         task = prog.add_task("train", total=steps, completed=start, info="")
         while step < steps:
             if max_minutes > 0 and elapsed() > 60.0 * max_minutes:
@@ -305,8 +354,12 @@ def train_saliency(
             loss.backward()
             opt.step()
             step += 1
-            row = {"step": step, "time_s": round(elapsed(), 2), "lr": lr,
-                   **{k: round(float(v.detach()), 6) for k, v in terms.items()}}
+            row = {
+                "step": step,
+                "time_s": round(elapsed(), 2),
+                "lr": lr,
+                **{k: round(float(v.detach()), 6) for k, v in terms.items()},
+            }
             if log_w is None:
                 log_w = csv.DictWriter(log_f, fieldnames=list(row))
                 if log_f.tell() == 0:

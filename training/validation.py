@@ -62,22 +62,36 @@ def measure(task: str, model_ids: list[str], folder: Path) -> dict[str, dict]:
         r5 = evaluate_models(reg, model_ids, folder / "images", folder / "masks", 5)
         r8 = evaluate_models(reg, model_ids, folder / "images", folder / "masks", 8)
         for a, b in zip(r5, r8):
-            out[a.model] = {"split": SPLIT, "n": a.n, "metric": "5-class mean F", "score": round(a.mean_f or 0.0, 4),
-                            "mean_f5": a.mean_f, "miou5": a.miou, "mean_f8": b.mean_f, "miou8": b.miou,
-                            "pixel_accuracy8": b.pixel_accuracy,
-                            "per_class_f5": {c.code: c.f_score for c in a.per_class},
-                            "per_class_iou5": {c.code: c.iou for c in a.per_class},
-                            "reproduce": f"python -m training.validation segment {a.model}"}
+            out[a.model] = {
+                "split": SPLIT,
+                "n": a.n,
+                "metric": "5-class mean F",
+                "score": round(a.mean_f or 0.0, 4),
+                "mean_f5": a.mean_f,
+                "miou5": a.miou,
+                "mean_f8": b.mean_f,
+                "miou8": b.miou,
+                "pixel_accuracy8": b.pixel_accuracy,
+                "per_class_f5": {c.code: c.f_score for c in a.per_class},
+                "per_class_iou5": {c.code: c.iou for c in a.per_class},
+                "reproduce": f"python -m training.validation segment {a.model}",
+            }
     elif task == "saliency":
         from app.metrics.saliency_eval import evaluate_models
 
         rep = evaluate_models(reg, model_ids, folder / "images", folder / "saliency", 128)
         for m in rep.models:
             if m.status == "ok":
-                out[m.model] = {"split": SPLIT, "n": len(rep.names), "metric": "Fβmax (β²=0.3)",
-                                "score": round(float(m.fbeta_max), 4), "s_measure": m.s_measure, "mae": m.mae,
-                                "target": "HD ∪ RO ∪ FV ∪ WR",
-                                "reproduce": f"python -m training.validation saliency {m.model}"}
+                out[m.model] = {
+                    "split": SPLIT,
+                    "n": len(rep.names),
+                    "metric": "Fβmax (β²=0.3)",
+                    "score": round(float(m.fbeta_max), 4),
+                    "s_measure": m.s_measure,
+                    "mae": m.mae,
+                    "target": "HD ∪ RO ∪ FV ∪ WR",
+                    "reproduce": f"python -m training.validation saliency {m.model}",
+                }
     elif task == "detect":
         from app.metrics.detect_eval import evaluate_model, pair_gt
 
@@ -88,11 +102,19 @@ def measure(task: str, model_ids: list[str], folder: Path) -> dict[str, dict]:
             d = next((s for s in r.labels if s.label == "diver"), None)
             rec, prec = (d.recall or 0.0, d.precision or 0.0) if d else (0.0, 0.0)
             f1 = 2 * rec * prec / (rec + prec) if rec + prec > 0 else 0.0
-            out[mid] = {"split": SPLIT, "n": r.n, "metric": "diver F1 (IoU ≥ 0.3, score ≥ 0.5)", "score": round(f1, 4),
-                        "diver_recall": round(rec, 4), "diver_precision": round(prec, 4),
-                        "per_label": {s.label: {"recall": s.recall, "precision": s.precision, "ap": s.ap,
-                                                "n_gt": s.n_gt} for s in r.labels},
-                        "reproduce": f"python -m training.validation detect {mid}"}
+            out[mid] = {
+                "split": SPLIT,
+                "n": r.n,
+                "metric": "diver F1 (IoU ≥ 0.3, score ≥ 0.5)",
+                "score": round(f1, 4),
+                "diver_recall": round(rec, 4),
+                "diver_precision": round(prec, 4),
+                "per_label": {
+                    s.label: {"recall": s.recall, "precision": s.precision, "ap": s.ap, "n_gt": s.n_gt}
+                    for s in r.labels
+                },
+                "reproduce": f"python -m training.validation detect {mid}",
+            }
     else:
         raise ValueError("task must be segment, saliency or detect")
     return out

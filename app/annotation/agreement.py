@@ -24,9 +24,13 @@ def _pairs_score(task: str, pairs: list[tuple[np.ndarray, np.ndarray]], classes:
         s = seg.scores_from_confusion(cm)
         codes = [c.code for c in seg.SUIM_CLASSES]
         keep = {c["value"] for c in classes}
-        return {"items": len(pairs), "miou": s["miou"], "mean_f": s["mean_f"],
-                "pixel_accuracy": float(np.trace(cm) / cm.sum()) if cm.sum() else float("nan"),
-                "per_class": {codes[i]: {"f": _f(s["f_score"][i]), "iou": _f(s["iou"][i])} for i in range(8) if i in keep}}
+        return {
+            "items": len(pairs),
+            "miou": s["miou"],
+            "mean_f": s["mean_f"],
+            "pixel_accuracy": float(np.trace(cm) / cm.sum()) if cm.sum() else float("nan"),
+            "per_class": {codes[i]: {"f": _f(s["f_score"][i]), "iou": _f(s["iou"][i])} for i in range(8) if i in keep},
+        }
     ious, fs, fmax, maes = [], [], [], []
     for p, g in pairs:
         pb, gb = p >= 128, sal.binarize_gt(g)
@@ -39,8 +43,13 @@ def _pairs_score(task: str, pairs: list[tuple[np.ndarray, np.ndarray]], classes:
         maes.append(sal.mae(p, g))
         if gb.any():
             fmax.append(float(sal.fbeta_max(p, g)))
-    return {"items": len(pairs), "iou": float(np.mean(ious)), "f_beta": float(np.mean(fs)),
-            "max_f_beta": float(np.mean(fmax)) if fmax else float("nan"), "mae": float(np.mean(maes))}
+    return {
+        "items": len(pairs),
+        "iou": float(np.mean(ious)),
+        "f_beta": float(np.mean(fs)),
+        "max_f_beta": float(np.mean(fmax)) if fmax else float("nan"),
+        "mae": float(np.mean(maes)),
+    }
 
 
 def _f(x) -> float | None:

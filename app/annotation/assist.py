@@ -34,8 +34,13 @@ def view_image(svc: AnnotationService, item_id: str, view: str = "raw") -> tuple
     if view in ("", "raw"):
         p = svc.image_path(it)
         ext = p.suffix.lower().lstrip(".")
-        return p.read_bytes(), {"jpg": "image/jpeg", "jpeg": "image/jpeg", "png": "image/png",
-                                "bmp": "image/bmp", "webp": "image/webp"}.get(ext, "application/octet-stream")
+        return p.read_bytes(), {
+            "jpg": "image/jpeg",
+            "jpeg": "image/jpeg",
+            "png": "image/png",
+            "bmp": "image/bmp",
+            "webp": "image/webp",
+        }.get(ext, "application/octet-stream")
     cached = _cache(svc, item_id, f"view-{view}.jpg")
     if cached.is_file():
         return cached.read_bytes(), "image/jpeg"
@@ -57,7 +62,9 @@ def views(svc: AnnotationService) -> list[dict]:
     out = [{"id": "raw", "name": "Raw frame"}]
     if svc.registry is not None:
         for task in ("enhance", "sesr"):
-            out += [{"id": c.id, "name": getattr(c, "name", c.id) or c.id, "task": task} for c in svc.registry.cards(task)]
+            out += [
+                {"id": c.id, "name": getattr(c, "name", c.id) or c.id, "task": task} for c in svc.registry.cards(task)
+            ]
     return out
 
 
@@ -90,8 +97,13 @@ def prelabel_defaults(svc: AnnotationService) -> dict[str, str | None]:
     return {task: default_prelabel_model(svc, task) for task in MODEL_TASK}
 
 
-def prelabel(svc: AnnotationService, item_id: str, model_id: str | None = None, threshold: float = 0.5,
-             class_value: int | None = None) -> np.ndarray:
+def prelabel(
+    svc: AnnotationService,
+    item_id: str,
+    model_id: str | None = None,
+    threshold: float = 0.5,
+    class_value: int | None = None,
+) -> np.ndarray:
     """A model's proposal for an item, in the dataset's label space (not saved). ``model_id`` None
     takes :func:`default_prelabel_model` for the dataset's task."""
     it = svc.item(item_id)
@@ -154,8 +166,13 @@ def _labels_from_output(card, out: dict) -> np.ndarray | None:
     return np.clip(arr, 0, 7).astype(np.uint8)
 
 
-def merge_proposal(current: np.ndarray, proposal: np.ndarray, classes: list[int] | None = None,
-                   region: tuple[int, int, int, int] | None = None, only_unlabelled: bool = False) -> np.ndarray:
+def merge_proposal(
+    current: np.ndarray,
+    proposal: np.ndarray,
+    classes: list[int] | None = None,
+    region: tuple[int, int, int, int] | None = None,
+    only_unlabelled: bool = False,
+) -> np.ndarray:
     """``current`` with the accepted part of a pre-label ``proposal`` written over it.
 
     Accepted pixels: all (``classes`` None) or those the proposal gives one of ``classes``; inside
@@ -170,7 +187,7 @@ def merge_proposal(current: np.ndarray, proposal: np.ndarray, classes: list[int]
         if w <= 0 or h <= 0:
             raise ValueError("region needs a positive width and height")
         box = np.zeros_like(sel)
-        box[max(0, y):max(0, y + h), max(0, x):max(0, x + w)] = True
+        box[max(0, y) : max(0, y + h), max(0, x) : max(0, x + w)] = True
         sel &= box
     if only_unlabelled:
         sel &= current == 0
@@ -179,10 +196,18 @@ def merge_proposal(current: np.ndarray, proposal: np.ndarray, classes: list[int]
     return out
 
 
-def accept_prelabel(svc: AnnotationService, item_id: str, expected: int, model_id: str | None = None,
-                    threshold: float = 0.5, class_value: int | None = None, classes: list[int] | None = None,
-                    region: tuple[int, int, int, int] | None = None, only_unlabelled: bool = False,
-                    author: str = "anonymous"):
+def accept_prelabel(
+    svc: AnnotationService,
+    item_id: str,
+    expected: int,
+    model_id: str | None = None,
+    threshold: float = 0.5,
+    class_value: int | None = None,
+    classes: list[int] | None = None,
+    region: tuple[int, int, int, int] | None = None,
+    only_unlabelled: bool = False,
+    author: str = "anonymous",
+):
     """Accept (all or part of) a pre-label: exactly one new version on top of head ``expected``
     (a stale ``expected`` raises Conflict, so an accept never overwrites a newer save)."""
     it = svc.item(item_id)
@@ -194,8 +219,9 @@ def accept_prelabel(svc: AnnotationService, item_id: str, expected: int, model_i
     return svc.save_mask(item_id, merged, expected, author=author, tool=f"prelabel:{model_id}{part}")
 
 
-def superpixels(svc: AnnotationService, item_id: str, n_segments: int = 600, compactness: float = 10.0,
-                view: str = "raw") -> bytes:
+def superpixels(
+    svc: AnnotationService, item_id: str, n_segments: int = 600, compactness: float = 10.0, view: str = "raw"
+) -> bytes:
     """SLIC labels of the item as a PNG whose RGB holds the 24-bit label (R low byte)."""
     n_segments = int(np.clip(n_segments, 16, 20000))
     key = f"slic-{view}-{n_segments}-{compactness:g}.png"
@@ -212,8 +238,13 @@ def superpixels(svc: AnnotationService, item_id: str, n_segments: int = 600, com
         bgr = cast(np.ndarray, cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR))  # our own PNG
         img = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
     scale = min(1.0, 640.0 / max(it.width, it.height))  # SLIC at ≤ 640 px, labels upsampled
-    small = cv2.resize(img, (max(1, round(it.width * scale)), max(1, round(it.height * scale))),
-                       interpolation=cv2.INTER_AREA) if scale < 1 else img
+    small = (
+        cv2.resize(
+            img, (max(1, round(it.width * scale)), max(1, round(it.height * scale))), interpolation=cv2.INTER_AREA
+        )
+        if scale < 1
+        else img
+    )
     lab = slic(small, n_segments=n_segments, compactness=compactness, start_label=0).astype(np.int32)
     lab = _fit(lab, it.width, it.height, nearest=True) if scale < 1 else lab
     rgb = np.stack([lab & 255, (lab >> 8) & 255, (lab >> 16) & 255], -1).astype(np.uint8)
@@ -238,8 +269,13 @@ def warp_mask(mask: np.ndarray, src_rgb: np.ndarray, dst_rgb: np.ndarray, soft: 
     if scale < 1:
         flow = cv2.resize(flow, (w, h), interpolation=cv2.INTER_LINEAR) / scale
     gx, gy = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-    return cv2.remap(mask, gx + flow[..., 0], gy + flow[..., 1],
-                     cv2.INTER_LINEAR if soft else cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+    return cv2.remap(
+        mask,
+        gx + flow[..., 0],
+        gy + flow[..., 1],
+        cv2.INTER_LINEAR if soft else cv2.INTER_NEAREST,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
 
 
 def propagate(svc: AnnotationService, item_id: str, to_item: str | None = None) -> tuple[str, np.ndarray]:
@@ -315,7 +351,8 @@ def interpolate(svc: AnnotationService, from_item: str, to_item: str, author: st
         m = interpolate_masks(ma, mb, t, values, soft=ds.task == "saliency-soft")
         if m.shape != (it.height, it.width):
             m = _fit(m, it.width, it.height, nearest=True)
-        svc.save_mask(it.id, m, expected=svc.item(it.id).head_version, author=author,
-                      tool=f"interpolate:{a.id}..{b.id}")
+        svc.save_mask(
+            it.id, m, expected=svc.item(it.id).head_version, author=author, tool=f"interpolate:{a.id}..{b.id}"
+        )
         written.append(it.id)
     return written

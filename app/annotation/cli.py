@@ -8,8 +8,9 @@ from typing import Optional
 
 import typer
 
-datasets_cli = typer.Typer(help="Annotation datasets: import, export, list, annotators, agreement.",
-                           no_args_is_help=True)
+datasets_cli = typer.Typer(
+    help="Annotation datasets: import, export, list, annotators, agreement.", no_args_is_help=True
+)
 
 
 def _service():
@@ -28,12 +29,12 @@ def _fail(msg: str) -> None:
 
 
 @datasets_cli.command("import")
-def import_cmd(folder: Path = typer.Argument(..., help="dataset folder"),
-               format: str = typer.Option(..., "--format", help="suim | ufo120 | coco | png | manifest | images"),
-               name: str = typer.Option(..., "--name", help="dataset name"),
-               task: Optional[str] = typer.Option(None,
-                                                  help="saliency | saliency-soft | suim | suim5 (default per format)"),
-               ) -> None:
+def import_cmd(
+    folder: Path = typer.Argument(..., help="dataset folder"),
+    format: str = typer.Option(..., "--format", help="suim | ufo120 | coco | png | manifest | images"),
+    name: str = typer.Option(..., "--name", help="dataset name"),
+    task: Optional[str] = typer.Option(None, help="saliency | saliency-soft | suim | suim5 (default per format)"),
+) -> None:
     """Import a folder; prints the new dataset id."""
     from app.annotation import interop
 
@@ -69,10 +70,11 @@ def _reason(exc: Exception) -> str:
 
 
 @datasets_cli.command("export")
-def export_cmd(dataset_id: str = typer.Argument(...),
-               out: Path = typer.Argument(..., help="output folder"),
-               format: str = typer.Option("png", "--format", help="suim | ufo120 | coco | png | manifest"),
-               ) -> None:
+def export_cmd(
+    dataset_id: str = typer.Argument(...),
+    out: Path = typer.Argument(..., help="output folder"),
+    format: str = typer.Option("png", "--format", help="suim | ufo120 | coco | png | manifest"),
+) -> None:
     """Export a dataset's head masks to a folder."""
     from app.annotation import interop
     from app.annotation.service import NotFound
@@ -104,8 +106,12 @@ def annotator_cmd(name: str = typer.Argument(...), role: str = typer.Option("ann
 
 
 @datasets_cli.command("agreement")
-def agreement_cmd(dataset_id: str = typer.Argument(...), a: Optional[str] = typer.Option(None),
-                  b: Optional[str] = typer.Option(None), model: Optional[str] = typer.Option(None)) -> None:
+def agreement_cmd(
+    dataset_id: str = typer.Argument(...),
+    a: Optional[str] = typer.Option(None),
+    b: Optional[str] = typer.Option(None),
+    model: Optional[str] = typer.Option(None),
+) -> None:
     """Agreement between annotators (--a/--b) or of a model against the annotations (--model)."""
     from app.annotation import agreement as agr
 

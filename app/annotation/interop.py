@@ -71,8 +71,9 @@ class ArchiveTooLarge(ValueError):
 RATIO_FLOOR = 64 * 1024 * 1024  # archives expanding to less than this are never refused for their ratio
 
 
-def extract_zip(path: Path, dest: Path, max_members: int, max_bytes: int, max_ratio: float | None = None,
-                chunk: int = 1 << 20) -> Path:
+def extract_zip(
+    path: Path, dest: Path, max_members: int, max_bytes: int, max_ratio: float | None = None, chunk: int = 1 << 20
+) -> Path:
     """Extract zip ``path`` into ``dest`` member by member, in ``chunk``-sized reads (never a whole
     member in memory). Refused before writing anything when the archive declares more than
     ``max_members`` members or ``max_bytes`` in total, or (above 64 MiB) expands more than
@@ -87,16 +88,20 @@ def extract_zip(path: Path, dest: Path, max_members: int, max_bytes: int, max_ra
     with zipfile.ZipFile(path) as zf:
         infos = zf.infolist()
         if len(infos) > max_members:
-            raise ArchiveTooLarge(f"zip has {len(infos)} members; the limit is {max_members} "
-                                  "(SEASCOPE_MAX_ZIP_MEMBERS)")
+            raise ArchiveTooLarge(
+                f"zip has {len(infos)} members; the limit is {max_members} (SEASCOPE_MAX_ZIP_MEMBERS)"
+            )
         declared = sum(m.file_size for m in infos)
         if declared > max_bytes:
-            raise ArchiveTooLarge(f"zip expands to {declared} bytes; the limit is {max_bytes} "
-                                  "(SEASCOPE_MAX_ZIP_EXTRACT_MB)")
+            raise ArchiveTooLarge(
+                f"zip expands to {declared} bytes; the limit is {max_bytes} (SEASCOPE_MAX_ZIP_EXTRACT_MB)"
+            )
         packed = max(1, sum(m.compress_size for m in infos))
         if max_ratio is not None and declared > RATIO_FLOOR and declared / packed > max_ratio:
-            raise ArchiveTooLarge(f"zip expands {declared / packed:.0f}x ({packed} → {declared} bytes), more than "
-                                  f"{max_ratio:g}x (SEASCOPE_MAX_ZIP_RATIO): refused as a zip bomb")
+            raise ArchiveTooLarge(
+                f"zip expands {declared / packed:.0f}x ({packed} → {declared} bytes), more than "
+                f"{max_ratio:g}x (SEASCOPE_MAX_ZIP_RATIO): refused as a zip bomb"
+            )
         for m in infos:
             try:
                 target = (root / m.filename).resolve()
@@ -117,8 +122,9 @@ def extract_zip(path: Path, dest: Path, max_members: int, max_bytes: int, max_ra
                 while block := src.read(chunk):
                     written += len(block)
                     if written > max_bytes:
-                        raise ArchiveTooLarge(f"zip expands past the limit of {max_bytes} bytes "
-                                              "(SEASCOPE_MAX_ZIP_EXTRACT_MB)")
+                        raise ArchiveTooLarge(
+                            f"zip expands past the limit of {max_bytes} bytes (SEASCOPE_MAX_ZIP_EXTRACT_MB)"
+                        )
                     dst.write(block)
     return root
 
@@ -132,8 +138,9 @@ def _first_dir(root: Path, names: tuple[str, ...]) -> Path | None:
 
 # ---------------------------------------------------------------------------------------------
 # import
-def import_dataset(svc: AnnotationService, folder: Path, fmt: str, name: str, task: str | None = None,
-                   author: str = "import") -> str:
+def import_dataset(
+    svc: AnnotationService, folder: Path, fmt: str, name: str, task: str | None = None, author: str = "import"
+) -> str:
     """Import ``folder`` (layout ``fmt``) as a new dataset; returns its id."""
     folder = Path(folder)
     if fmt not in FORMATS:
@@ -185,14 +192,19 @@ def import_dataset(svc: AnnotationService, folder: Path, fmt: str, name: str, ta
     elif fmt == "coco":
         from pycocotools import mask as mask_utils
 
-        ann_file = next((p for p in (folder / "annotations.json", *sorted(folder.glob("*.json")))
-                         if p.is_file() and p.name != "manifest.json"), None)
+        ann_file = next(
+            (
+                p
+                for p in (folder / "annotations.json", *sorted(folder.glob("*.json")))
+                if p.is_file() and p.name != "manifest.json"
+            ),
+            None,
+        )
         if ann_file is None:
             raise FileNotFoundError(f"no COCO JSON in {folder}")
         coco = json.loads(ann_file.read_text())
         cats = {c["id"]: c for c in coco.get("categories", [])}
-        task = task or coco.get("info", {}).get("seascope_task") or (
-            "saliency" if len(cats) == 1 else "suim")
+        task = task or coco.get("info", {}).get("seascope_task") or ("saliency" if len(cats) == 1 else "suim")
         img_dir = _first_dir(folder, ("images",)) or folder
         by_img: dict[int, list] = {}
         for a in coco.get("annotations", []):
@@ -240,11 +252,23 @@ def _manifest_rows(svc: AnnotationService, dataset_id: str, mask_dir: str, mask_
     rows = []
     for it in svc.items(dataset_id):
         v = svc.version(it.id)
-        rows.append({"item_id": it.id, "name": it.name, "image": f"images/{it.name}{Path(it.image_path).suffix}",
-                     "mask": f"{mask_dir}/{it.name}{mask_ext}" if v else "", "width": it.width, "height": it.height,
-                     "state": it.state, "version": it.head_version, "author": v.author if v else "",
-                     "tool": v.tool if v else "", "saved_at": iso(v.created_at) if v else "",
-                     "media_id": it.media_id or "", "frame_index": "" if it.frame_index is None else it.frame_index})
+        rows.append(
+            {
+                "item_id": it.id,
+                "name": it.name,
+                "image": f"images/{it.name}{Path(it.image_path).suffix}",
+                "mask": f"{mask_dir}/{it.name}{mask_ext}" if v else "",
+                "width": it.width,
+                "height": it.height,
+                "state": it.state,
+                "version": it.head_version,
+                "author": v.author if v else "",
+                "tool": v.tool if v else "",
+                "saved_at": iso(v.created_at) if v else "",
+                "media_id": it.media_id or "",
+                "frame_index": "" if it.frame_index is None else it.frame_index,
+            }
+        )
     return rows
 
 
@@ -258,19 +282,30 @@ def export_dataset(svc: AnnotationService, dataset_id: str, fmt: str, out: Path)
     items = svc.items(dataset_id)
     suim_like = ds.task in ("suim", "suim5")
     mask_dir, mask_ext = {"suim": ("masks", ".bmp"), "ufo120": ("mask", ".png"), "coco": ("", "")}.get(
-        fmt, ("masks", ".png"))
+        fmt, ("masks", ".png")
+    )
     if fmt == "suim" and not suim_like:
         raise ValueError("SUIM layout needs a SUIM task dataset")
-    coco: dict[str, Any] = {"info": {"description": ds.name, "seascope_task": ds.task}, "images": [], "annotations": [],
-            "categories": []}
+    coco: dict[str, Any] = {
+        "info": {"description": ds.name, "seascope_task": ds.task},
+        "images": [],
+        "annotations": [],
+        "categories": [],
+    }
     if fmt == "coco":
         from pycocotools import mask as mask_utils
 
         for c in ds.classes:
             if c["value"] == 0:
                 continue
-            coco["categories"].append({"id": len(coco["categories"]) + 1, "name": c["name"], "supercategory": c["code"],
-                                       "seascope_value": c["value"]})
+            coco["categories"].append(
+                {
+                    "id": len(coco["categories"]) + 1,
+                    "name": c["name"],
+                    "supercategory": c["code"],
+                    "seascope_value": c["value"],
+                }
+            )
         cat_of = {c["seascope_value"]: c["id"] for c in coco["categories"]}
     for k, it in enumerate(items):
         src = svc.image_path(it)
@@ -287,10 +322,19 @@ def export_dataset(svc: AnnotationService, dataset_id: str, fmt: str, out: Path)
                 cv2.imwrite(str(d / f"{it.name}.bmp"), np.where(m == c["value"], 255, 0).astype(np.uint8))
         elif fmt == "ufo120":  # saliency PNGs; a SUIM dataset exports its foreground (any class but BW)
             (out / "mask").mkdir(exist_ok=True)
-            cv2.imwrite(str(out / "mask" / f"{it.name}.png"), m if not suim_like else np.where(m > 0, 255, 0).astype(np.uint8))
+            cv2.imwrite(
+                str(out / "mask" / f"{it.name}.png"), m if not suim_like else np.where(m > 0, 255, 0).astype(np.uint8)
+            )
         elif fmt == "coco":
-            coco["images"].append({"id": k + 1, "file_name": f"{it.name}{src.suffix}", "width": it.width,
-                                   "height": it.height, "seascope_item": it.id})
+            coco["images"].append(
+                {
+                    "id": k + 1,
+                    "file_name": f"{it.name}{src.suffix}",
+                    "width": it.width,
+                    "height": it.height,
+                    "seascope_item": it.id,
+                }
+            )
             if it.head_version == 0:
                 continue
             for value in np.unique(m):
@@ -301,13 +345,21 @@ def export_dataset(svc: AnnotationService, dataset_id: str, fmt: str, out: Path)
                 cat = cat_of.get(int(value))
                 if cat is None:  # soft saliency levels outside the legend
                     cat = len(coco["categories"]) + 1
-                    coco["categories"].append({"id": cat, "name": f"level {int(value)}", "supercategory": "SAL",
-                                               "seascope_value": int(value)})
+                    coco["categories"].append(
+                        {"id": cat, "name": f"level {int(value)}", "supercategory": "SAL", "seascope_value": int(value)}
+                    )
                     cat_of[int(value)] = cat
-                coco["annotations"].append({
-                    "id": len(coco["annotations"]) + 1, "image_id": k + 1, "category_id": cat, "iscrowd": 1,
-                    "segmentation": {"size": [int(s) for s in rle["size"]], "counts": rle["counts"].decode()},
-                    "area": float(mask_utils.area(rle)), "bbox": [float(v) for v in mask_utils.toBbox(rle)]})
+                coco["annotations"].append(
+                    {
+                        "id": len(coco["annotations"]) + 1,
+                        "image_id": k + 1,
+                        "category_id": cat,
+                        "iscrowd": 1,
+                        "segmentation": {"size": [int(s) for s in rle["size"]], "counts": rle["counts"].decode()},
+                        "area": float(mask_utils.area(rle)),
+                        "bbox": [float(v) for v in mask_utils.toBbox(rle)],
+                    }
+                )
         else:
             (out / "masks").mkdir(exist_ok=True)
             cv2.imwrite(str(out / "masks" / f"{it.name}.png"), m)
@@ -316,8 +368,9 @@ def export_dataset(svc: AnnotationService, dataset_id: str, fmt: str, out: Path)
     if fmt in ("png", "manifest"):
         (out / "labelmap.json").write_text(json.dumps({"task": ds.task, "classes": task_classes(ds.task)}, indent=2))
     rows = _manifest_rows(svc, dataset_id, mask_dir or "annotations.json", mask_ext)
-    (out / "manifest.json").write_text(json.dumps({"dataset": ds.id, "name": ds.name, "task": ds.task,
-                                                   "format": fmt, "items": rows}, indent=2))
+    (out / "manifest.json").write_text(
+        json.dumps({"dataset": ds.id, "name": ds.name, "task": ds.task, "format": fmt, "items": rows}, indent=2)
+    )
     buf = io.StringIO()
     if rows:
         w = csv.DictWriter(buf, fieldnames=list(rows[0]))
@@ -337,8 +390,17 @@ def dataset_from_folder(svc: AnnotationService, folder: Path, name: str, task: s
     return ds.id
 
 
-def dataset_from_media(svc: AnnotationService, media_id: str, name: str, task: str, *, start: int = 0,
-                       stop: int | None = None, step: int = 1, max_frames: int = 500) -> str:
+def dataset_from_media(
+    svc: AnnotationService,
+    media_id: str,
+    name: str,
+    task: str,
+    *,
+    start: int = 0,
+    stop: int | None = None,
+    step: int = 1,
+    max_frames: int = 500,
+) -> str:
     """Frames ``start:stop:step`` of a registered media (video, image, folder, zip) become items."""
     from app.media import open_media
 
@@ -361,13 +423,21 @@ def dataset_from_media(svc: AnnotationService, media_id: str, name: str, task: s
     return ds.id
 
 
-def dataset_from_dataset(svc: AnnotationService, source_id: str, name: str, task: str | None = None,
-                         with_masks: bool = True) -> str:
+def dataset_from_dataset(
+    svc: AnnotationService, source_id: str, name: str, task: str | None = None, with_masks: bool = True
+) -> str:
     """A copy of another dataset (images, and head masks as version 1 when ``with_masks``)."""
     src = svc.dataset(source_id)
     ds = svc.create_dataset(name, task or src.task, source={"dataset": source_id})
     for it in svc.items(source_id):
         mask = svc.mask(it.id) if with_masks and it.head_version else None
-        svc.add_item(ds.id, svc.image_path(it), it.name, mask=mask, tool=f"copy:{source_id}",
-                     media_id=it.media_id, frame_index=it.frame_index)
+        svc.add_item(
+            ds.id,
+            svc.image_path(it),
+            it.name,
+            mask=mask,
+            tool=f"copy:{source_id}",
+            media_id=it.media_id,
+            frame_index=it.frame_index,
+        )
     return ds.id

@@ -32,8 +32,12 @@ def encode_png(mask: np.ndarray, level: int = 1) -> bytes:
     h, w = m.shape
     raw = np.zeros((h, w + 1), np.uint8)
     raw[:, 1:] = m
-    return (b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0))
-            + _chunk(b"IDAT", zlib.compress(raw.tobytes(), level)) + _chunk(b"IEND", b""))
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0))
+        + _chunk(b"IDAT", zlib.compress(raw.tobytes(), level))
+        + _chunk(b"IEND", b"")
+    )
 
 
 def decode_png(data: bytes) -> np.ndarray:
@@ -75,7 +79,7 @@ def apply_patch(base: np.ndarray, patch: np.ndarray, x: int, y: int) -> np.ndarr
     if x < 0 or y < 0 or x + w > W or y + h > H:
         raise MaskError(f"delta rect {x},{y},{w}x{h} lies outside the {W}x{H} mask")
     out = base.copy()
-    out[y:y + h, x:x + w] = patch
+    out[y : y + h, x : x + w] = patch
     return out
 
 

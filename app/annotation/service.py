@@ -174,22 +174,45 @@ class AnnotationService:
     def stats(self, dataset_id: str) -> dict:
         self.dataset(dataset_id)
         with self.db.session() as s:
-            rows = s.execute(select(AnnItemRow.state, func.count()).where(AnnItemRow.dataset_id == dataset_id)
-                             .group_by(AnnItemRow.state)).all()
-            versions = s.scalar(select(func.count()).select_from(AnnVersionRow).join(
-                AnnItemRow, AnnItemRow.id == AnnVersionRow.item_id).where(AnnItemRow.dataset_id == dataset_id))
-            authors = s.execute(select(AnnVersionRow.author, func.count()).join(
-                AnnItemRow, AnnItemRow.id == AnnVersionRow.item_id).where(AnnItemRow.dataset_id == dataset_id)
-                .group_by(AnnVersionRow.author)).all()
+            rows = s.execute(
+                select(AnnItemRow.state, func.count())
+                .where(AnnItemRow.dataset_id == dataset_id)
+                .group_by(AnnItemRow.state)
+            ).all()
+            versions = s.scalar(
+                select(func.count())
+                .select_from(AnnVersionRow)
+                .join(AnnItemRow, AnnItemRow.id == AnnVersionRow.item_id)
+                .where(AnnItemRow.dataset_id == dataset_id)
+            )
+            authors = s.execute(
+                select(AnnVersionRow.author, func.count())
+                .join(AnnItemRow, AnnItemRow.id == AnnVersionRow.item_id)
+                .where(AnnItemRow.dataset_id == dataset_id)
+                .group_by(AnnVersionRow.author)
+            ).all()
         states = {k: 0 for k in ITEM_STATES}
         states.update({k: int(v) for k, v in rows})
-        return {"items": sum(states.values()), "states": states, "versions": int(versions or 0),
-                "authors": {a: int(n) for a, n in authors}}
+        return {
+            "items": sum(states.values()),
+            "states": states,
+            "versions": int(versions or 0),
+            "authors": {a: int(n) for a, n in authors},
+        }
 
     # -- items -------------------------------------------------------------------------------
-    def add_item(self, dataset_id: str, image: Path | np.ndarray, name: str | None = None, *,
-                 mask: np.ndarray | None = None, author: str = "import", tool: str = "import",
-                 media_id: str | None = None, frame_index: int | None = None) -> AnnItemRow:
+    def add_item(
+        self,
+        dataset_id: str,
+        image: Path | np.ndarray,
+        name: str | None = None,
+        *,
+        mask: np.ndarray | None = None,
+        author: str = "import",
+        tool: str = "import",
+        media_id: str | None = None,
+        frame_index: int | None = None,
+    ) -> AnnItemRow:
         """Add an image (a file is copied byte for byte; an RGB array is stored as PNG)."""
         self.dataset(dataset_id)  # unknown id: the same error as every dataset call
         item_id = new_id()
@@ -208,10 +231,22 @@ class AnnotationService:
             name = name or src.stem
         h, w = rgb.shape[:2]
         with self.db.session() as s:
-            seq = s.scalar(select(func.coalesce(func.max(AnnItemRow.seq), -1)).where(AnnItemRow.dataset_id == dataset_id))
-            row = AnnItemRow(id=item_id, dataset_id=dataset_id, seq=int(cast(int, seq)) + 1, name=name,
-                             image_path=str(dest.relative_to(self.root)), width=w, height=h,
-                             media_id=media_id, frame_index=frame_index, state="todo", head_version=0)
+            seq = s.scalar(
+                select(func.coalesce(func.max(AnnItemRow.seq), -1)).where(AnnItemRow.dataset_id == dataset_id)
+            )
+            row = AnnItemRow(
+                id=item_id,
+                dataset_id=dataset_id,
+                seq=int(cast(int, seq)) + 1,
+                name=name,
+                image_path=str(dest.relative_to(self.root)),
+                width=w,
+                height=h,
+                media_id=media_id,
+                frame_index=frame_index,
+                state="todo",
+                head_version=0,
+            )
             s.add(row)
         if mask is not None:
             self.save_mask(item_id, mask, expected=0, author=author, tool=tool, touch_state=False)
@@ -233,8 +268,11 @@ class AnnotationService:
         it = self.item(item_id)
         with self.db.session() as s:
             q = select(AnnItemRow).where(AnnItemRow.dataset_id == it.dataset_id)
-            q = q.where(AnnItemRow.seq > it.seq).order_by(AnnItemRow.seq) if step > 0 else \
-                q.where(AnnItemRow.seq < it.seq).order_by(AnnItemRow.seq.desc())
+            q = (
+                q.where(AnnItemRow.seq > it.seq).order_by(AnnItemRow.seq)
+                if step > 0
+                else q.where(AnnItemRow.seq < it.seq).order_by(AnnItemRow.seq.desc())
+            )
             return s.scalars(q.limit(1)).first()
 
     def update_item(self, item_id: str, *, state: str | None = None, assignee: str | None = None) -> AnnItemRow:
@@ -267,15 +305,19 @@ class AnnotationService:
 
     def comments(self, item_id: str) -> list[AnnCommentRow]:
         with self.db.session() as s:
-            return list(s.scalars(select(AnnCommentRow).where(AnnCommentRow.item_id == item_id)
-                                  .order_by(AnnCommentRow.created_at)))
+            return list(
+                s.scalars(
+                    select(AnnCommentRow).where(AnnCommentRow.item_id == item_id).order_by(AnnCommentRow.created_at)
+                )
+            )
 
     # -- versions ----------------------------------------------------------------------------
     def versions(self, item_id: str) -> list[AnnVersionRow]:
         self.item(item_id)
         with self.db.session() as s:
-            return list(s.scalars(select(AnnVersionRow).where(AnnVersionRow.item_id == item_id)
-                                  .order_by(AnnVersionRow.number)))
+            return list(
+                s.scalars(select(AnnVersionRow).where(AnnVersionRow.item_id == item_id).order_by(AnnVersionRow.number))
+            )
 
     def version(self, item_id: str, number: int | None = None) -> AnnVersionRow | None:
         """Version ``number`` (default: the head); None when the item has no saved mask yet."""
@@ -284,8 +326,9 @@ class AnnotationService:
         if n == 0:
             return None
         with self.db.session() as s:
-            row = s.scalars(select(AnnVersionRow).where(AnnVersionRow.item_id == item_id,
-                                                        AnnVersionRow.number == n)).first()
+            row = s.scalars(
+                select(AnnVersionRow).where(AnnVersionRow.item_id == item_id, AnnVersionRow.number == n)
+            ).first()
         if row is None:
             raise NotFound(f"item {item_id} has no version {n}")
         return row
@@ -314,8 +357,15 @@ class AnnotationService:
             while len(self._cache) > 8:
                 self._cache.popitem(last=False)
 
-    def save_mask(self, item_id: str, mask: np.ndarray, expected: int, author: str = "anonymous",
-                  tool: str = "", touch_state: bool = True) -> SaveResult:
+    def save_mask(
+        self,
+        item_id: str,
+        mask: np.ndarray,
+        expected: int,
+        author: str = "anonymous",
+        tool: str = "",
+        touch_state: bool = True,
+    ) -> SaveResult:
         """Store ``mask`` as version ``expected + 1`` if the head is still ``expected``."""
         it = self.item(item_id)
         ds = self.dataset(it.dataset_id)
@@ -336,18 +386,28 @@ class AnnotationService:
             _fsync_dir(folder)
             try:
                 with self.db.session() as s:
-                    res: Any = s.execute(update(AnnItemRow)  # a CursorResult (rowcount)
-                                    .where(AnnItemRow.id == item_id, AnnItemRow.head_version == expected)
-                                    .values(head_version=number, updated_at=utcnow(),
-                                            state=AnnItemRow.state if it.state != "todo" or not touch_state
-                                            else "in_progress"))
+                    res: Any = s.execute(
+                        update(AnnItemRow)  # a CursorResult (rowcount)
+                        .where(AnnItemRow.id == item_id, AnnItemRow.head_version == expected)
+                        .values(
+                            head_version=number,
+                            updated_at=utcnow(),
+                            state=AnnItemRow.state if it.state != "todo" or not touch_state else "in_progress",
+                        )
+                    )
                     if res.rowcount != 1:
                         raise _Lost()
-                    v = AnnVersionRow(id=new_id(), item_id=item_id, number=number, parent=int(expected),
-                                      author=author or "anonymous", tool=(tool or "")[:255],
-                                      path=str(path.relative_to(self.root)),
-                                      sha256=hashlib.sha256(data).hexdigest(),
-                                      labelled_px=int(np.count_nonzero(mask)))
+                    v = AnnVersionRow(
+                        id=new_id(),
+                        item_id=item_id,
+                        number=number,
+                        parent=int(expected),
+                        author=author or "anonymous",
+                        tool=(tool or "")[:255],
+                        path=str(path.relative_to(self.root)),
+                        sha256=hashlib.sha256(data).hexdigest(),
+                        labelled_px=int(np.count_nonzero(mask)),
+                    )
                     s.add(v)
             except BaseException as exc:
                 try:
@@ -356,8 +416,9 @@ class AnnotationService:
                     pass
                 if isinstance(exc, _Lost) or _is_integrity(exc):
                     cur = self.item(item_id)
-                    raise Conflict(item_id, expected, cur.head_version,
-                                   self._author(item_id, cur.head_version)) from None
+                    raise Conflict(
+                        item_id, expected, cur.head_version, self._author(item_id, cur.head_version)
+                    ) from None
                 raise
         self._remember(item_id, number, mask.copy())
         return SaveResult(v, self.item(item_id))

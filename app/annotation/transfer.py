@@ -24,8 +24,20 @@ from app.annotation.service import AnnotationService, Conflict, NotFound, SaveRe
 from app.media.images import check_pixels
 from app.media.sniff import image_size
 
-__all__ = ["ArchiveTooLarge", "Conflict", "MaskError", "NotFound", "UnsupportedMediaType", "ZipExport",
-           "add_image_item", "check_format", "decode_save_body", "export_zip", "import_zip", "save_body"]
+__all__ = [
+    "ArchiveTooLarge",
+    "Conflict",
+    "MaskError",
+    "NotFound",
+    "UnsupportedMediaType",
+    "ZipExport",
+    "add_image_item",
+    "check_format",
+    "decode_save_body",
+    "export_zip",
+    "import_zip",
+    "save_body",
+]
 
 
 class UnsupportedMediaType(ValueError):
@@ -40,8 +52,17 @@ def check_format(fmt: str) -> str:
     return fmt
 
 
-def import_zip(svc: AnnotationService, zip_path: Path, fmt: str, name: str, task: str | None, *,
-               max_members: int, max_bytes: int, max_ratio: float | None = None) -> str:
+def import_zip(
+    svc: AnnotationService,
+    zip_path: Path,
+    fmt: str,
+    name: str,
+    task: str | None,
+    *,
+    max_members: int,
+    max_bytes: int,
+    max_ratio: float | None = None,
+) -> str:
     """Extract ``zip_path`` next to itself (bounded, see :func:`interop.extract_zip`) and import it as a
     dataset in ``fmt``; a zip holding one top folder is read from inside it. Returns the dataset id."""
     check_format(fmt)
@@ -88,8 +109,9 @@ def add_image_item(svc: AnnotationService, dataset_id: str, path: Path):
 
 
 # -- mask save bodies --------------------------------------------------------------------------
-def decode_save_body(svc: AnnotationService, item, body: bytes, content_type: str,
-                     expected: int) -> tuple[np.ndarray, str | None]:
+def decode_save_body(
+    svc: AnnotationService, item, body: bytes, content_type: str, expected: int
+) -> tuple[np.ndarray, str | None]:
     """A save body → (full mask, the ``tool`` a JSON body names). ``image/png`` is the full mask; JSON is
     ``{png}`` (full) or a delta (``rect`` / ``patches``) applied on version ``expected``."""
     ctype = content_type.split(";")[0].strip().lower()
@@ -114,8 +136,9 @@ def decode_save_body(svc: AnnotationService, item, body: bytes, content_type: st
     return decode_payload(payload, base), (str(tool) if tool else None)
 
 
-def save_body(svc: AnnotationService, item, body: bytes, content_type: str, expected: int, author: str,
-              tool: str = "") -> SaveResult:
+def save_body(
+    svc: AnnotationService, item, body: bytes, content_type: str, expected: int, author: str, tool: str = ""
+) -> SaveResult:
     """Decode a save body and store it as version ``expected + 1``; :class:`Conflict` when ``item`` (as
     read by the caller) is no longer at ``expected``. The query ``tool`` wins over the body's."""
     if expected != item.head_version:

@@ -111,11 +111,18 @@ class WritePolicyMiddleware:
         method = scope["method"].upper()
         if method in SAFE_METHODS:
             settings = settings_for(scope, self.settings)
-            if (method in READ_METHODS and settings.api_token and not settings.public_reads
-                    and read_needs_token(scope.get("path", ""))
-                    and not self._read_authorized(Headers(scope=scope), settings)):
-                resp = problem(401, "this read needs the bearer token (Authorization: Bearer <SEASCOPE_API_TOKEN>) "
-                                    "or a dashboard session; SEASCOPE_PUBLIC_READS=true opens reads")
+            if (
+                method in READ_METHODS
+                and settings.api_token
+                and not settings.public_reads
+                and read_needs_token(scope.get("path", ""))
+                and not self._read_authorized(Headers(scope=scope), settings)
+            ):
+                resp = problem(
+                    401,
+                    "this read needs the bearer token (Authorization: Bearer <SEASCOPE_API_TOKEN>) "
+                    "or a dashboard session; SEASCOPE_PUBLIC_READS=true opens reads",
+                )
                 resp.headers["WWW-Authenticate"] = "Bearer"
                 await resp(scope, receive, send)
                 return

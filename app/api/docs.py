@@ -17,8 +17,10 @@ from fastapi.staticfiles import StaticFiles
 ASSETS_URL = "/docs-assets"
 ASSET_FILES = ("swagger-ui-bundle.js", "swagger-ui.css", "redoc.standalone.js", "favicon.png")
 #: The browser refuses any other host outright (ReDoc's side menu links a logo on its CDN).
-CSP = ("default-src 'self'; script-src 'self' 'unsafe-inline' blob:; worker-src 'self' blob:; "
-       "style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; font-src 'self' data:; connect-src 'self'")
+CSP = (
+    "default-src 'self'; script-src 'self' 'unsafe-inline' blob:; worker-src 'self' blob:; "
+    "style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; font-src 'self' data:; connect-src 'self'"
+)
 
 
 def _local_only(page: HTMLResponse) -> HTMLResponse:
@@ -45,12 +47,17 @@ def install(app: FastAPI, docs_url: str = "/docs", redoc_url: str = "/redoc") ->
     @app.get(docs_url, include_in_schema=False)
     def swagger_ui(request: Request) -> HTMLResponse:
         root = request.scope.get("root_path", "")
-        return _local_only(get_swagger_ui_html(openapi_url=f"{root}{app.openapi_url}", title=f"{app.title} · API docs",
-                                   oauth2_redirect_url=f"{root}{oauth_url}",
-                                   swagger_js_url=f"{root}{ASSETS_URL}/swagger-ui-bundle.js",
-                                   swagger_css_url=f"{root}{ASSETS_URL}/swagger-ui.css",
-                                   swagger_favicon_url=f"{root}{ASSETS_URL}/favicon.png",
-                                   swagger_ui_parameters=app.swagger_ui_parameters))
+        return _local_only(
+            get_swagger_ui_html(
+                openapi_url=f"{root}{app.openapi_url}",
+                title=f"{app.title} · API docs",
+                oauth2_redirect_url=f"{root}{oauth_url}",
+                swagger_js_url=f"{root}{ASSETS_URL}/swagger-ui-bundle.js",
+                swagger_css_url=f"{root}{ASSETS_URL}/swagger-ui.css",
+                swagger_favicon_url=f"{root}{ASSETS_URL}/favicon.png",
+                swagger_ui_parameters=app.swagger_ui_parameters,
+            )
+        )
 
     @app.get(oauth_url, include_in_schema=False)
     def swagger_ui_redirect() -> HTMLResponse:
@@ -59,6 +66,12 @@ def install(app: FastAPI, docs_url: str = "/docs", redoc_url: str = "/redoc") ->
     @app.get(redoc_url, include_in_schema=False)
     def redoc(request: Request) -> HTMLResponse:
         root = request.scope.get("root_path", "")
-        return _local_only(get_redoc_html(openapi_url=f"{root}{app.openapi_url}", title=f"{app.title} · ReDoc",
-                              redoc_js_url=f"{root}{ASSETS_URL}/redoc.standalone.js",
-                              redoc_favicon_url=f"{root}{ASSETS_URL}/favicon.png", with_google_fonts=False))
+        return _local_only(
+            get_redoc_html(
+                openapi_url=f"{root}{app.openapi_url}",
+                title=f"{app.title} · ReDoc",
+                redoc_js_url=f"{root}{ASSETS_URL}/redoc.standalone.js",
+                redoc_favicon_url=f"{root}{ASSETS_URL}/favicon.png",
+                with_google_fonts=False,
+            )
+        )

@@ -26,8 +26,10 @@ T = TypeVar("T")
 
 class PoolFull(Exception):
     def __init__(self, busy: int, retry_after: int) -> None:
-        super().__init__(f"server busy: {busy} heavy requests running or waiting; retry in {retry_after} s "
-                         "(SEASCOPE_HEAVY_WORKERS / SEASCOPE_HEAVY_QUEUE)")
+        super().__init__(
+            f"server busy: {busy} heavy requests running or waiting; retry in {retry_after} s "
+            "(SEASCOPE_HEAVY_WORKERS / SEASCOPE_HEAVY_QUEUE)"
+        )
         self.retry_after = retry_after
 
 

@@ -13,6 +13,7 @@ from app.api.heavy import HeavyPool
 from app.store.media import MediaStore
 
 
-async def ingest_upload(store: MediaStore, heavy: HeavyPool, chunks: AsyncIterator[bytes],
-                        filename: Callable[[], str | None]):
+async def ingest_upload(
+    store: MediaStore, heavy: HeavyPool, chunks: AsyncIterator[bytes], filename: Callable[[], str | None]
+):
     return await store.ingest_stream(chunks, filename, run=heavy.run)

@@ -19,5 +19,19 @@ from app.api.routes import (
 )
 
 api_router = APIRouter()
-for module in (health, models, infer, media, jobs, streams, metrics, gestures, annotators, datasets, items, pose, follow):
+for module in (
+    health,
+    models,
+    infer,
+    media,
+    jobs,
+    streams,
+    metrics,
+    gestures,
+    annotators,
+    datasets,
+    items,
+    pose,
+    follow,
+):
     api_router.include_router(module.router)

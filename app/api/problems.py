@@ -38,6 +38,7 @@ def scrub_paths(text: str) -> str:
     Only paths whose first directory exists at the filesystem root are touched, so API paths such
     as `/v1/items/…` stay as they are.
     """
+
     def repl(m: re.Match) -> str:
         first = m.group(0).split("/")[1]
         return m.group(1) or "…" if first in _ROOTS else m.group(0)
@@ -113,8 +114,14 @@ def install(app: FastAPI) -> None:
     async def _conflict(request: Request, exc: Conflict):
         """The one 409 of a stale annotation save: the body and `Location` name the winner's version."""
         url = f"/v1/items/{exc.item_id}/annotations/{exc.current}"
-        resp = problem(409, str(exc), current_version=exc.current, current_author=exc.author, current_url=url,
-                       your_base=exc.expected)
+        resp = problem(
+            409,
+            str(exc),
+            current_version=exc.current,
+            current_author=exc.author,
+            current_url=url,
+            your_base=exc.expected,
+        )
         resp.headers["ETag"] = f'"v{exc.current}"'
         resp.headers["Location"] = url
         return resp

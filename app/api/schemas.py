@@ -17,8 +17,9 @@ def as_utc(t: dt.datetime | None) -> dt.datetime | None:
     return t.replace(tzinfo=dt.timezone.utc) if t.tzinfo is None else t.astimezone(dt.timezone.utc)
 
 
-UtcDatetime = Annotated[dt.datetime, AfterValidator(as_utc),
-                        PlainSerializer(lambda t: t.isoformat(), return_type=str, when_used="json")]
+UtcDatetime = Annotated[
+    dt.datetime, AfterValidator(as_utc), PlainSerializer(lambda t: t.isoformat(), return_type=str, when_used="json")
+]
 
 
 class MediaPublic(BaseModel):
@@ -54,8 +55,10 @@ class JobCreate(BaseModel):
     stop: int | None = Field(default=None, ge=1, description="stop before this frame index")
     step: int = Field(default=1, ge=1, description="process every n-th frame")
     overlay: bool = Field(default=False, description="burn frame/time/scores/boxes into the result videos")
-    executor: Literal["local", "ray"] = Field(default="local", description='"ray": an archive job on the '
-                                              "server's Ray (SEASCOPE_RAY_ADDRESS) over media_id + media_ids")
+    executor: Literal["local", "ray"] = Field(
+        default="local",
+        description='"ray": an archive job on the server\'s Ray (SEASCOPE_RAY_ADDRESS) over media_id + media_ids',
+    )
     media_ids: list[str] = Field(default_factory=list, description='more media for an `"executor": "ray"` job')
 
 
@@ -78,18 +81,21 @@ class JobPublic(BaseModel):
     frames_done: int
     frames_total: int
     eta_s: float | None
-    phase: str | None = Field(default=None, description='while running: "processing frames" or '
-                              '"assembling video"; null otherwise')
-    phase_progress: float | None = Field(default=None, ge=0, le=1, description="progress of the current phase "
-                                         "(set while assembling videos)")
+    phase: str | None = Field(
+        default=None, description='while running: "processing frames" or "assembling video"; null otherwise'
+    )
+    phase_progress: float | None = Field(
+        default=None, ge=0, le=1, description="progress of the current phase (set while assembling videos)"
+    )
     error: str | None
     created_at: UtcDatetime
     started_at: UtcDatetime | None
     finished_at: UtcDatetime | None
     links: dict[str, str] = Field(default_factory=dict)
     executor: str = "local"
-    inputs: list[JobInputPublic] = Field(default_factory=list, description="archive jobs: progress and failure "
-                                         "reason per input")
+    inputs: list[JobInputPublic] = Field(
+        default_factory=list, description="archive jobs: progress and failure reason per input"
+    )
 
 
 class JobList(BaseModel):
@@ -117,8 +123,9 @@ class InferResult(BaseModel):
     model: str
     width: int
     height: int
-    outputs: dict[str, Any] = Field(description="non-image outputs as JSON; image outputs as base64 PNG "
-                                    "under `images` unless ?images=false")
+    outputs: dict[str, Any] = Field(
+        description="non-image outputs as JSON; image outputs as base64 PNG under `images` unless ?images=false"
+    )
     images: dict[str, str] = Field(default_factory=dict, description="output name → data:image/png;base64,…")
     timings_ms: dict[str, float]
     total_ms: float
@@ -234,10 +241,17 @@ class RecordingPublic(BaseModel):
     @classmethod
     def from_row(cls, r) -> RecordingPublic:
         base = f"/v1/recordings/{r.id}"
-        return cls(id=r.id, stream_id=r.stream_id, media_id=r.media_id, status=r.status, frames=r.frames, fps=r.fps,
-                   created_at=r.created_at, finished_at=r.finished_at,
-                   links={"video": f"{base}/recording.mp4", "sidecar": f"{base}/sidecar.json",
-                          "csv": f"{base}/results.csv"})
+        return cls(
+            id=r.id,
+            stream_id=r.stream_id,
+            media_id=r.media_id,
+            status=r.status,
+            frames=r.frames,
+            fps=r.fps,
+            created_at=r.created_at,
+            finished_at=r.finished_at,
+            links={"video": f"{base}/recording.mp4", "sidecar": f"{base}/sidecar.json", "csv": f"{base}/results.csv"},
+        )
 
 
 class RecordingList(BaseModel):
@@ -276,16 +290,21 @@ class AnnotatorCreate(BaseModel):
 
 
 class PrelabelRequest(BaseModel):
-    model: str | None = Field(None, description="default: the dataset task's model (SUIM → segmentation, "
-                                                "saliency → saliency; see /v1/datasets/tasks `prelabel_defaults`)")
+    model: str | None = Field(
+        None,
+        description="default: the dataset task's model (SUIM → segmentation, "
+        "saliency → saliency; see /v1/datasets/tasks `prelabel_defaults`)",
+    )
     threshold: float = Field(0.5, ge=0.0, le=1.0)
     class_value: int | None = Field(None, ge=0, le=255)
 
 
 class PrelabelAccept(PrelabelRequest):
     classes: list[Annotated[int, Field(ge=0, le=255)]] | None = Field(
-        None, max_length=256, description="accept only the proposal's pixels of these label values "
-                                          "(default: the whole proposal)")
+        None,
+        max_length=256,
+        description="accept only the proposal's pixels of these label values (default: the whole proposal)",
+    )
     region: tuple[int, int, int, int] | None = Field(None, description="accept only inside this x, y, w, h box")
     only_unlabelled: bool = Field(False, description="write only where the mask is background (0)")
 
@@ -378,8 +397,15 @@ class DatasetPublic(BaseModel):
 
     @classmethod
     def from_row(cls, ds, stats: dict) -> DatasetPublic:
-        return cls(id=ds.id, name=ds.name, task=ds.task, classes=ds.classes, source=public_source(ds.source),
-                   created_at=ds.created_at, stats=DatasetStats.model_validate(stats))
+        return cls(
+            id=ds.id,
+            name=ds.name,
+            task=ds.task,
+            classes=ds.classes,
+            source=public_source(ds.source),
+            created_at=ds.created_at,
+            stats=DatasetStats.model_validate(stats),
+        )
 
 
 class DatasetList(BaseModel):
@@ -403,9 +429,20 @@ class ItemPublic(BaseModel):
 
     @classmethod
     def row_fields(cls, it) -> dict[str, Any]:
-        return {"id": it.id, "dataset_id": it.dataset_id, "seq": it.seq, "name": it.name, "width": it.width,
-                "height": it.height, "media_id": it.media_id, "frame_index": it.frame_index, "state": it.state,
-                "assignee": it.assignee, "version": it.head_version, "updated_at": it.updated_at}
+        return {
+            "id": it.id,
+            "dataset_id": it.dataset_id,
+            "seq": it.seq,
+            "name": it.name,
+            "width": it.width,
+            "height": it.height,
+            "media_id": it.media_id,
+            "frame_index": it.frame_index,
+            "state": it.state,
+            "assignee": it.assignee,
+            "version": it.head_version,
+            "updated_at": it.updated_at,
+        }
 
     @classmethod
     def from_row(cls, it) -> ItemPublic:
@@ -448,9 +485,16 @@ class VersionPublic(BaseModel):
 
     @classmethod
     def from_row(cls, v) -> VersionPublic:
-        return cls(number=v.number, parent=v.parent, author=v.author, tool=v.tool, sha256=v.sha256,
-                   labelled_px=v.labelled_px, created_at=v.created_at,
-                   url=f"/v1/items/{v.item_id}/annotations/{v.number}")
+        return cls(
+            number=v.number,
+            parent=v.parent,
+            author=v.author,
+            tool=v.tool,
+            sha256=v.sha256,
+            labelled_px=v.labelled_px,
+            created_at=v.created_at,
+            url=f"/v1/items/{v.item_id}/annotations/{v.number}",
+        )
 
 
 class VersionList(BaseModel):

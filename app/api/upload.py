@@ -40,8 +40,13 @@ class _Headers:
         self._on_headers = on_headers
 
     def callbacks(self) -> dict[str, Callable]:
-        return {"on_part_begin": self._begin, "on_header_field": self._field, "on_header_value": self._val,
-                "on_header_end": self._end, "on_headers_finished": self._finished}
+        return {
+            "on_part_begin": self._begin,
+            "on_header_field": self._field,
+            "on_header_value": self._val,
+            "on_header_end": self._end,
+            "on_headers_finished": self._finished,
+        }
 
     def _begin(self) -> None:
         self.part = _Part()
@@ -132,8 +137,9 @@ class MultipartFile:
             raise HTTPException(422, f"multipart form has no {self.field_name!r} file field")
 
 
-async def read_file_field(request: Request, field_name: str = "file",
-                          max_bytes: int | None = None) -> tuple[bytes, str | None, dict[str, str]]:
+async def read_file_field(
+    request: Request, field_name: str = "file", max_bytes: int | None = None
+) -> tuple[bytes, str | None, dict[str, str]]:
     """Small uploads (single images for /v1/infer): the whole file as bytes, under the limit."""
     mp = MultipartFile(request, field_name, max_bytes)
     buf = bytearray()
@@ -142,8 +148,7 @@ async def read_file_field(request: Request, field_name: str = "file",
     return bytes(buf), mp.filename, mp.fields
 
 
-async def read_form(request: Request, max_bytes: int, spool_dir, max_files: int = 32,
-                    max_fields: int = 64) -> FormData:
+async def read_form(request: Request, max_bytes: int, spool_dir, max_files: int = 32, max_fields: int = 64) -> FormData:
     """A whole multipart form, streamed: text fields as strings, files as `UploadFile`s spooled to
     `spool_dir` (inside the data dir, never the system temp dir) past 1 MiB. The files together may
     hold `max_bytes`. Close the result (`await form.close()`) when done."""
@@ -160,8 +165,11 @@ async def read_form(request: Request, max_bytes: int, spool_dir, max_files: int 
             if sum(isinstance(v, UploadFile) for _, v in items) >= max_files:
                 raise HTTPException(413, f"more than {max_files} files in the form")
             spooled = tempfile.SpooledTemporaryFile(max_size=1 << 20, dir=spool_dir)
-            upload = UploadFile(cast(BinaryIO, spooled), filename=part.filename,
-                                headers=Headers({k: v.decode("latin-1") for k, v in part.headers.items()}))
+            upload = UploadFile(
+                cast(BinaryIO, spooled),
+                filename=part.filename,
+                headers=Headers({k: v.decode("latin-1") for k, v in part.headers.items()}),
+            )
             state["file"] = upload
             items.append((part.name, upload))
         else:

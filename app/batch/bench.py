@@ -38,10 +38,15 @@ def _machine() -> dict[str, Any]:
             training = True
         except (ValueError, OSError):
             pass
-    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
-               "unknown")
-    return {"cpu": cpu, "cores": os.cpu_count(), "loadavg": [round(x, 2) for x in os.getloadavg()],
-            "background_training_running": training}
+    cpu = next(
+        (line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")), "unknown"
+    )
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "loadavg": [round(x, 2) for x in os.getloadavg()],
+        "background_training_running": training,
+    }
 
 
 def run_mode(name: str, executor, pipeline: str, inputs: list[str], every: int, chunk: int) -> dict[str, Any]:
@@ -57,17 +62,24 @@ def run_mode(name: str, executor, pipeline: str, inputs: list[str], every: int, 
 
     with tempfile.TemporaryDirectory(prefix="seascope-bench-batch-") as tmp:
         t0 = time.perf_counter()
-        s = run_batch(pipeline, inputs, Path(tmp) / "out", executor, every=every, chunk=chunk, progress=False,
-                      on_row=on_row)
+        s = run_batch(
+            pipeline, inputs, Path(tmp) / "out", executor, every=every, chunk=chunk, progress=False, on_row=on_row
+        )
         wall = time.perf_counter() - t0
     n = s["frames_computed"]
     # rows arrive a unit at a time: count the frames that arrived after the first unit's
     later = sum(1 for t in stamps if t > stamps[0] + 1e-3) if stamps else 0
     steady = later / (stamps[-1] - stamps[0]) if later and stamps[-1] > stamps[0] else None
-    return {"mode": name, "frames": n, "wall_s": round(wall, 2), "frames_per_s_wall": round(n / wall, 2),
-            "frames_per_s_steady": round(steady, 2) if steady else None,
-            "workers": len(per_worker), "peak_rss_mb_per_worker": sorted(per_worker.values()),
-            "failed": s["failed"]}
+    return {
+        "mode": name,
+        "frames": n,
+        "wall_s": round(wall, 2),
+        "frames_per_s_wall": round(n / wall, 2),
+        "frames_per_s_steady": round(steady, 2) if steady else None,
+        "workers": len(per_worker),
+        "peak_rss_mb_per_worker": sorted(per_worker.values()),
+        "failed": s["failed"],
+    }
 
 
 def _median_ms(fn, repeats: int) -> float:
@@ -120,15 +132,22 @@ def costs_1080p(repeats: int, threads: int = 1) -> dict[str, Any]:
     return out
 
 
-def capacity_plan(frame_ms: float, hours: float = 1000.0, fps: float = 30.0, mb_per_hour: float = 2700.0,
-                  workers: int = 64) -> dict[str, Any]:
+def capacity_plan(
+    frame_ms: float, hours: float = 1000.0, fps: float = 30.0, mb_per_hour: float = 2700.0, workers: int = 64
+) -> dict[str, Any]:
     """Worker-hours and wall time for `hours` of footage at `fps`, `frame_ms` per frame per 1-thread
     worker; storage for the output videos at `mb_per_hour` (enhanced + saliency MP4s)."""
     frames = hours * 3600 * fps
     core_h = frames * frame_ms / 3.6e6
-    return {"footage_h": hours, "fps": fps, "frames": int(frames), "ms_per_frame_per_worker": frame_ms,
-            "worker_hours": round(core_h), "wall_h_with_workers": {str(workers): round(core_h / workers, 1)},
-            "output_storage_tb": round(hours * mb_per_hour / 1e6, 2)}
+    return {
+        "footage_h": hours,
+        "fps": fps,
+        "frames": int(frames),
+        "ms_per_frame_per_worker": frame_ms,
+        "worker_hours": round(core_h),
+        "wall_h_with_workers": {str(workers): round(core_h / workers, 1)},
+        "output_storage_tb": round(hours * mb_per_hour / 1e6, 2),
+    }
 
 
 def register(bench_cli: typer.Typer) -> None:
@@ -155,13 +174,18 @@ def register(bench_cli: typer.Typer) -> None:
             report["ray"] = str(exc)
         by = {m["mode"]: m for m in report["modes"]}
         if "ray-1" in by and "ray-2" in by and by["ray-1"]["frames_per_s_steady"]:
-            report["scaling_2_vs_1_steady"] = round(by["ray-2"]["frames_per_s_steady"] / by["ray-1"]["frames_per_s_steady"], 2)
-            report["scaling_2_vs_1_wall"] = round(by["ray-2"]["frames_per_s_wall"] / by["ray-1"]["frames_per_s_wall"], 2)
+            report["scaling_2_vs_1_steady"] = round(
+                by["ray-2"]["frames_per_s_steady"] / by["ray-1"]["frames_per_s_steady"], 2
+            )
+            report["scaling_2_vs_1_wall"] = round(
+                by["ray-2"]["frames_per_s_wall"] / by["ray-1"]["frames_per_s_wall"], 2
+            )
         if costs:
             c = report["costs_1080p"] = costs_1080p(repeats)
             for enh in ("gw-clahe", "funie-gan"):
                 if f"pipeline_{enh}_ms" in c:
                     report[f"capacity_1000h_1080p30_{enh}"] = capacity_plan(
-                        c[f"pipeline_{enh}_ms"], mb_per_hour=2 * c["h264_mb_per_hour_at_30fps"])
+                        c[f"pipeline_{enh}_ms"], mb_per_hour=2 * c["h264_mb_per_hour_at_30fps"]
+                    )
         report["machine_after"] = _machine()
         typer.echo(json.dumps(report, indent=None if json_out else 2))

@@ -10,7 +10,7 @@ import typer
 
 BATCH_HELP = (
     "Run a model or pipeline over many inputs: videos, image folders, globs, or a manifest (.csv with a "
-    "`path` column, or .jsonl with {\"path\": …} lines).\n\n"
+    '`path` column, or .jsonl with {"path": …} lines).\n\n'
     "Each input's results go to `OUT/<label>/`, laid out as `seascope run INPUT OUT/<label>/` lays them out "
     "(video: one MP4 per image output + `<stem>.json`; images: PNGs + JSON). `OUT/index.jsonl`, `index.csv` and "
     "`index.parquet` (with pyarrow) list every frame of every input by input + frame + timestamp; "
@@ -25,15 +25,21 @@ def batch(
     pipeline: str = typer.Argument(..., help="model or pipeline id (see `seascope models`)"),
     inputs: list[str] = typer.Argument(..., help="videos, image folders, globs (quoted) or manifests"),
     out: Path = typer.Option(..., "--out", "-o", help="output folder (created; reused to resume)"),
-    ray_address: Optional[str] = typer.Option(None, "--ray", help="Ray cluster address (`auto`, `ray://host:10001`); "
-                                              "absent = a local Ray for this run"),
-    workers: Optional[int] = typer.Option(None, min=0, help="Ray actors, each with its own models (default: CPU "
-                                          "cores / --threads); 0 = in-process"),
+    ray_address: Optional[str] = typer.Option(
+        None, "--ray", help="Ray cluster address (`auto`, `ray://host:10001`); absent = a local Ray for this run"
+    ),
+    workers: Optional[int] = typer.Option(
+        None, min=0, help="Ray actors, each with its own models (default: CPU cores / --threads); 0 = in-process"
+    ),
     threads: int = typer.Option(1, min=1, help="CPU threads per worker (onnxruntime + OpenCV)"),
     every: int = typer.Option(1, min=1, help="videos: process every K-th frame"),
     chunk: int = typer.Option(32, min=1, help="frames per work unit (the retry granularity)"),
-    frames: bool = typer.Option(False, "--frames", help="videos: keep the per-frame PNG folders "
-                                "(`OUT/<label>/<stem>/<frame>/<output>.png`, as `seascope run --frames`)"),
+    frames: bool = typer.Option(
+        False,
+        "--frames",
+        help="videos: keep the per-frame PNG folders "
+        "(`OUT/<label>/<stem>/<frame>/<output>.png`, as `seascope run --frames`)",
+    ),
     param: list[str] = typer.Option([], "--param", "-p", help="model parameter key=value (repeatable)"),
     params: Optional[str] = typer.Option(None, help="parameters as a JSON object"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
@@ -48,8 +54,17 @@ def batch(
 
     try:
         executor = make_executor(ray_address, workers, threads)
-        summary = run_batch(pipeline, list(inputs), out, executor, params=parse_kv(param, params), every=every,
-                            chunk=chunk, keep_frames=frames, progress=not quiet)
+        summary = run_batch(
+            pipeline,
+            list(inputs),
+            out,
+            executor,
+            params=parse_kv(param, params),
+            every=every,
+            chunk=chunk,
+            keep_frames=frames,
+            progress=not quiet,
+        )
     except (InputError, StoreMismatch, UnknownPipeline, ParamError, RayUnavailable) as exc:
         fail(str(exc))
     typer.echo(json.dumps(summary, indent=2))
@@ -78,5 +93,5 @@ def make_executor(ray_address: str | None, workers: int | None, threads: int = 1
     try:
         return RayExecutor(None, n, threads)
     except RayUnavailable:
-        typer.secho("note: Ray is not installed (`pip install \"seascope[ray]\"`); running in-process", err=True)
+        typer.secho('note: Ray is not installed (`pip install "seascope[ray]"`); running in-process', err=True)
         return InProcessExecutor()

@@ -69,7 +69,7 @@ def read_manifest(path: Path) -> list[Path]:
                 raise InputError(f"{path.name} line {n}: not JSON ({exc.msg})") from exc
             p = obj.get("path") if isinstance(obj, dict) else obj
             if not isinstance(p, str):
-                raise InputError(f"{path.name} line {n}: expected {{\"path\": ...}} or a string")
+                raise InputError(f'{path.name} line {n}: expected {{"path": ...}} or a string')
             out.append(p)
     return [Path(p) if Path(p).is_absolute() else base / p for p in out]
 
@@ -156,9 +156,15 @@ def units_for(inp: BatchInput, todo: list[int], out_dir: Path, chunk: int, step:
     def flush() -> None:
         if not run:
             return
-        u: dict[str, Any] = {"label": inp.label, "kind": inp.kind, "path": str(inp.path),
-                             "out_dir": str(out_dir / inp.label), "start": run[0], "stop": run[-1] + 1,
-                             "step": gap}
+        u: dict[str, Any] = {
+            "label": inp.label,
+            "kind": inp.kind,
+            "path": str(inp.path),
+            "out_dir": str(out_dir / inp.label),
+            "start": run[0],
+            "stop": run[-1] + 1,
+            "step": gap,
+        }
         if inp.kind == "folder":
             u["files"] = [inp.files[i] for i in run]
         units.append(u)

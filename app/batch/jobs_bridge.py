@@ -46,9 +46,19 @@ def create_archive_job(service, media_ids: list[str], pipeline: str, params: dic
                 raise JobError(f"media {mid!r} not found", 404)
             total += len(range(0, media.frame_count, step)) if media.kind == "video" else media.frame_count
     service.pipelines.build(pipeline, params)
-    row = JobRow(id=new_id(), media_id=ids[0], pipeline=pipeline, params=params, status="queued",
-                 frames_total=total, frames_done=0, start_frame=0, stop_frame=None, step=step,
-                 options={"executor": "ray", "media_ids": ids, "inputs": []})
+    row = JobRow(
+        id=new_id(),
+        media_id=ids[0],
+        pipeline=pipeline,
+        params=params,
+        status="queued",
+        frames_total=total,
+        frames_done=0,
+        start_frame=0,
+        stop_frame=None,
+        step=step,
+        options={"executor": "ray", "media_ids": ids, "inputs": []},
+    )
     with service.db.session() as s:
         s.add(row)
     service.executor.submit(row.id)
@@ -56,10 +66,17 @@ def create_archive_job(service, media_ids: list[str], pipeline: str, params: dic
 
 
 def _input_table(summary_inputs: dict[str, Any], media_by_path: dict[str, str]) -> list[dict[str, Any]]:
-    return [{"media_id": media_by_path.get(v.get("resolved") or v.get("input")), "label": label,
-             "status": v.get("status"), "frames_done": v.get("frames_done") or 0,
-             "frames_total": v.get("frames_total") or 0, "error": v.get("error")}
-            for label, v in summary_inputs.items()]
+    return [
+        {
+            "media_id": media_by_path.get(v.get("resolved") or v.get("input")),
+            "label": label,
+            "status": v.get("status"),
+            "frames_done": v.get("frames_done") or 0,
+            "frames_total": v.get("frames_total") or 0,
+            "error": v.get("error"),
+        }
+        for label, v in summary_inputs.items()
+    ]
 
 
 def run_archive_job(service, job_id: str, cancel: threading.Event) -> None:
@@ -91,12 +108,20 @@ def run_archive_job(service, job_id: str, cancel: threading.Event) -> None:
         _publish(service, job_id, state_file, paths)
 
     settings = getattr(service, "settings", None)
-    executor = RayExecutor(getattr(settings, "ray_address", None), getattr(settings, "ray_workers", 2),
-                           keep_alive=True)
+    executor = RayExecutor(getattr(settings, "ray_address", None), getattr(settings, "ray_workers", 2), keep_alive=True)
     try:
-        summary = run_batch(pipeline, list(paths), out, executor, params=params, every=step, keep_frames=True,
-                            progress=False, on_row=progress,
-                            models_dir=getattr(settings, "user_models_dir", None))
+        summary = run_batch(
+            pipeline,
+            list(paths),
+            out,
+            executor,
+            params=params,
+            every=step,
+            keep_frames=True,
+            progress=False,
+            on_row=progress,
+            models_dir=getattr(settings, "user_models_dir", None),
+        )
     except _Cancelled:
         done = _publish(service, job_id, state_file, paths)
         return service._stop(job_id, done)
@@ -126,8 +151,9 @@ def _publish(service, job_id: str, state_file: Path, paths: dict[str, str]) -> i
     return done
 
 
-def results(service, job_id: str, label: str | None, start: int | None, stop: int | None,
-            limit: int) -> tuple[str | None, list[dict[str, Any]]]:
+def results(
+    service, job_id: str, label: str | None, start: int | None, stop: int | None, limit: int
+) -> tuple[str | None, list[dict[str, Any]]]:
     """Per-frame rows of one input of an archive job so far (the first input by default)."""
     from app.batch.store import BatchStore
 
@@ -139,8 +165,11 @@ def results(service, job_id: str, label: str | None, start: int | None, stop: in
     label = label or (labels[0] if labels else None)
     if label is None or label not in labels:
         return label, []
-    rows = [r for i, r in sorted(store.done_rows(label).items())
-            if (start is None or i >= start) and (stop is None or i < stop)]
+    rows = [
+        r
+        for i, r in sorted(store.done_rows(label).items())
+        if (start is None or i >= start) and (stop is None or i < stop)
+    ]
     return label, rows[:limit]
 
 
@@ -153,8 +182,7 @@ def frame_image(service, job_id: str, label: str, index: int, output: str) -> Pa
     if rec is None:
         return None
     d = out / label
-    p = (video_frame_png(d, Path(rec["input"]).stem, index, output) if rec.get("kind") == "video"
-         else None)
+    p = video_frame_png(d, Path(rec["input"]).stem, index, output) if rec.get("kind") == "video" else None
     if p is None:  # stills: <stem>.<output>.png, the stem from the row
         row = BatchStore(out).done_rows(label).get(index)
         p = d / f"{Path(row['file']).stem}.{output}.png" if row and row.get("file") else None

@@ -21,9 +21,13 @@ class LocalCluster:
     def __init__(self, num_cpus: int, timeout_s: float = 120.0) -> None:
         import select
 
-        self.proc = subprocess.Popen([sys.executable, "-m", "app.batch.local_ray", str(int(num_cpus))],
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                                     text=True)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "app.batch.local_ray", str(int(num_cpus))],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
         stdout = self.proc.stdout
         assert stdout is not None  # stdout=PIPE
         ready, _, _ = select.select([stdout], [], [], timeout_s)

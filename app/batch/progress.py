@@ -15,6 +15,14 @@ class FramesPerSecond(ProgressColumn):
 def batch_progress(enabled: bool = True) -> Progress:
     from rich.console import Console
 
-    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), FramesPerSecond(),
-                    TextColumn("ETA"), TimeRemainingColumn(), console=Console(stderr=True), disable=not enabled,
-                    speed_estimate_period=60.0)
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        FramesPerSecond(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        console=Console(stderr=True),
+        disable=not enabled,
+        speed_estimate_period=60.0,
+    )

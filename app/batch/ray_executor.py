@@ -43,7 +43,9 @@ def seascope_env() -> dict[str, str]:
 class RayExecutor:
     name = "ray"
 
-    def __init__(self, address: str | None = None, workers: int = 2, threads: int = 1, keep_alive: bool = False) -> None:
+    def __init__(
+        self, address: str | None = None, workers: int = 2, threads: int = 1, keep_alive: bool = False
+    ) -> None:
         """`keep_alive`: stay connected after a run (the server does, so jobs share one Ray)."""
         self.ray = import_ray()
         self.address, self.workers, self.threads = address, max(1, int(workers)), max(1, int(threads))
@@ -85,9 +87,14 @@ class RayExecutor:
             logging.getLogger("ray.data").setLevel(logging.WARNING)
             items = [{"unit": json.dumps(u)} for u in units]
             ds = self.ray.data.from_items(items, override_num_blocks=min(len(items), MAX_BLOCKS))
-            ds = ds.map_batches(FrameWorker, fn_constructor_kwargs={**worker_args, "threads": self.threads},
-                                batch_size=1, batch_format="numpy", num_cpus=self.threads,
-                                compute=self.ray.data.ActorPoolStrategy(size=self.workers))
+            ds = ds.map_batches(
+                FrameWorker,
+                fn_constructor_kwargs={**worker_args, "threads": self.threads},
+                batch_size=1,
+                batch_format="numpy",
+                num_cpus=self.threads,
+                compute=self.ray.data.ActorPoolStrategy(size=self.workers),
+            )
             for batch in ds.iter_batches(batch_size=None, batch_format="numpy"):
                 for raw in batch["row"]:
                     yield json.loads(str(raw))

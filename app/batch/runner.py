@@ -39,10 +39,20 @@ def _registry_and_models_dir(models_dir: Path | None = None):
     return Registry(s.intra_op_threads, d), d
 
 
-def run_batch(pipeline: str, args: list[str], out: Path, executor, *, params: dict[str, Any] | None = None,
-              every: int = 1, chunk: int = DEFAULT_CHUNK, keep_frames: bool = False, progress: bool = True,
-              models_dir: Path | None = None,
-              on_row: Callable[[dict[str, Any], dict[str, Any]], None] | None = None) -> dict[str, Any]:
+def run_batch(
+    pipeline: str,
+    args: list[str],
+    out: Path,
+    executor,
+    *,
+    params: dict[str, Any] | None = None,
+    every: int = 1,
+    chunk: int = DEFAULT_CHUNK,
+    keep_frames: bool = False,
+    progress: bool = True,
+    models_dir: Path | None = None,
+    on_row: Callable[[dict[str, Any], dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
     """Run `pipeline` over the inputs named by `args` into `out`; returns the summary (also in batch.json).
 
     `on_row(row, totals)` is called after each new frame (jobs use it for progress)."""
@@ -84,8 +94,13 @@ def run_batch(pipeline: str, args: list[str], out: Path, executor, *, params: di
     def finish(st: InputProgress) -> None:
         st.finished = True
         if st.errors:
-            store.record(st.inp, "failed", error="; ".join(st.errors[:5]) + (" …" if len(st.errors) > 5 else ""),
-                         frames_total=st.inp.total, frames_done=len(st.done))
+            store.record(
+                st.inp,
+                "failed",
+                error="; ".join(st.errors[:5]) + (" …" if len(st.errors) > 5 else ""),
+                frames_total=st.inp.total,
+                frames_done=len(st.done),
+            )
             return
         if st.inp.kind == "video":
             store.finish_video(st.inp, every, keep_frames)
@@ -109,8 +124,9 @@ def run_batch(pipeline: str, args: list[str], out: Path, executor, *, params: di
                 if "error" in row:
                     store.append(row)
                     st.errors.append(row["error"])
-                    store.record(st.inp, "failed", error=row["error"], frames_total=st.inp.total,
-                                 frames_done=len(st.done))
+                    store.record(
+                        st.inp, "failed", error=row["error"], frames_total=st.inp.total, frames_done=len(st.done)
+                    )
                     continue
                 if row["frame_index"] in st.done:
                     continue  # the rerun of a unit whose worker died after sending part of it
@@ -126,16 +142,26 @@ def run_batch(pipeline: str, args: list[str], out: Path, executor, *, params: di
                 if time.monotonic() - last_save > 2.0:
                     for s in track.values():
                         if not s.finished:
-                            store.record(s.inp, "failed" if s.errors else "pending", frames_total=s.inp.total,
-                                         frames_done=len(s.done), **({"error": s.errors[0]} if s.errors else {}))
+                            store.record(
+                                s.inp,
+                                "failed" if s.errors else "pending",
+                                frames_total=s.inp.total,
+                                frames_done=len(s.done),
+                                **({"error": s.errors[0]} if s.errors else {}),
+                            )
                     store.save()
                     last_save = time.monotonic()
     finally:
         store.close()
         for st in track.values():  # an interrupted run stays resumable: record where each input stands
             if not st.finished:
-                store.record(st.inp, "failed" if st.errors else "pending", frames_total=st.inp.total,
-                             frames_done=len(st.done), **({"error": "; ".join(st.errors[:5])} if st.errors else {}))
+                store.record(
+                    st.inp,
+                    "failed" if st.errors else "pending",
+                    frames_total=st.inp.total,
+                    frames_done=len(st.done),
+                    **({"error": "; ".join(st.errors[:5])} if st.errors else {}),
+                )
         store.save()
     for st in track.values():
         if not st.finished:
@@ -146,15 +172,27 @@ def run_batch(pipeline: str, args: list[str], out: Path, executor, *, params: di
     written = store.write_index()
     elapsed = time.perf_counter() - t0
     recs = store.state["inputs"]
-    summary = {"pipeline": pipeline, "executor": executor.name, "out": str(store.out),
-               "inputs": {inp.label: {k: recs[inp.label].get(k) for k in ("input", "kind", "status", "frames_total",
-                                                                         "frames_done", "error")}
-                          for inp in inputs},
-               "frames_computed": totals["frames_done"], "frames_resumed": resumed, "inputs_skipped": skipped,
-               "failed": sorted(k for k, v in recs.items() if v.get("status") == "failed"),
-               "index": written, "elapsed_s": round(elapsed, 3),
-               "frames_per_s": round(totals["frames_done"] / elapsed, 3) if elapsed > 0 else None}
-    store.state["last_run"] = {k: summary[k] for k in ("executor", "frames_computed", "frames_resumed",
-                                                       "inputs_skipped", "elapsed_s", "frames_per_s")}
+    summary = {
+        "pipeline": pipeline,
+        "executor": executor.name,
+        "out": str(store.out),
+        "inputs": {
+            inp.label: {
+                k: recs[inp.label].get(k) for k in ("input", "kind", "status", "frames_total", "frames_done", "error")
+            }
+            for inp in inputs
+        },
+        "frames_computed": totals["frames_done"],
+        "frames_resumed": resumed,
+        "inputs_skipped": skipped,
+        "failed": sorted(k for k, v in recs.items() if v.get("status") == "failed"),
+        "index": written,
+        "elapsed_s": round(elapsed, 3),
+        "frames_per_s": round(totals["frames_done"] / elapsed, 3) if elapsed > 0 else None,
+    }
+    store.state["last_run"] = {
+        k: summary[k]
+        for k in ("executor", "frames_computed", "frames_resumed", "inputs_skipped", "elapsed_s", "frames_per_s")
+    }
     store.save()
     return summary

@@ -59,8 +59,9 @@ class BatchStore:
 
     def record(self, inp: BatchInput, status: str, **extra: Any) -> None:
         rec = self.state["inputs"].setdefault(inp.label, {})
-        rec.update({"input": str(inp.path), "resolved": str(inp.path.resolve()), "kind": inp.kind,
-                    "status": status, **extra})
+        rec.update(
+            {"input": str(inp.path), "resolved": str(inp.path.resolve()), "kind": inp.kind, "status": status, **extra}
+        )
         if status != "failed":
             rec.pop("error", None)
 
@@ -114,8 +115,15 @@ class BatchStore:
         rows = self.done_rows(inp.label)
         out_dir = self.out / inp.label
         stem = inp.path.stem
-        index = [{"frame_index": i, "timestamp": rows[i]["timestamp"], "outputs": rows[i]["outputs"],
-                  "timings_ms": rows[i]["timings_ms"]} for i in inp.frames]
+        index = [
+            {
+                "frame_index": i,
+                "timestamp": rows[i]["timestamp"],
+                "outputs": rows[i]["outputs"],
+                "timings_ms": rows[i]["timings_ms"],
+            }
+            for i in inp.frames
+        ]
         names = sorted({n for i in inp.frames for n in rows[i]["images"]})
         fps = inp.fps / step
         for name in names:
@@ -124,8 +132,15 @@ class BatchStore:
                     if name in rows[i]["images"]:
                         bgr = cv2.imread(str(video_frame_png(out_dir, stem, i, name)), cv2.IMREAD_COLOR)
                         vw.write(cast(Any, bgr)[..., ::-1].copy())  # the PNG this run wrote: never None
-        summary = {"input": str(inp.path), "kind": "video", "fps": inp.fps, "frames": len(index), "step": step,
-                   "videos": {k: f"{stem}.{k}.mp4" for k in names}, "out_dir": str(out_dir)}
+        summary = {
+            "input": str(inp.path),
+            "kind": "video",
+            "fps": inp.fps,
+            "frames": len(index),
+            "step": step,
+            "videos": {k: f"{stem}.{k}.mp4" for k in names},
+            "out_dir": str(out_dir),
+        }
         atomic_write_json(out_dir / f"{stem}.json", {**summary, "results": index})
         if not keep_frames:
             shutil.rmtree(out_dir / stem, ignore_errors=True)
@@ -149,8 +164,15 @@ class BatchStore:
                 rows = sorted(self.done_rows(label).values(), key=lambda r: r["frame_index"])
                 flat = [_flat(rec["input"], label, r) for r in rows]
                 if rec.get("status") == "failed":
-                    flat.append({**dict.fromkeys(INDEX_FIELDS), "input": rec["input"], "label": label,
-                                 "status": "failed", "error": rec.get("error")})
+                    flat.append(
+                        {
+                            **dict.fromkeys(INDEX_FIELDS),
+                            "input": rec["input"],
+                            "label": label,
+                            "status": "failed",
+                            "error": rec.get("error"),
+                        }
+                    )
                 for f in flat:
                     fj.write(json.dumps(f) + "\n")
                     w.writerow(f)
@@ -169,12 +191,30 @@ class BatchStore:
 
 
 def _flat(input_path: str, label: str, r: dict[str, Any]) -> dict[str, Any]:
-    return {"input": input_path, "label": label, "frame_index": r["frame_index"], "timestamp": r["timestamp"],
-            "status": "ok", "file": r.get("file"), "outputs": json.dumps(r.get("outputs", {})),
-            "images": json.dumps(r.get("images", [])), "error": None}
+    return {
+        "input": input_path,
+        "label": label,
+        "frame_index": r["frame_index"],
+        "timestamp": r["timestamp"],
+        "status": "ok",
+        "file": r.get("file"),
+        "outputs": json.dumps(r.get("outputs", {})),
+        "images": json.dumps(r.get("images", [])),
+        "error": None,
+    }
 
 
 def _schema(pa):
-    return pa.schema([("input", pa.string()), ("label", pa.string()), ("frame_index", pa.int64()),
-                      ("timestamp", pa.float64()), ("status", pa.string()), ("file", pa.string()),
-                      ("outputs", pa.string()), ("images", pa.string()), ("error", pa.string())])
+    return pa.schema(
+        [
+            ("input", pa.string()),
+            ("label", pa.string()),
+            ("frame_index", pa.int64()),
+            ("timestamp", pa.float64()),
+            ("status", pa.string()),
+            ("file", pa.string()),
+            ("outputs", pa.string()),
+            ("images", pa.string()),
+            ("error", pa.string()),
+        ]
+    )

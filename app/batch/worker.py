@@ -47,8 +47,14 @@ class FrameWorker:
     """Holds one built pipeline; `process(unit)` → rows. Also the callable class Ray's
     `map_batches` instantiates once per actor (`__call__` takes and returns column batches)."""
 
-    def __init__(self, pipeline: str, params: dict[str, Any] | None = None, models_dir: str | None = None,
-                 threads: int = 1, env: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        pipeline: str,
+        params: dict[str, Any] | None = None,
+        models_dir: str | None = None,
+        threads: int = 1,
+        env: dict[str, str] | None = None,
+    ) -> None:
         for k, v in (env or {}).items():
             os.environ.setdefault(k, v)
         import cv2
@@ -84,8 +90,14 @@ class FrameWorker:
         return rows
 
     def _row(self, unit: dict[str, Any], index: int, timestamp: float, **kw: Any) -> dict[str, Any]:
-        return {"label": unit["label"], "frame_index": int(index), "timestamp": float(timestamp),
-                "worker": self.pid, "peak_rss_mb": _peak_rss_mb(), **kw}
+        return {
+            "label": unit["label"],
+            "frame_index": int(index),
+            "timestamp": float(timestamp),
+            "worker": self.pid,
+            "peak_rss_mb": _peak_rss_mb(),
+            **kw,
+        }
 
     def _video(self, unit: dict[str, Any], out_dir: Path) -> list[dict[str, Any]]:
         src = Path(unit["path"])
@@ -97,11 +109,21 @@ class FrameWorker:
                     images, data = split_outputs(res.outputs, res.specs)
                     names = []
                     for name, img in images.items():
-                        write_image(video_frame_png(out_dir, src.stem, frame.index, name),
-                                    as_rgb(to_uint8(img, res.specs[name].kind)))
+                        write_image(
+                            video_frame_png(out_dir, src.stem, frame.index, name),
+                            as_rgb(to_uint8(img, res.specs[name].kind)),
+                        )
                         names.append(name)
-                    rows.append(self._row(unit, frame.index, frame.timestamp, outputs=data, images=names,
-                                          timings_ms={k: round(v, 3) for k, v in res.timings_ms.items()}))
+                    rows.append(
+                        self._row(
+                            unit,
+                            frame.index,
+                            frame.timestamp,
+                            outputs=data,
+                            images=names,
+                            timings_ms={k: round(v, 3) for k, v in res.timings_ms.items()},
+                        )
+                    )
         except Exception as exc:  # noqa: BLE001 - the reason goes to the input's record
             done = rows[-1]["frame_index"] + unit["step"] if rows else unit["start"]
             rows.append(self._row(unit, done, 0.0, error=f"{src.name}: {_reason(exc)}"))
@@ -125,8 +147,17 @@ class FrameWorker:
                         img = media.read(0)
                 res = self.run.process(Frame(img, index, 0.0, str(f)))
                 rec = _write_image_result(res, f.stem, out_dir, None)
-                rows.append(self._row(unit, index, 0.0, file=f.name, outputs=rec["outputs"],
-                                      images=sorted(rec["images"]), timings_ms=rec["timings_ms"]))
+                rows.append(
+                    self._row(
+                        unit,
+                        index,
+                        0.0,
+                        file=f.name,
+                        outputs=rec["outputs"],
+                        images=sorted(rec["images"]),
+                        timings_ms=rec["timings_ms"],
+                    )
+                )
             except Exception as exc:  # noqa: BLE001 - the reason goes to the image's record
                 rows.append(self._row(unit, index, 0.0, file=f.name, error=f"{f.name}: {_reason(exc)}"))
         return rows

@@ -13,9 +13,19 @@ import typer
 
 log = logging.getLogger(__name__)
 
-BENCH_MODULES = ("app.bench.engine", "app.bench.live", "synth.bench", "app.systems.gestures.bench", "app.bench.restoration",
-                 "app.systems.relative_pose.bench", "app.systems.diver_following.bench", "app.bench.attention",
-                 "app.bench.load", "app.bench.soak", "app.batch.bench")
+BENCH_MODULES = (
+    "app.bench.engine",
+    "app.bench.live",
+    "synth.bench",
+    "app.systems.gestures.bench",
+    "app.bench.restoration",
+    "app.systems.relative_pose.bench",
+    "app.systems.diver_following.bench",
+    "app.bench.attention",
+    "app.bench.load",
+    "app.bench.soak",
+    "app.batch.bench",
+)
 
 bench_cli = typer.Typer(help="Benchmarks (JSON on stdout).", no_args_is_help=True)
 

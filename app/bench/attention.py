@@ -28,8 +28,12 @@ import typer
 from app.core.paths import SAMPLE_MEDIA_DIR
 
 SIZES = ((640, 480), (1280, 960))
-DISSERTATION = {"svam_net_ms_gtx1080": 49.82, "svam_net_light_ms_gtx1080": 11.60, "ratio": round(49.82 / 11.60, 2),
-                "roi_enhancement_time_saved_pct": "45 (1080×768 on AGX Xavier: 131 vs 250 ms); up to 75"}
+DISSERTATION = {
+    "svam_net_ms_gtx1080": 49.82,
+    "svam_net_light_ms_gtx1080": 11.60,
+    "ratio": round(49.82 / 11.60, 2),
+    "roi_enhancement_time_saved_pct": "45 (1080×768 on AGX Xavier: 131 vs 250 ms); up to 75",
+}
 
 
 def frame_sources(max_frames: int, include_real: bool = True) -> list[tuple[str, np.ndarray]]:
@@ -37,8 +41,11 @@ def frame_sources(max_frames: int, include_real: bool = True) -> list[tuple[str,
     from app.metrics.saliency_eval import default_real_dev
 
     own = [(f"sample_media/{p.name}", read_rgb(p)) for p in list_images(SAMPLE_MEDIA_DIR / "stills" / "degraded")]
-    real = [(f"ufo120/hr/{p.name}", read_rgb(p)) for p in list_images(default_real_dev() / "ufo120" / "hr")
-            ] if include_real else []
+    real = (
+        [(f"ufo120/hr/{p.name}", read_rgb(p)) for p in list_images(default_real_dev() / "ufo120" / "hr")]
+        if include_real
+        else []
+    )
     if not own:
         rng = np.random.default_rng(0)
         own = [("random", rng.integers(0, 256, (480, 640, 3), dtype=np.uint8))]
@@ -74,8 +81,11 @@ def saliency_speed(reg, frame: np.ndarray, repeats: int) -> dict[str, Any]:
             continue
         m = reg.get(mid)
         m.predict(frame)
-        row = {"status": "ok", "frame": [frame.shape[1], frame.shape[0]],
-               "predict_ms": _median_ms(lambda m=m: m.predict(frame), repeats)}
+        row = {
+            "status": "ok",
+            "frame": [frame.shape[1], frame.shape[0]],
+            "predict_ms": _median_ms(lambda m=m: m.predict(frame), repeats),
+        }
         size = reg.card(mid).inputs[0].network_size
         if size:
             x = np.zeros((1, 3, size[1], size[0]), np.float32)
@@ -90,8 +100,15 @@ def saliency_speed(reg, frame: np.ndarray, repeats: int) -> dict[str, Any]:
     return out
 
 
-def run_bench(frames: int = 2, repeats: int = 3, saliency: str = "svam-net-light", enhancer: str = "funie-gan",
-              sizes: tuple[tuple[int, int], ...] = SIZES, include_real: bool = True, registry=None) -> dict[str, Any]:
+def run_bench(
+    frames: int = 2,
+    repeats: int = 3,
+    saliency: str = "svam-net-light",
+    enhancer: str = "funie-gan",
+    sizes: tuple[tuple[int, int], ...] = SIZES,
+    include_real: bool = True,
+    registry=None,
+) -> dict[str, Any]:
     """The whole bench; `registry` defaults to a fresh one (engine backend selection as in production)."""
     from app.bench.restoration import machine_load
     from app.frames import Frame
@@ -99,8 +116,14 @@ def run_bench(frames: int = 2, repeats: int = 3, saliency: str = "svam-net-light
     from app.pipeline.registry import Pipelines
 
     reg = registry if registry is not None else Registry(intra_op_threads=2)
-    res: dict[str, Any] = {"bench": "attention", "machine_before": machine_load(), "dissertation": DISSERTATION,
-                           "saliency": saliency, "enhancer": enhancer, "repeats": repeats}
+    res: dict[str, Any] = {
+        "bench": "attention",
+        "machine_before": machine_load(),
+        "dissertation": DISSERTATION,
+        "saliency": saliency,
+        "enhancer": enhancer,
+        "repeats": repeats,
+    }
     missing = [m for m in (saliency, enhancer) if m not in reg]
     if missing:
         res["status"] = f"not registered: {', '.join(missing)}"
@@ -117,20 +140,31 @@ def run_bench(frames: int = 2, repeats: int = 3, saliency: str = "svam-net-light
             full_ms = _median_ms(lambda frame=frame: enh.predict(frame), repeats)
             roi_ms = _median_ms(lambda frame=frame: pipe.process(Frame(frame)), repeats)
             boxes = [r["box"] for r in roi.outputs["rois"]]
-            rows.append({"frame": name, "size": [w, h], "full_ms": full_ms, "roi_ms": roi_ms,
-                         "saved_pct": round(100 * (1 - roi_ms / full_ms), 1),
-                         "enhanced_share": round(float(roi.outputs["enhanced_share"]), 3), "rois": len(boxes),
-                         "roi_psnr_db": roi_psnr(roi.outputs["enhanced"], full, boxes)})
+            rows.append(
+                {
+                    "frame": name,
+                    "size": [w, h],
+                    "full_ms": full_ms,
+                    "roi_ms": roi_ms,
+                    "saved_pct": round(100 * (1 - roi_ms / full_ms), 1),
+                    "enhanced_share": round(float(roi.outputs["enhanced_share"]), 3),
+                    "rois": len(boxes),
+                    "roi_psnr_db": roi_psnr(roi.outputs["enhanced"], full, boxes),
+                }
+            )
     res["frames"] = rows
     summary = {}
     for w, h in sizes:
         rs = [r for r in rows if r["size"] == [w, h]]
         ps = [r["roi_psnr_db"] for r in rs if r["roi_psnr_db"] is not None]
-        summary[f"{w}x{h}"] = {"n": len(rs), "full_ms": round(statistics.median(r["full_ms"] for r in rs), 1),
-                               "roi_ms": round(statistics.median(r["roi_ms"] for r in rs), 1),
-                               "saved_pct": round(statistics.median(r["saved_pct"] for r in rs), 1),
-                               "enhanced_share": round(statistics.median(r["enhanced_share"] for r in rs), 3),
-                               "roi_psnr_db": round(statistics.median(ps), 2) if ps else None}
+        summary[f"{w}x{h}"] = {
+            "n": len(rs),
+            "full_ms": round(statistics.median(r["full_ms"] for r in rs), 1),
+            "roi_ms": round(statistics.median(r["roi_ms"] for r in rs), 1),
+            "saved_pct": round(statistics.median(r["saved_pct"] for r in rs), 1),
+            "enhanced_share": round(statistics.median(r["enhanced_share"] for r in rs), 3),
+            "roi_psnr_db": round(statistics.median(ps), 2) if ps else None,
+        }
     res["summary"] = summary
     res["svam_speed"] = saliency_speed(reg, cv2.resize(src[0][1], (640, 480)), max(repeats, 3))
     res["machine_after"] = machine_load()

@@ -57,8 +57,16 @@ class _Graph:
             self.params += int(self.inits[name].size)
         return name
 
-    def conv(self, x: str, cin: int, cout: int, k: int, s: int = 1, pads: tuple[int, int, int, int] | None = None,
-             act: str | None = None) -> str:
+    def conv(
+        self,
+        x: str,
+        cin: int,
+        cout: int,
+        k: int,
+        s: int = 1,
+        pads: tuple[int, int, int, int] | None = None,
+        act: str | None = None,
+    ) -> str:
         """Conv with bias; `pads` = (top, left, bottom, right) as Keras "same" computes them."""
         from onnx import helper
 
@@ -70,8 +78,9 @@ class _Graph:
             p = (k - 1) // 2
             pads = (p, p, k - 1 - p, k - 1 - p)
         out = f"{name}.out"
-        self.nodes.append(helper.make_node("Conv", [x, w, b], [out], kernel_shape=[k, k], strides=[s, s],
-                                           pads=list(pads)))
+        self.nodes.append(
+            helper.make_node("Conv", [x, w, b], [out], kernel_shape=[k, k], strides=[s, s], pads=list(pads))
+        )
         return self.act(out, act) if act else out
 
     def act(self, x: str, kind: str) -> str:
@@ -81,8 +90,9 @@ class _Graph:
         if kind == "lrelu":
             self.nodes.append(helper.make_node("LeakyRelu", [x], [out], alpha=0.2))
         else:
-            self.nodes.append(helper.make_node({"relu": "Relu", "tanh": "Tanh", "sigmoid": "Sigmoid"}[kind],
-                                               [x], [out]))
+            self.nodes.append(
+                helper.make_node({"relu": "Relu", "tanh": "Tanh", "sigmoid": "Sigmoid"}[kind], [x], [out])
+            )
         return out
 
     def bnorm(self, x: str, c: int) -> str:
@@ -127,12 +137,14 @@ class _Graph:
 
         x = helper.make_tensor_value_info(inp[0], TensorProto.FLOAT, inp[1])
         # with `extra_outputs` only those are outputs, so onnxruntime prunes everything downstream
-        ys = ([helper.make_empty_tensor_value_info(n) for n in extra_outputs] if extra_outputs else
-              [helper.make_tensor_value_info(n, TensorProto.FLOAT, s) for n, s in outs])
+        ys = (
+            [helper.make_empty_tensor_value_info(n) for n in extra_outputs]
+            if extra_outputs
+            else [helper.make_tensor_value_info(n, TensorProto.FLOAT, s) for n, s in outs]
+        )
         inits = [numpy_helper.from_array(a, n) for n, a in self.inits.items()]
         graph = helper.make_graph(self.nodes, "reference", [x], ys, initializer=inits)
-        m = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)],
-                              producer_name="seascope-bench")
+        m = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="seascope-bench")
         m.ir_version = 8
         if not extra_outputs:
             onnx.checker.check_model(m)
@@ -164,8 +176,7 @@ def funie_gan(path: Path, calib: list[np.ndarray], seed: int = 0) -> tuple[Path,
     e4 = g.bnorm(g.conv(e3, 256, 256, 3, 2, (0, 0, 1, 1), "lrelu"), 256)
     e5 = g.bnorm(g.conv(e4, 256, 256, 3, 2, (0, 0, 1, 1), "lrelu"), 256)
     d = e5
-    for skip, cin, cout, _cskip in ((e4, 256, 256, 256), (e3, 512, 256, 256), (e2, 512, 128, 128),
-                                    (e1, 256, 32, 32)):
+    for skip, cin, cout, _cskip in ((e4, 256, 256, 256), (e3, 512, 256, 256), (e2, 512, 128, 128), (e1, 256, 32, 32)):
         d = g.cat(g.bnorm(g.conv(g.up2(d), cin, cout, 3, 1, (1, 1, 1, 1), "relu"), cout), skip)
     out = g.conv(g.up2(d), 64, 3, 4, 1, (1, 1, 2, 2), "tanh")
     g.nodes[-1].output[0] = "enhanced"
@@ -198,27 +209,45 @@ def deep_sesr(path: Path, calib: list[np.ndarray], seed: int = 0) -> tuple[Path,
     g.nodes[-1].output[0] = "sesr"
     g.conv(g.conv(g.conv(adds[-1], 64, 64, 3), 64, 32, 3), 32, 1, 3, act="sigmoid")
     g.nodes[-1].output[0] = "saliency"
-    g.save(path, ("image", [1, 3, 240, 320]),
-           [("enhanced", [1, 3, 240, 320]), ("sesr", [1, 3, 480, 640]), ("saliency", [1, 1, 240, 320])], calib)
+    g.save(
+        path,
+        ("image", [1, 3, 240, 320]),
+        [("enhanced", [1, 3, 240, 320]), ("sesr", [1, 3, 480, 640]), ("saliency", [1, 1, 240, 320])],
+        calib,
+    )
     return path, g.params
 
 
 def reference_cards() -> dict[str, ModelCard]:
-    common: dict[str, Any] = {"version": "0.0.0", "kind": "onnx", "license": "MIT",
-                              "notes": "random weights, benchmark only"}
+    common: dict[str, Any] = {
+        "version": "0.0.0",
+        "kind": "onnx",
+        "license": "MIT",
+        "notes": "random weights, benchmark only",
+    }
     return {
         "funie-gan-reference": ModelCard(
-            id="funie-gan-reference", name="FUnIE-GAN generator (reference graph, random weights)",
-            task="enhance", architecture="FUnIE-GAN generator (paired, released Keras topology)",
+            id="funie-gan-reference",
+            name="FUnIE-GAN generator (reference graph, random weights)",
+            task="enhance",
+            architecture="FUnIE-GAN generator (paired, released Keras topology)",
             inputs=[TensorSpec(value_range=(-1, 1), network_size=(256, 256), resize="resize")],
-            outputs=[OutputSpec(name="enhanced", kind="image", value_range=(-1, 1))], **common),
+            outputs=[OutputSpec(name="enhanced", kind="image", value_range=(-1, 1))],
+            **common,
+        ),
         "deep-sesr-2x-reference": ModelCard(
-            id="deep-sesr-2x-reference", name="Deep SESR 2× FENet-1d (reference graph, random weights)",
-            task="sesr", architecture="Deep SESR 2x FENet-1d (released Keras topology)",
+            id="deep-sesr-2x-reference",
+            name="Deep SESR 2× FENet-1d (reference graph, random weights)",
+            task="sesr",
+            architecture="Deep SESR 2x FENet-1d (released Keras topology)",
             inputs=[TensorSpec(value_range=(-1, 1), network_size=(320, 240), resize="resize")],
-            outputs=[OutputSpec(name="enhanced", kind="image", value_range=(-1, 1)),
-                     OutputSpec(name="sesr", kind="image", value_range=(-1, 1)),
-                     OutputSpec(name="saliency", kind="score_map", value_range=(0, 1))], **common),
+            outputs=[
+                OutputSpec(name="enhanced", kind="image", value_range=(-1, 1)),
+                OutputSpec(name="sesr", kind="image", value_range=(-1, 1)),
+                OutputSpec(name="saliency", kind="score_map", value_range=(0, 1)),
+            ],
+            **common,
+        ),
     }
 
 
@@ -246,8 +275,12 @@ def tf_graph_ms(model_id: str, size: tuple[int, int], repeats: int) -> dict[str,
         out = fn(x)
         _ = [o.numpy() for o in (out if isinstance(out, (list, tuple)) else [out])]
         ts.append((time.perf_counter() - t0) * 1000)
-    return {"status": "ok", "ms": round(statistics.median(ts), 2), "tensorflow": tf.__version__,
-            "parameters": int(model.count_params())}
+    return {
+        "status": "ok",
+        "ms": round(statistics.median(ts), 2),
+        "tensorflow": tf.__version__,
+        "parameters": int(model.count_params()),
+    }
 
 
 # -- thread budget -----------------------------------------------------------------------------
@@ -278,29 +311,44 @@ def budget_measurement(runners: list, x: np.ndarray, frames: int, threads: int) 
             t.join()
         wall = time.perf_counter() - t0
         total = frames * len(wrapped)
-        return {"wall_s": round(wall, 3), "frames": total, "ms_per_frame_throughput": round(wall * 1000 / total, 2),
-                "median_call_ms": round(statistics.median([v for li in lat for v in li]), 2), "slots": budget.slots}
+        return {
+            "wall_s": round(wall, 3),
+            "frames": total,
+            "ms_per_frame_throughput": round(wall * 1000 / total, 2),
+            "median_call_ms": round(statistics.median([v for li in lat for v in li]), 2),
+            "slots": budget.slots,
+        }
 
     seq_t0 = time.perf_counter()
     for r in runners:
         for _ in range(frames):
             r.run(x)
     seq = time.perf_counter() - seq_t0
-    return {"threads_per_model": threads, "models": len(runners), "frames_per_model": frames,
-            "sequential_wall_s": round(seq, 3), "with_budget": go(True), "without_budget": go(False)}
+    return {
+        "threads_per_model": threads,
+        "models": len(runners),
+        "frames_per_model": frames,
+        "sequential_wall_s": round(seq, 3),
+        "with_budget": go(True),
+        "without_budget": go(False),
+    }
 
 
 # -- the command -------------------------------------------------------------------------------
 def _slim(row: dict[str, Any]) -> dict[str, Any]:
-    out = {k: row.get(k) for k in ("backend", "precision", "ms", "ms_min", "repeats", "compile_s", "ok", "int8_via",
-                                   "error", "skipped") if row.get(k) is not None}
+    out = {
+        k: row.get(k)
+        for k in ("backend", "precision", "ms", "ms_min", "repeats", "compile_s", "ok", "int8_via", "error", "skipped")
+        if row.get(k) is not None
+    }
     fid = row.get("fidelity") or {}
     out["fidelity"] = {n: {k: v for k, v in o.items() if k != "floor"} for n, o in (fid.get("outputs") or {}).items()}
     return out
 
 
-def bench_model(selector, card: ModelCard, path: Path, threads: int, repeats: int, source: str,
-                tf_repeats: int) -> dict[str, Any]:
+def bench_model(
+    selector, card: ModelCard, path: Path, threads: int, repeats: int, source: str, tf_repeats: int
+) -> dict[str, Any]:
     from app.inference import backends as bk
     from app.inference.selection import file_sha256, floors, model_size
 
@@ -310,13 +358,25 @@ def bench_model(selector, card: ModelCard, path: Path, threads: int, repeats: in
     best = selector.choose(rows)
     ref = next((r for r in rows if r["backend"] == "onnxruntime" and r["precision"] == "fp32"), None)
     res: dict[str, Any] = {
-        "id": card.id, "source": source, "input_size": list(model_size(card)), "parameters": card.parameters or None,
-        "floors": floors(card), "rows": [_slim(r) for r in rows],
-        "auto": ({"backend": best["backend"], "precision": best["precision"], "ms": best["ms"],
-                  "speedup_vs_onnxruntime_fp32": round(ref["ms"] / best["ms"], 2) if ref and ref.get("ms") else None}
-                 if best else None),
-        "unavailable": sorted(f"{n}:{p}" for n, ps in bk.FAMILIES.items() for p in ps
-                              if f"{n}:{p}" not in {bk.spec(c) for c in cands}),
+        "id": card.id,
+        "source": source,
+        "input_size": list(model_size(card)),
+        "parameters": card.parameters or None,
+        "floors": floors(card),
+        "rows": [_slim(r) for r in rows],
+        "auto": (
+            {
+                "backend": best["backend"],
+                "precision": best["precision"],
+                "ms": best["ms"],
+                "speedup_vs_onnxruntime_fp32": round(ref["ms"] / best["ms"], 2) if ref and ref.get("ms") else None,
+            }
+            if best
+            else None
+        ),
+        "unavailable": sorted(
+            f"{n}:{p}" for n, ps in bk.FAMILIES.items() for p in ps if f"{n}:{p}" not in {bk.spec(c) for c in cands}
+        ),
     }
     if card.id in KERAS_JSON:
         tf_res = tf_graph_ms(card.id, model_size(card), tf_repeats)
@@ -326,9 +386,16 @@ def bench_model(selector, card: ModelCard, path: Path, threads: int, repeats: in
     return res
 
 
-def run_bench(models: list[str] | None = None, repeats: int = 20, reference: bool | None = None,
-              deep_sesr_ref: bool = False, sesr_repeats: int = 5, budget_frames: int = 10,
-              threads: int | None = None, deadline_s: float = 15.0) -> dict[str, Any]:
+def run_bench(
+    models: list[str] | None = None,
+    repeats: int = 20,
+    reference: bool | None = None,
+    deep_sesr_ref: bool = False,
+    sesr_repeats: int = 5,
+    budget_frames: int = 10,
+    threads: int | None = None,
+    deadline_s: float = 15.0,
+) -> dict[str, Any]:
     """`deadline_s` bounds each model's measurement (the selection's own bound, `Selector.deadline_s`):
     candidates that would not fit are reported as skipped, so the whole run stays within minutes."""
     from app.core.config import get_settings, physical_cores
@@ -342,7 +409,10 @@ def run_bench(models: list[str] | None = None, repeats: int = 20, reference: boo
     t_bench = time.perf_counter()
     out: dict[str, Any] = {
         "machine": {**bk.cpu_info(), "physical_cores": physical_cores(), "intra_op_threads": threads},
-        "versions": bk.versions(), "repeats": repeats, "warmup": selector.warmup, "deadline_s_per_model": deadline_s,
+        "versions": bk.versions(),
+        "repeats": repeats,
+        "warmup": selector.warmup,
+        "deadline_s_per_model": deadline_s,
         "models": [],
     }
     try:
@@ -391,8 +461,10 @@ def run_bench(models: list[str] | None = None, repeats: int = 20, reference: boo
         ort32 = bk.make("onnxruntime", "fp32")
         out["thread_budget"] = {
             "model": "2 × funie-gan-reference, onnxruntime fp32, separate sessions",
-            **budget_measurement([ort32.compile(path, threads), ort32.compile(path, threads)], x, budget_frames,
-                                 threads)}
+            **budget_measurement(
+                [ort32.compile(path, threads), ort32.compile(path, threads)], x, budget_frames, threads
+            ),
+        }
     elif budget_frames > 0:
         out["thread_budget"] = {"status": "measured on the reference FUnIE-GAN graph (--reference)"}
     out["total_s"] = round(time.perf_counter() - t_bench, 1)
@@ -408,8 +480,9 @@ def register(bench_cli: typer.Typer) -> None:
         json_out: bool = typer.Option(False, "--json", help="print JSON"),
         models: Optional[list[str]] = typer.Option(None, "--models", help="only these model ids"),
         repeats: int = typer.Option(20, "--repeats", min=1, help="timed runs per backend (median)"),
-        reference: Optional[bool] = typer.Option(None, "--reference/--no-reference",
-                                                 help="bench the reference graphs (default: when no ONNX model ships)"),
+        reference: Optional[bool] = typer.Option(
+            None, "--reference/--no-reference", help="bench the reference graphs (default: when no ONNX model ships)"
+        ),
         deep_sesr_ref: bool = typer.Option(False, "--deep-sesr", help="also the Deep SESR 2× reference (slow)"),
         sesr_repeats: int = typer.Option(5, "--sesr-repeats", min=1),
         budget_frames: int = typer.Option(10, "--budget-frames", min=0, help="frames per model for the budget test"),
@@ -424,10 +497,14 @@ def register(bench_cli: typer.Typer) -> None:
         for m in res["models"]:
             typer.echo(f"{m['id']} {m['input_size']} ({m['source']})")
             for r in m["rows"]:
-                fid = ", ".join(f"{n}: " + ", ".join(f"{k}={v}" for k, v in o.items() if k != "ok")
-                                for n, o in r.get("fidelity", {}).items())
-                typer.echo(f"  {r['backend']:>22}:{r['precision']:<5} {r.get('ms', float('nan')):>9.2f} ms  "
-                           f"{'ok ' if r.get('ok') else 'REJ'} {fid} {r.get('error', '')}")
+                fid = ", ".join(
+                    f"{n}: " + ", ".join(f"{k}={v}" for k, v in o.items() if k != "ok")
+                    for n, o in r.get("fidelity", {}).items()
+                )
+                typer.echo(
+                    f"  {r['backend']:>22}:{r['precision']:<5} {r.get('ms', float('nan')):>9.2f} ms  "
+                    f"{'ok ' if r.get('ok') else 'REJ'} {fid} {r.get('error', '')}"
+                )
             typer.echo(f"  auto: {m['auto']}")
             if "tf_graph_mode" in m:
                 typer.echo(f"  TF graph mode: {m['tf_graph_mode']}")

@@ -54,8 +54,9 @@ def _stage_params(case: str, model: str) -> dict:
 GOALS = {"b_funie_gan": (25.0, 120.0), "c_enhance_saliency": (20.0, 150.0)}  # (fps ≥, p95 ms ≤) at 30 fps in
 
 
-def run_bench(seconds: float = 8.0, rates: tuple[int, ...] = (15, 30), quality: bool = True,
-              cases: list[str] | None = None) -> dict:
+def run_bench(
+    seconds: float = 8.0, rates: tuple[int, ...] = (15, 30), quality: bool = True, cases: list[str] | None = None
+) -> dict:
     from app.core.config import get_settings
     from app.inference.registry import Registry
     from app.pipeline.core import PipelineSpec, StageSpec
@@ -71,17 +72,24 @@ def run_bench(seconds: float = 8.0, rates: tuple[int, ...] = (15, 30), quality: 
     from app.inference.backends import cpu_info
     from app.inference.backends.ort import default_spinning
 
-    results: dict = {"seconds_per_case": seconds, "input": "640x480 sample footage played as live",
-                     "machine": {**cpu_info(), "ort_spinning": default_spinning(),
-                                 "load_average_start": [round(v, 2) for v in os.getloadavg()]},
-                     "cases": []}
+    results: dict = {
+        "seconds_per_case": seconds,
+        "input": "640x480 sample footage played as live",
+        "machine": {
+            **cpu_info(),
+            "ort_spinning": default_spinning(),
+            "load_average_start": [round(v, 2) for v in os.getloadavg()],
+        },
+        "cases": [],
+    }
     with tempfile.TemporaryDirectory(prefix="seascope-bench-live-") as tmp:
         db = Database(f"sqlite:///{Path(tmp) / 'bench.db'}")
         manager = StreamManager(db, pipelines)
         from app.inference.selection import default_selector
 
-        learned = sorted({m for st in _pipelines(registry).values() if st for m in st
-                          if registry.card(m).kind == "onnx"})
+        learned = sorted(
+            {m for st in _pipelines(registry).values() if st for m in st if registry.card(m).kind == "onnx"}
+        )
         registry.prepare(learned)  # backend selection first, so it never runs during a measurement
         for m in learned:
             default_selector().wait(m, 120)
@@ -93,10 +101,22 @@ def run_bench(seconds: float = 8.0, rates: tuple[int, ...] = (15, 30), quality: 
                 results["cases"].append({"case": name, "skipped": "model not registered"})
                 continue
             pid = "bench-" + name
-            pipelines.add(PipelineSpec(id=pid, name=name, stages=[
-                StageSpec(model=m, input="image" if i == 0 else ("enhanced" if registry.card(m).task == "enhance" else "image"),
-                          params=_stage_params(name, m))
-                for i, m in enumerate(stages)]))
+            pipelines.add(
+                PipelineSpec(
+                    id=pid,
+                    name=name,
+                    stages=[
+                        StageSpec(
+                            model=m,
+                            input="image"
+                            if i == 0
+                            else ("enhanced" if registry.card(m).task == "enhance" else "image"),
+                            params=_stage_params(name, m),
+                        )
+                        for i, m in enumerate(stages)
+                    ],
+                )
+            )
             for fps in rates:
                 clip = _clip(fps, seconds + 3, Path(tmp))
                 st = manager.create(str(clip), pid)
@@ -111,33 +131,53 @@ def run_bench(seconds: float = 8.0, rates: tuple[int, ...] = (15, 30), quality: 
                 status = st.status()
                 processed, received = st.processed - p0, st.source.frames_received - r0
                 manager.delete(st.id)
-                results["cases"].append({
-                    "case": name, "stages": stages, "input_fps": fps, "fps": round(processed / dt, 2),
-                    "input_fps_measured": round(received / dt, 2), "dropped_share": round(1 - processed / max(1, received), 3),
-                    "latency_ms": status["latency_ms"], "stages_ms": status["stages_ms"],
-                    "goal": ({"fps_min": GOALS[name][0], "p95_ms_max": GOALS[name][1],
-                              "met": bool(processed / dt >= GOALS[name][0]
-                                          and (status["latency_ms"]["p95"] or 1e9) <= GOALS[name][1])}
-                             if name in GOALS and fps >= 30 else None),
-                })
+                results["cases"].append(
+                    {
+                        "case": name,
+                        "stages": stages,
+                        "input_fps": fps,
+                        "fps": round(processed / dt, 2),
+                        "input_fps_measured": round(received / dt, 2),
+                        "dropped_share": round(1 - processed / max(1, received), 3),
+                        "latency_ms": status["latency_ms"],
+                        "stages_ms": status["stages_ms"],
+                        "goal": (
+                            {
+                                "fps_min": GOALS[name][0],
+                                "p95_ms_max": GOALS[name][1],
+                                "met": bool(
+                                    processed / dt >= GOALS[name][0]
+                                    and (status["latency_ms"]["p95"] or 1e9) <= GOALS[name][1]
+                                ),
+                            }
+                            if name in GOALS and fps >= 30
+                            else None
+                        ),
+                    }
+                )
         db.dispose()
     results["machine"]["load_average_end"] = [round(v, 2) for v in os.getloadavg()]
     if quality and "funie-gan" in registry:
         from app.inference.selection import ROOT
         from app.systems.enhancement.transfer_quality import compare
 
-        results["quality"] = {"model": "funie-gan", "transfer_vs_tile": compare(
-            registry.get("funie-gan"), ROOT.parent / "shared" / "data" / "real-dev")}
+        results["quality"] = {
+            "model": "funie-gan",
+            "transfer_vs_tile": compare(registry.get("funie-gan"), ROOT.parent / "shared" / "data" / "real-dev"),
+        }
     return results
 
 
 def register(bench_cli: typer.Typer) -> None:
     @bench_cli.command("live")
-    def live(seconds: float = typer.Option(8.0, min=2.0, help="measurement time per case"),
-             json_out: bool = typer.Option(True, "--json/--table"),
-             quality: bool = typer.Option(True, "--quality/--no-quality",
-                                          help="transfer vs tiling PSNR/SSIM on ../shared/data/real-dev"),
-             case: Optional[list[str]] = typer.Option(None, "--case", help="only these cases")) -> None:
+    def live(
+        seconds: float = typer.Option(8.0, min=2.0, help="measurement time per case"),
+        json_out: bool = typer.Option(True, "--json/--table"),
+        quality: bool = typer.Option(
+            True, "--quality/--no-quality", help="transfer vs tiling PSNR/SSIM on ../shared/data/real-dev"
+        ),
+        case: Optional[list[str]] = typer.Option(None, "--case", help="only these cases"),
+    ) -> None:
         """Live-stream FPS and capture→processed latency p50/p95/p99 at 640×480 @15 and @30."""
         res = run_bench(seconds, quality=quality, cases=case)
         typer.echo(json.dumps(res, indent=2))

@@ -28,8 +28,12 @@ def pct(values: list[float]) -> dict[str, float | None]:
     if not values:
         return {"p50": None, "p95": None, "p99": None, "max": None}
     p50, p95, p99 = np.percentile(np.asarray(values), [50, 95, 99])
-    return {"p50": round(float(p50), 2), "p95": round(float(p95), 2), "p99": round(float(p99), 2),
-            "max": round(float(max(values)), 2)}
+    return {
+        "p50": round(float(p50), 2),
+        "p95": round(float(p95), 2),
+        "p99": round(float(p99), 2),
+        "max": round(float(max(values)), 2),
+    }
 
 
 def _small_jpeg() -> bytes:
@@ -72,8 +76,9 @@ async def _drive(base: str, clients: int, seconds: float, plan, server: LocalSer
                 await asyncio.sleep(0.5)
 
         t0 = time.monotonic()
-        await asyncio.gather(sample_rss(), *[_client(http, plan[k:] + plan[:k], deadline, samples)
-                                             for k in range(clients)])
+        await asyncio.gather(
+            sample_rss(), *[_client(http, plan[k:] + plan[:k], deadline, samples) for k in range(clients)]
+        )
         elapsed = time.monotonic() - t0
     end = server.rss()
     codes = Counter(str(s[1]) for s in samples)
@@ -81,18 +86,29 @@ async def _drive(base: str, clients: int, seconds: float, plan, server: LocalSer
     for name, code, ms in samples:
         per[name].append((code, ms))
     return {
-        "clients": clients, "seconds": round(elapsed, 2), "requests": len(samples),
+        "clients": clients,
+        "seconds": round(elapsed, 2),
+        "requests": len(samples),
         "req_per_s": round(len(samples) / elapsed, 1),
         "latency_ms": pct([s[2] for s in samples if isinstance(s[1], int)]),
         "status_counts": dict(sorted(codes.items())),
         "5xx": sum(1 for s in samples if isinstance(s[1], int) and s[1] >= 500),
         "503_shed": codes.get("503", 0),  # the bounded worker pool refusing work (Retry-After), not a crash
         "errors": sum(1 for s in samples if not isinstance(s[1], int)),
-        "per_endpoint": {n: {"count": len(v), **pct([ms for c, ms in v if isinstance(c, int)]),
-                             "5xx": sum(1 for c, _ in v if isinstance(c, int) and c >= 500)}
-                         for n, v in sorted(per.items())},
-        "server_rss_mb": {"start": start_rss["rss_mb"], "peak_sampled": max(rss) if rss else None,
-                          "end": end["rss_mb"], "process_peak": end["peak_mb"]},
+        "per_endpoint": {
+            n: {
+                "count": len(v),
+                **pct([ms for c, ms in v if isinstance(c, int)]),
+                "5xx": sum(1 for c, _ in v if isinstance(c, int) and c >= 500),
+            }
+            for n, v in sorted(per.items())
+        },
+        "server_rss_mb": {
+            "start": start_rss["rss_mb"],
+            "peak_sampled": max(rss) if rss else None,
+            "end": end["rss_mb"],
+            "process_peak": end["peak_mb"],
+        },
     }
 
 
@@ -105,10 +121,18 @@ def run_load(clients: int = 20, seconds: float = 60.0) -> dict:
     if not 0 < seconds <= MAX_SECONDS:
         raise ValueError(f"seconds must be in (0, {MAX_SECONDS:.0f}]")
     with LocalServer(env={"SEASCOPE_BACKEND": "onnxruntime:fp32"}) as srv:
-        plan = [("health", "GET", "/v1/health", {}), ("models", "GET", "/v1/models", {}),
-                ("media_list", "GET", "/v1/media", {}), ("jobs", "GET", "/v1/jobs", {}),
-                ("infer_gw_clahe", "POST", "/v1/infer/gw-clahe?images=false",
-                 {"files": {"file": ("x.jpg", _small_jpeg(), "image/jpeg")}})]
+        plan = [
+            ("health", "GET", "/v1/health", {}),
+            ("models", "GET", "/v1/models", {}),
+            ("media_list", "GET", "/v1/media", {}),
+            ("jobs", "GET", "/v1/jobs", {}),
+            (
+                "infer_gw_clahe",
+                "POST",
+                "/v1/infer/gw-clahe?images=false",
+                {"files": {"file": ("x.jpg", _small_jpeg(), "image/jpeg")}},
+            ),
+        ]
         if Path(SAMPLE).is_file():
             with open(SAMPLE, "rb") as fh:
                 r = httpx.post(f"{srv.base}/v1/media", files={"file": (SAMPLE.name, fh, "video/mp4")}, timeout=60)
@@ -122,17 +146,23 @@ def run_load(clients: int = 20, seconds: float = 60.0) -> dict:
 
 def register(bench_cli: typer.Typer) -> None:
     @bench_cli.command("load")
-    def load(clients: int = typer.Option(20, min=1, max=MAX_CLIENTS, help="concurrent clients"),
-             seconds: float = typer.Option(60.0, min=0.1, max=MAX_SECONDS, help="test duration"),
-             json_out: bool = typer.Option(False, "--json", help="print the full report as JSON")) -> None:
+    def load(
+        clients: int = typer.Option(20, min=1, max=MAX_CLIENTS, help="concurrent clients"),
+        seconds: float = typer.Option(60.0, min=0.1, max=MAX_SECONDS, help="test duration"),
+        json_out: bool = typer.Option(False, "--json", help="print the full report as JSON"),
+    ) -> None:
         """N clients × T seconds against a local server (loopback): req/s, p50/p95/p99, 5xx, RSS."""
         rep = run_load(clients, seconds)
         if json_out:
             typer.echo(json.dumps(rep, indent=2))
             return
         lat = rep["latency_ms"]
-        typer.echo(f"{rep['clients']} clients × {rep['seconds']} s: {rep['requests']} requests, "
-                   f"{rep['req_per_s']} req/s, p50 {lat['p50']} / p95 {lat['p95']} / p99 {lat['p99']} ms, "
-                   f"5xx {rep['5xx']} (503 shed {rep['503_shed']}), errors {rep['errors']}, server RSS {rep['server_rss_mb']}")
+        typer.echo(
+            f"{rep['clients']} clients × {rep['seconds']} s: {rep['requests']} requests, "
+            f"{rep['req_per_s']} req/s, p50 {lat['p50']} / p95 {lat['p95']} / p99 {lat['p99']} ms, "
+            f"5xx {rep['5xx']} (503 shed {rep['503_shed']}), errors {rep['errors']}, server RSS {rep['server_rss_mb']}"
+        )
         for name, e in rep["per_endpoint"].items():
-            typer.echo(f"  {name:<16} n={e['count']:<6} p50 {e['p50']} p95 {e['p95']} p99 {e['p99']} ms  5xx {e['5xx']}")
+            typer.echo(
+                f"  {name:<16} n={e['count']:<6} p50 {e['p50']} p95 {e['p95']} p99 {e['p99']} ms  5xx {e['5xx']}"
+            )

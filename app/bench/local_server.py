@@ -55,9 +55,18 @@ class LocalServer:
 
     def __enter__(self) -> LocalServer:
         exe = Path(sys.executable).with_name("seascope")
-        cmd = [str(exe) if exe.exists() else sys.executable, *([] if exe.exists() else ["-m", "app.cli"]),
-               "serve", "--host", "127.0.0.1", "--no-dashboard", "--api-port", str(self.port),
-               "--data-dir", str(self.data)]
+        cmd = [
+            str(exe) if exe.exists() else sys.executable,
+            *([] if exe.exists() else ["-m", "app.cli"]),
+            "serve",
+            "--host",
+            "127.0.0.1",
+            "--no-dashboard",
+            "--api-port",
+            str(self.port),
+            "--data-dir",
+            str(self.data),
+        ]
         self.data.mkdir(parents=True, exist_ok=True)
         self.log = open(self.data / "serve.log", "a")
         self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=self.log, stderr=subprocess.STDOUT, env=self.env)

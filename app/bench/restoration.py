@@ -98,8 +98,11 @@ def conv_gflop(model_path: Path, x: np.ndarray | None = None) -> float:
         if dims and all(d.HasField("dim_value") for d in dims):
             shapes[vi.name] = [d.dim_value for d in dims]
     if x is not None:
-        need = [n.output[0] if n.op_type == "Conv" else n.input[0] for n in m.graph.node
-                if n.op_type in ("Conv", "ConvTranspose")]
+        need = [
+            n.output[0] if n.op_type == "Conv" else n.input[0]
+            for n in m.graph.node
+            if n.op_type in ("Conv", "ConvTranspose")
+        ]
         need = [t for t in need if t not in shapes]
         if need:
             shapes.update(_run_shapes(m, need, x))
@@ -132,7 +135,7 @@ def peak_gflops(threads: int, n: int = 2048, repeats: int = 5) -> dict[str, Any]
     rng = np.random.default_rng(0)
     a = rng.standard_normal((n, n), dtype=np.float32)
     b = rng.standard_normal((n, n), dtype=np.float32)
-    flop = 2.0 * n ** 3
+    flop = 2.0 * n**3
     res: dict[str, Any] = {"gemm": f"{n}x{n}x{n} fp32", "threads": threads}
     ts = []
     for _ in range(repeats + 1):
@@ -140,10 +143,15 @@ def peak_gflops(threads: int, n: int = 2048, repeats: int = 5) -> dict[str, Any]
         a @ b
         ts.append(time.perf_counter() - t0)
     res["numpy_gflops"] = round(flop / min(ts[1:]) / 1e9, 1)
-    g = helper.make_graph([helper.make_node("MatMul", ["A", "B"], ["C"])], "gemm",
-                          [helper.make_tensor_value_info("A", TensorProto.FLOAT, [n, n]),
-                           helper.make_tensor_value_info("B", TensorProto.FLOAT, [n, n])],
-                          [helper.make_tensor_value_info("C", TensorProto.FLOAT, [n, n])])
+    g = helper.make_graph(
+        [helper.make_node("MatMul", ["A", "B"], ["C"])],
+        "gemm",
+        [
+            helper.make_tensor_value_info("A", TensorProto.FLOAT, [n, n]),
+            helper.make_tensor_value_info("B", TensorProto.FLOAT, [n, n]),
+        ],
+        [helper.make_tensor_value_info("C", TensorProto.FLOAT, [n, n])],
+    )
     m = helper.make_model(g, opset_imports=[helper.make_opsetid("", 17)])
     m.ir_version = 8
     so = ort.SessionOptions()
@@ -259,15 +267,26 @@ def onnx_timings(path: Path, x: np.ndarray, repeats: int, threads: int, warmup: 
 
 # -- Keras side --------------------------------------------------------------------------------
 def tf_python(explicit: Optional[str]) -> Optional[str]:
-    for cand in (explicit, os.environ.get("SEASCOPE_TF_PYTHON"), str(ROOT / ".venv-tf" / "bin" / "python"),
-                 "/tmp/venv-tf/bin/python"):
+    for cand in (
+        explicit,
+        os.environ.get("SEASCOPE_TF_PYTHON"),
+        str(ROOT / ".venv-tf" / "bin" / "python"),
+        "/tmp/venv-tf/bin/python",
+    ):
         if cand and Path(cand).is_file():
             return cand
     return None
 
 
-def keras_timing(model_id: str, x_nhwc: np.ndarray, repeats: int, threads: int, tmp: Path,
-                 explicit_python: Optional[str], warmup: int = 3) -> dict[str, Any]:
+def keras_timing(
+    model_id: str,
+    x_nhwc: np.ndarray,
+    repeats: int,
+    threads: int,
+    tmp: Path,
+    explicit_python: Optional[str],
+    warmup: int = 3,
+) -> dict[str, Any]:
     graph = REF_DIR / MODELS[model_id]["json"]
     if not graph.is_file():
         return {"status": f"{graph} not found (../shared absent)"}
@@ -281,14 +300,20 @@ def keras_timing(model_id: str, x_nhwc: np.ndarray, repeats: int, threads: int, 
     except ImportError:
         found = tf_python(explicit_python)
         if found is None:
-            return {"status": "tensorflow not importable here and no TF interpreter found (set --tf-python or "
-                              "$SEASCOPE_TF_PYTHON; .ci/keras_check.sh builds .venv-tf)"}
+            return {
+                "status": "tensorflow not importable here and no TF interpreter found (set --tf-python or "
+                "$SEASCOPE_TF_PYTHON; .ci/keras_check.sh builds .venv-tf)"
+            }
         py = found
     env = {**os.environ, "TF_CPP_MIN_LOG_LEVEL": "2", "CUDA_VISIBLE_DEVICES": ""}
     try:
-        proc = subprocess.run([py, "-c", TF_WORKER, str(graph), str(npy), str(repeats), str(threads),
-                               str(warmup)],
-                              capture_output=True, text=True, env=env, timeout=3600)
+        proc = subprocess.run(
+            [py, "-c", TF_WORKER, str(graph), str(npy), str(repeats), str(threads), str(warmup)],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=3600,
+        )
     except subprocess.TimeoutExpired:
         return {"status": "TF worker timed out"}
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
@@ -300,14 +325,24 @@ def keras_timing(model_id: str, x_nhwc: np.ndarray, repeats: int, threads: int, 
 
 
 # -- the bench ---------------------------------------------------------------------------------
-def run_bench(repeats: int = 20, sesr_repeats: int | None = None, threads: int | None = None,
-              models: list[str] | None = None, tf_python_path: Optional[str] = None,
-              keras: bool = True) -> dict[str, Any]:
+def run_bench(
+    repeats: int = 20,
+    sesr_repeats: int | None = None,
+    threads: int | None = None,
+    models: list[str] | None = None,
+    tf_python_path: Optional[str] = None,
+    keras: bool = True,
+) -> dict[str, Any]:
     threads = threads or min(os.cpu_count() or 1, 2)
     load_before = machine_load()
     peak = peak_gflops(threads)
-    out: dict[str, Any] = {"bench": "restoration", "threads": threads, "machine_before": load_before,
-                           "peak_fp32": peak, "models": []}
+    out: dict[str, Any] = {
+        "bench": "restoration",
+        "threads": threads,
+        "machine_before": load_before,
+        "peak_fp32": peak,
+        "models": [],
+    }
     with tempfile.TemporaryDirectory(prefix="seascope-bench-restoration-") as td:
         tmp = Path(td)
         for model_id in models or list(MODELS):
@@ -318,8 +353,14 @@ def run_bench(repeats: int = 20, sesr_repeats: int | None = None, threads: int |
             x_nhwc = np.random.default_rng(0).uniform(-1, 1, (1, h, w, 3)).astype(np.float32)
             x = np.ascontiguousarray(x_nhwc.transpose(0, 3, 1, 2))
             gflop = conv_gflop(path, x)
-            row: dict[str, Any] = {"model": model_id, "input_nchw": [1, 3, h, w], "onnx_source": source,
-                                   "gflop_per_frame": round(gflop, 2), "repeats": reps, "warmup": warmup}
+            row: dict[str, Any] = {
+                "model": model_id,
+                "input_nchw": [1, 3, h, w],
+                "onnx_source": source,
+                "gflop_per_frame": round(gflop, 2),
+                "repeats": reps,
+                "warmup": warmup,
+            }
             row["onnx"] = onnx_timings(path, x, reps, threads, warmup)
             ok = {k: v for k, v in row["onnx"].items() if v.get("status") == "ok"}
             for v in ok.values():
@@ -347,8 +388,11 @@ def run_bench(repeats: int = 20, sesr_repeats: int | None = None, threads: int |
                         from app.importers import keras_graph, official
 
                         plan = keras_graph.analyse(keras_graph.parse(official.GRAPHS[MODELS[model_id]["arch"]]()))
-                        kflop = 2e-9 * sum(int(np.prod(plan.shapes[n])) * int(np.prod(e["kernel"][:3]))
-                                           for n, (c, e) in plan.expected.items() if c == "Conv2D")
+                        kflop = 2e-9 * sum(
+                            int(np.prod(plan.shapes[n])) * int(np.prod(e["kernel"][:3]))
+                            for n, (c, e) in plan.expected.items()
+                            if c == "Conv2D"
+                        )
                     kr["gflop_per_frame"] = round(kflop, 2)
                     kr["gflops_achieved"] = round(kflop / (kr["ms"] / 1000), 1)
                     kr["share_of_fp32_peak"] = round(kr["gflops_achieved"] / peak["peak_gflops"], 3)
@@ -369,12 +413,16 @@ def run_bench(repeats: int = 20, sesr_repeats: int | None = None, threads: int |
 
 
 def _text(res: dict[str, Any]) -> str:
-    lines = [f"peak fp32 GEMM: {res['peak_fp32']['peak_gflops']} GFLOP/s ({res['threads']} threads; numpy "
-             f"{res['peak_fp32']['numpy_gflops']}, onnxruntime {res['peak_fp32']['onnxruntime_gflops']}); "
-             f"load {res['machine_before'].get('loadavg_1m')}"]
+    lines = [
+        f"peak fp32 GEMM: {res['peak_fp32']['peak_gflops']} GFLOP/s ({res['threads']} threads; numpy "
+        f"{res['peak_fp32']['numpy_gflops']}, onnxruntime {res['peak_fp32']['onnxruntime_gflops']}); "
+        f"load {res['machine_before'].get('loadavg_1m')}"
+    ]
     for row in res["models"]:
-        lines.append(f"{row['model']} {row['input_nchw'][3]}×{row['input_nchw'][2]}: {row['gflop_per_frame']} GFLOP; "
-                     f"{row['onnx_source']}")
+        lines.append(
+            f"{row['model']} {row['input_nchw'][3]}×{row['input_nchw'][2]}: {row['gflop_per_frame']} GFLOP; "
+            f"{row['onnx_source']}"
+        )
         for k, v in row["onnx"].items():
             if v.get("status") == "ok":
                 lines.append(f"  {k:18s} {v['ms']:9.1f} ms  {v['share_of_fp32_peak']:.0%} of fp32 peak")
@@ -382,8 +430,10 @@ def _text(res: dict[str, Any]) -> str:
                 lines.append(f"  {k:18s} {v['status']}")
         kr = row.get("keras_tf_graph_mode", {})
         if kr.get("status") == "ok":
-            lines.append(f"  {'keras tf.function':18s} {kr['ms']:9.1f} ms  {kr['share_of_fp32_peak']:.0%} of fp32 peak; "
-                         f"ratio {row.get('ratio_keras_over_onnx_best')}× vs {row['onnx_best']}")
+            lines.append(
+                f"  {'keras tf.function':18s} {kr['ms']:9.1f} ms  {kr['share_of_fp32_peak']:.0%} of fp32 peak; "
+                f"ratio {row.get('ratio_keras_over_onnx_best')}× vs {row['onnx_best']}"
+            )
         elif kr:
             lines.append(f"  keras: {kr.get('status')}")
     return "\n".join(lines)
@@ -394,12 +444,16 @@ def register(bench_cli: typer.Typer) -> None:
     def restoration(
         as_json: bool = typer.Option(False, "--json", help="print JSON"),
         repeats: int = typer.Option(20, "--repeats", min=1, help="timed runs per model (median reported)"),
-        sesr_repeats: Optional[int] = typer.Option(None, "--sesr-repeats", min=1,
-                                                   help="timed runs for Deep SESR (default: --repeats)"),
+        sesr_repeats: Optional[int] = typer.Option(
+            None, "--sesr-repeats", min=1, help="timed runs for Deep SESR (default: --repeats)"
+        ),
         threads: Optional[int] = typer.Option(None, "--threads", min=1, help="threads for every runtime (default 2)"),
         model: Optional[list[str]] = typer.Option(None, "--model", help="funie-gan and/or deep-sesr-2x (default both)"),
-        tf_python_path: Optional[str] = typer.Option(None, "--tf-python", help="python of a venv with tensorflow + "
-                                                     "tf_keras (used when TF is not importable here)"),
+        tf_python_path: Optional[str] = typer.Option(
+            None,
+            "--tf-python",
+            help="python of a venv with tensorflow + tf_keras (used when TF is not importable here)",
+        ),
         no_keras: bool = typer.Option(False, "--no-keras", help="skip the Keras side"),
     ) -> None:
         """Our ONNX path vs the official Keras graph (TF graph mode): ms/frame, ratio, GFLOP, share of peak."""

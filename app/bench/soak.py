@@ -56,17 +56,26 @@ def run_soak(seconds: float = 300.0, interval: float = 5.0, pipeline: str = "gw-
         r.raise_for_status()
         sid = r.json()["id"]
         stop, frames_read = threading.Event(), [0]
-        reader = threading.Thread(target=_read_mjpeg, args=(f"{srv.base}/v1/streams/{sid}/mjpeg?overlay=true",
-                                                            stop, frames_read), daemon=True)
+        reader = threading.Thread(
+            target=_read_mjpeg, args=(f"{srv.base}/v1/streams/{sid}/mjpeg?overlay=true", stop, frames_read), daemon=True
+        )
         reader.start()
         t0 = time.monotonic()
         series: list[dict] = []
         while True:
             now = time.monotonic() - t0
             st = httpx.get(f"{srv.base}/v1/streams/{sid}", timeout=10).json()
-            series.append({"t": round(now, 1), **srv.rss(), "state": st["state"], "fps": st["fps"],
-                           "frames_processed": st["frames_processed"], "frames_dropped": st["frames_dropped"],
-                           "latency_p95_ms": st["latency_ms"]["p95"]})
+            series.append(
+                {
+                    "t": round(now, 1),
+                    **srv.rss(),
+                    "state": st["state"],
+                    "fps": st["fps"],
+                    "frames_processed": st["frames_processed"],
+                    "frames_dropped": st["frames_dropped"],
+                    "latency_p95_ms": st["latency_ms"]["p95"],
+                }
+            )
             if now >= seconds:
                 break
             time.sleep(min(interval, max(0.0, seconds - now)))
@@ -77,27 +86,42 @@ def run_soak(seconds: float = 300.0, interval: float = 5.0, pipeline: str = "gw-
     rss = [s["rss_mb"] for s in warm]
     last = series[-1]
     return {
-        "seconds": seconds, "pipeline": pipeline, "samples": len(series),
-        "rss_mb": {"after_warmup": rss[0] if rss else None, "end": last["rss_mb"], "max": max(rss) if rss else None,
-                   "process_peak": last["peak_mb"]},
+        "seconds": seconds,
+        "pipeline": pipeline,
+        "samples": len(series),
+        "rss_mb": {
+            "after_warmup": rss[0] if rss else None,
+            "end": last["rss_mb"],
+            "max": max(rss) if rss else None,
+            "process_peak": last["peak_mb"],
+        },
         "rss_trend_mb_per_min": trend_mb_per_min([s["t"] for s in warm], rss),
-        "stream": {"state": last["state"], "fps": last["fps"], "frames_processed": last["frames_processed"],
-                   "frames_dropped": last["frames_dropped"], "latency_p95_ms": last["latency_p95_ms"],
-                   "mjpeg_frames_read": frames_read[0]},
+        "stream": {
+            "state": last["state"],
+            "fps": last["fps"],
+            "frames_processed": last["frames_processed"],
+            "frames_dropped": last["frames_dropped"],
+            "latency_p95_ms": last["latency_p95_ms"],
+            "mjpeg_frames_read": frames_read[0],
+        },
         "series": series,
     }
 
 
 def register(bench_cli: typer.Typer) -> None:
     @bench_cli.command("soak")
-    def soak(seconds: float = typer.Option(300.0, min=1.0, max=MAX_SECONDS, help="stream duration"),
-             interval: float = typer.Option(5.0, min=0.2, help="seconds between memory samples"),
-             pipeline: str = typer.Option("gw-clahe", help="pipeline applied to the stream"),
-             json_out: bool = typer.Option(False, "--json", help="print the full report as JSON")) -> None:
+    def soak(
+        seconds: float = typer.Option(300.0, min=1.0, max=MAX_SECONDS, help="stream duration"),
+        interval: float = typer.Option(5.0, min=0.2, help="seconds between memory samples"),
+        pipeline: str = typer.Option("gw-clahe", help="pipeline applied to the stream"),
+        json_out: bool = typer.Option(False, "--json", help="print the full report as JSON"),
+    ) -> None:
         """A live stream for T seconds against a local server (loopback): the server's RSS trend."""
         rep = run_soak(seconds, interval, pipeline)
         if json_out:
             typer.echo(json.dumps(rep, indent=2))
             return
-        typer.echo(f"{rep['seconds']} s of {pipeline}: RSS {rep['rss_mb']}, trend {rep['rss_trend_mb_per_min']} MiB/min, "
-                   f"stream {rep['stream']}")
+        typer.echo(
+            f"{rep['seconds']} s of {pipeline}: RSS {rep['rss_mb']}, trend {rep['rss_trend_mb_per_min']} MiB/min, "
+            f"stream {rep['stream']}"
+        )

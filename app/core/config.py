@@ -41,39 +41,78 @@ class Settings(BaseSettings):
     api_port: int = 8000
     ui_port: int = 8080
     max_upload_mb: float = Field(default=2048.0, gt=0)
-    max_body_mb: float = Field(default=32.0, gt=0, description="limit of any non-multipart request body "
-                               "(JSON, PNG masks), counted as the bytes stream in (413 above it)")
-    max_image_pixels: int = Field(default=40_000_000, ge=1, description="largest image / frame (width × "
-                                  "height) decoded, checked from the header first (413 above it)")
+    max_body_mb: float = Field(
+        default=32.0,
+        gt=0,
+        description="limit of any non-multipart request body "
+        "(JSON, PNG masks), counted as the bytes stream in (413 above it)",
+    )
+    max_image_pixels: int = Field(
+        default=40_000_000,
+        ge=1,
+        description="largest image / frame (width × height) decoded, checked from the header first (413 above it)",
+    )
     max_zip_members: int = Field(default=20_000, ge=1, description="most members a dataset-import zip may hold")
-    max_zip_extract_mb: float = Field(default=4096.0, gt=0, description="most bytes a dataset-import zip "
-                                      "may expand to (declared and counted while extracting)")
-    max_zip_ratio: float = Field(default=100.0, gt=1, description="a dataset-import zip expanding past 64 MiB "
-                                 "may grow at most this many times its compressed size (zip-bomb guard)")
-    heavy_workers: int = Field(default_factory=lambda: min(4, physical_cores()), ge=1, le=64,
-                               description="threads for inference, decoding, probing, zip extraction, metrics")
-    heavy_queue: int = Field(default=16, ge=0, description="requests that may wait for a heavy worker; "
-                             "beyond it the API answers 503 with Retry-After")
+    max_zip_extract_mb: float = Field(
+        default=4096.0,
+        gt=0,
+        description="most bytes a dataset-import zip may expand to (declared and counted while extracting)",
+    )
+    max_zip_ratio: float = Field(
+        default=100.0,
+        gt=1,
+        description="a dataset-import zip expanding past 64 MiB "
+        "may grow at most this many times its compressed size (zip-bomb guard)",
+    )
+    heavy_workers: int = Field(
+        default_factory=lambda: min(4, physical_cores()),
+        ge=1,
+        le=64,
+        description="threads for inference, decoding, probing, zip extraction, metrics",
+    )
+    heavy_queue: int = Field(
+        default=16,
+        ge=0,
+        description="requests that may wait for a heavy worker; beyond it the API answers 503 with Retry-After",
+    )
     api_token: str | None = Field(default=None, description="bearer token guarding write endpoints")
-    public_reads: bool = Field(default=False, description="with a token set: let GET requests for user data "
-                               "(media, frames, masks, exports, jobs, streams, snapshots) through without it")
+    public_reads: bool = Field(
+        default=False,
+        description="with a token set: let GET requests for user data "
+        "(media, frames, masks, exports, jobs, streams, snapshots) through without it",
+    )
     cors_origins: list[str] = Field(default_factory=list)
     models_dir: Path | None = Field(default=None, description="user models folder (ONNX + card.json)")
     intra_op_threads: int = Field(default_factory=physical_cores, ge=1)
-    backend: str = Field(default="auto", description="inference backend: auto | onnxruntime | openvino "
-                         "(optionally ':fp32' / ':bf16' / ':int8'); auto = fastest meeting the card's fidelity floor")
-    backend_pins: dict[str, str] = Field(default_factory=dict, description="per model id → backend, e.g. "
-                                         '{"funie-gan": "openvino:bf16"} (env: SEASCOPE_BACKEND_PINS as JSON)')
+    backend: str = Field(
+        default="auto",
+        description="inference backend: auto | onnxruntime | openvino "
+        "(optionally ':fp32' / ':bf16' / ':int8'); auto = fastest meeting the card's fidelity floor",
+    )
+    backend_pins: dict[str, str] = Field(
+        default_factory=dict,
+        description='per model id → backend, e.g. {"funie-gan": "openvino:bf16"} (env: SEASCOPE_BACKEND_PINS as JSON)',
+    )
     job_workers: int = Field(default=1, ge=1, le=16)
     dashboard: bool = True
     stream_stall_s: float = Field(default=2.0, gt=0, description="a live stream silent this long reconnects")
-    media_roots: list[Path] = Field(default_factory=list, description="folders (besides the data dir) whose files "
-                                    "may be opened as streams (env: SEASCOPE_MEDIA_ROOTS as a JSON list)")
-    stream_max_failures: int = Field(default=5, ge=1, description="a file stream that fails to open this many "
-                                     "times in a row without ever giving a frame ends `failed`")
+    media_roots: list[Path] = Field(
+        default_factory=list,
+        description="folders (besides the data dir) whose files "
+        "may be opened as streams (env: SEASCOPE_MEDIA_ROOTS as a JSON list)",
+    )
+    stream_max_failures: int = Field(
+        default=5,
+        ge=1,
+        description="a file stream that fails to open this many "
+        "times in a row without ever giving a frame ends `failed`",
+    )
     sample_media: Path | None = Field(default=None, description="footage the dashboard opens on")
-    ray_address: str | None = Field(default=None, description='Ray cluster for `"executor": "ray"` jobs '
-                                    "(`auto`, `ray://head:10001`); unset = a local Ray started by the server")
+    ray_address: str | None = Field(
+        default=None,
+        description='Ray cluster for `"executor": "ray"` jobs '
+        "(`auto`, `ray://head:10001`); unset = a local Ray started by the server",
+    )
     ray_workers: int = Field(default=2, ge=1, description="Ray actors (one model set each) per archive job")
 
     @field_validator("api_token")

@@ -19,6 +19,8 @@ def missing_data_message(paths: list[Path], options: str = "") -> str | None:
     if not missing:
         return None
     alt = f", or pass your own folders with {options}" if options else ""
-    return (f"data folder not found: {', '.join(str(p) for p in missing)}. The real-dev evaluation sets go in "
-            f"{real_dev_root()} (../shared/data/real-dev beside the repository; set SEASCOPE_REAL_DEV to use "
-            f"another folder){alt}")
+    return (
+        f"data folder not found: {', '.join(str(p) for p in missing)}. The real-dev evaluation sets go in "
+        f"{real_dev_root()} (../shared/data/real-dev beside the repository; set SEASCOPE_REAL_DEV to use "
+        f"another folder){alt}"
+    )

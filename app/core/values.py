@@ -173,8 +173,14 @@ class Boxes:
         return cls(np.zeros((0, 4)), np.zeros(0), np.zeros(0, np.int64), np.empty(0, dtype=object))
 
     @classmethod
-    def from_xywh(cls, xywh: Any, confidence: Any = None, class_id: Any = None, labels: Any = None,
-                  data: Mapping[str, Any] | None = None) -> Boxes:
+    def from_xywh(
+        cls,
+        xywh: Any,
+        confidence: Any = None,
+        class_id: Any = None,
+        labels: Any = None,
+        data: Mapping[str, Any] | None = None,
+    ) -> Boxes:
         """From `(n, 4)` `[x, y, w, h]` boxes."""
         return cls(xywh_to_xyxy(xywh), confidence, class_id, labels, dict(data or {}))
 
@@ -196,8 +202,15 @@ class Boxes:
         return cls.from_xywh(xywh, scores, ids, labels)
 
     @classmethod
-    def from_ddd(cls, regions_xywh: np.ndarray, scores: np.ndarray, boxes: np.ndarray, class_names: Sequence[str],
-                 score_threshold: float = 0.5, nms_iou: float | None = 0.45) -> Boxes:
+    def from_ddd(
+        cls,
+        regions_xywh: np.ndarray,
+        scores: np.ndarray,
+        boxes: np.ndarray,
+        class_names: Sequence[str],
+        score_threshold: float = 0.5,
+        nms_iou: float | None = 0.45,
+    ) -> Boxes:
         """Decode the deep diver detector (Islam 2021 Ch. 2, 'CNN-based Model for Single Diver Detection').
 
         Args:
@@ -227,7 +240,11 @@ class Boxes:
             y2 = r[:, 1] + nb[:, 3] * r[:, 3]
             xywh = np.stack([x1, y1, np.maximum(x2 - x1, 1), np.maximum(y2 - y1, 1)], 1)
             part = cls.from_xywh(xywh, scores[sel, c], np.full(len(sel), c), [label] * len(sel))
-            part = part.with_nms(nms_iou) if nms_iou is not None else part[[int(np.argmax(cast(np.ndarray, part.confidence)))]]
+            part = (
+                part.with_nms(nms_iou)
+                if nms_iou is not None
+                else part[[int(np.argmax(cast(np.ndarray, part.confidence)))]]
+            )
             parts.append(part)
         return cls.merge(parts)
 
@@ -245,8 +262,13 @@ class Boxes:
         keys = set(parts[0].data)
         if any(set(p.data) != keys for p in parts):
             raise ValueError("Boxes.merge: parts carry different data keys")
-        return cls(np.concatenate([p.xyxy for p in parts]), cat("confidence"), cat("class_id"), cat("labels"),
-                   {k: np.concatenate([p.data[k] for p in parts]) for k in keys})
+        return cls(
+            np.concatenate([p.xyxy for p in parts]),
+            cat("confidence"),
+            cat("class_id"),
+            cat("labels"),
+            {k: np.concatenate([p.data[k] for p in parts]) for k in keys},
+        )
 
     # -- views ----------------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -259,8 +281,13 @@ class Boxes:
         def pick(a: np.ndarray | None) -> np.ndarray | None:
             return None if a is None else a[idx]
 
-        return Boxes(self.xyxy[idx], pick(self.confidence), pick(self.class_id), pick(self.labels),
-                     {k: v[idx] for k, v in self.data.items()})
+        return Boxes(
+            self.xyxy[idx],
+            pick(self.confidence),
+            pick(self.class_id),
+            pick(self.labels),
+            {k: v[idx] for k, v in self.data.items()},
+        )
 
     @property
     def xywh(self) -> np.ndarray:
@@ -332,7 +359,9 @@ class Mask:
         if pal.ndim != 2 or pal.shape[1] != 3 or len(pal) < 1:
             raise ValueError(f"Mask.palette: expected shape (K, 3), got {pal.shape}")
         if ids.size and (int(ids.min()) < 0 or int(ids.max()) >= len(pal)):
-            raise ValueError(f"Mask.class_id: values must lie in 0..{len(pal) - 1}, got {int(ids.min())}..{int(ids.max())}")
+            raise ValueError(
+                f"Mask.class_id: values must lie in 0..{len(pal) - 1}, got {int(ids.min())}..{int(ids.max())}"
+            )
         if self.names is not None and len(self.names) != len(pal):
             raise ValueError(f"Mask.names: expected {len(pal)} names (one per palette colour), got {len(self.names)}")
         object.__setattr__(self, "class_id", ids.astype(np.uint8, copy=False))
@@ -455,8 +484,10 @@ class Keypoints:
         """`[{"keypoints": [[x, y] | None, ...], "score"?}]`, invisible joints as None."""
         out = []
         for i in range(len(self)):
-            pts = [[round(float(x), decimals) if decimals is not None else float(x) for x in p] if v else None
-                   for p, v in zip(self.xy[i], self.visible[i])]
+            pts = [
+                [round(float(x), decimals) if decimals is not None else float(x) for x in p] if v else None
+                for p, v in zip(self.xy[i], self.visible[i])
+            ]
             d: KeypointsJSON = {"keypoints": pts}
             if self.confidence is not None:
                 d["score"] = float(self.confidence[i])

@@ -26,8 +26,19 @@ import numpy as np
 from app.importers.errors import ImportWeightsError
 from app.importers.onnx_build import OnnxBuilder, same_pads
 
-SUPPORTED = ("InputLayer", "Conv2D", "LeakyReLU", "Activation", "ReLU", "BatchNormalization", "UpSampling2D",
-             "Concatenate", "Add", "ZeroPadding2D", "Dropout")
+SUPPORTED = (
+    "InputLayer",
+    "Conv2D",
+    "LeakyReLU",
+    "Activation",
+    "ReLU",
+    "BatchNormalization",
+    "UpSampling2D",
+    "Concatenate",
+    "Add",
+    "ZeroPadding2D",
+    "Dropout",
+)
 _ACT = {"relu": "Relu", "tanh": "Tanh", "sigmoid": "Sigmoid"}
 
 
@@ -91,8 +102,9 @@ def _inbound(layer: dict[str, Any]) -> list[str]:
     if not nodes:
         return []
     if len(nodes) > 1:
-        raise ImportWeightsError(f"layer {layer.get('name')!r} is called {len(nodes)} times (shared layers are not "
-                                 "supported)")
+        raise ImportWeightsError(
+            f"layer {layer.get('name')!r} is called {len(nodes)} times (shared layers are not supported)"
+        )
     node = nodes[0]
     if isinstance(node, dict):  # Keras 3
         names: list[str] = []
@@ -101,8 +113,9 @@ def _inbound(layer: dict[str, Any]) -> list[str]:
     names = []
     for ref in node:
         if ref[1] != 0 or ref[2] != 0:
-            raise ImportWeightsError(f"layer {layer.get('name')!r}: inbound {ref[:3]} uses a shared-layer node "
-                                     "(not supported)")
+            raise ImportWeightsError(
+                f"layer {layer.get('name')!r}: inbound {ref[:3]} uses a shared-layer node (not supported)"
+            )
         names.append(ref[0])
     return names
 
@@ -136,12 +149,18 @@ def parse(model_json: str | bytes | dict[str, Any]) -> Graph:
                 prev = "input"
             layers.append(Layer(name, raw["class_name"], raw["config"], [prev] if prev else []))
             prev = name
-        return Graph(cfg.get("name", "sequential") if isinstance(cfg, dict) else "sequential", layers,
-                     [layers[0].name], [prev or layers[0].name])
+        return Graph(
+            cfg.get("name", "sequential") if isinstance(cfg, dict) else "sequential",
+            layers,
+            [layers[0].name],
+            [prev or layers[0].name],
+        )
     if not isinstance(cfg, dict) or "layers" not in cfg:
         raise ImportWeightsError(f"model JSON: class {cls!r} without a layers list is not a Keras model config")
-    raw_layers = [Layer(r.get("name") or r["config"]["name"], r["class_name"], r.get("config", {}), _inbound(r))
-                  for r in cfg["layers"]]
+    raw_layers = [
+        Layer(r.get("name") or r["config"]["name"], r["class_name"], r.get("config", {}), _inbound(r))
+        for r in cfg["layers"]
+    ]
     by_name = {lyr.name: lyr for lyr in raw_layers}
     if len(by_name) != len(raw_layers):
         raise ImportWeightsError("model JSON: duplicate layer names")
@@ -157,8 +176,9 @@ def parse(model_json: str | bytes | dict[str, Any]) -> Graph:
         ordered += ready
         done |= {lyr.name for lyr in ready}
         pending = rest
-    return Graph(cfg.get("name", "model"), ordered, _refs(cfg.get("input_layers", [])),
-                 _refs(cfg.get("output_layers", [])))
+    return Graph(
+        cfg.get("name", "model"), ordered, _refs(cfg.get("input_layers", [])), _refs(cfg.get("output_layers", []))
+    )
 
 
 # -- shape analysis ----------------------------------------------------------------------------
@@ -170,8 +190,10 @@ def _pair(v: Any) -> tuple[int, int]:
 
 def _channel_axis(layer: Layer, axis: Any) -> None:
     if axis not in (-1, 3, [-1], [3]):
-        raise ImportWeightsError(f"layer {layer.name!r} ({layer.cls}): axis {axis} is not the channel axis "
-                                 "(only channels-last channel-axis ops are supported)")
+        raise ImportWeightsError(
+            f"layer {layer.name!r} ({layer.cls}): axis {axis} is not the channel axis "
+            "(only channels-last channel-axis ops are supported)"
+        )
 
 
 def _check_format(layer: Layer) -> None:
@@ -218,8 +240,10 @@ def analyse(graph: Graph, input_size: tuple[int, int] | None = None) -> Plan:
     input_shape: tuple[int, int, int] | None = None
     for lyr in graph.layers:
         if lyr.cls not in SUPPORTED:
-            raise ImportWeightsError(f"layer {lyr.name!r}: Keras layer type {lyr.cls!r} is not supported by the "
-                                     f"converter (supported: {', '.join(SUPPORTED)})")
+            raise ImportWeightsError(
+                f"layer {lyr.name!r}: Keras layer type {lyr.cls!r} is not supported by the "
+                f"converter (supported: {', '.join(SUPPORTED)})"
+            )
         c = lyr.config
         ins = [shapes[i] for i in lyr.inputs]
         if lyr.cls == "InputLayer":
@@ -266,8 +290,9 @@ def analyse(graph: Graph, input_size: tuple[int, int] | None = None) -> Plan:
             _check_format(lyr)
             interp = c.get("interpolation", "nearest")
             if interp != "nearest":
-                raise ImportWeightsError(f"layer {lyr.name!r} (UpSampling2D): interpolation {interp!r} is not "
-                                         "supported (nearest only)")
+                raise ImportWeightsError(
+                    f"layer {lyr.name!r} (UpSampling2D): interpolation {interp!r} is not supported (nearest only)"
+                )
             sh, sw = _pair(c.get("size", 2))
             shapes[lyr.name] = (cin, h * sh, w * sw)
         elif lyr.cls == "Concatenate":
@@ -302,8 +327,14 @@ def analyse(graph: Graph, input_size: tuple[int, int] | None = None) -> Plan:
 
 
 # -- emission ----------------------------------------------------------------------------------
-def build_onnx(plan: Plan, weights: dict[str, dict[str, np.ndarray]], output_names: list[str] | None = None,
-               input_name: str = "input", doc: str = "", metadata: dict[str, str] | None = None) -> Converted:
+def build_onnx(
+    plan: Plan,
+    weights: dict[str, dict[str, np.ndarray]],
+    output_names: list[str] | None = None,
+    input_name: str = "input",
+    doc: str = "",
+    metadata: dict[str, str] | None = None,
+) -> Converted:
     g = plan.graph
     b = OnnxBuilder(g.name)
     tensor: dict[str, str] = {}
@@ -326,9 +357,15 @@ def build_onnx(plan: Plan, weights: dict[str, dict[str, np.ndarray]], output_nam
             pads, _, _ = _conv_geometry(lyr, h, w)
             act = c.get("activation", "linear")
             conv_out = out if act in ("linear", None) else f"{lyr.name}.preact"
-            b.node("Conv", inputs, conv_out, kernel_shape=list(_pair(c["kernel_size"])),
-                   strides=list(_pair(c.get("strides", 1))), dilations=list(_pair(c.get("dilation_rate", 1))),
-                   pads=pads)
+            b.node(
+                "Conv",
+                inputs,
+                conv_out,
+                kernel_shape=list(_pair(c["kernel_size"])),
+                strides=list(_pair(c.get("strides", 1))),
+                dilations=list(_pair(c.get("dilation_rate", 1))),
+                pads=pads,
+            )
             if conv_out != out:
                 b.node(_ACT[act], [conv_out], out)
         elif lyr.cls == "BatchNormalization":
@@ -337,9 +374,15 @@ def build_onnx(plan: Plan, weights: dict[str, dict[str, np.ndarray]], output_nam
             ch = plan.shapes[lyr.name][0]
             gamma = wts.get("gamma", np.ones(ch, np.float32))
             beta = wts.get("beta", np.zeros(ch, np.float32))
-            names = [b.const(f"{lyr.name}.{k}", v.astype(np.float32)) for k, v in
-                     (("gamma", gamma), ("beta", beta), ("moving_mean", wts["moving_mean"]),
-                      ("moving_variance", wts["moving_variance"]))]
+            names = [
+                b.const(f"{lyr.name}.{k}", v.astype(np.float32))
+                for k, v in (
+                    ("gamma", gamma),
+                    ("beta", beta),
+                    ("moving_mean", wts["moving_mean"]),
+                    ("moving_variance", wts["moving_variance"]),
+                )
+            ]
             b.node("BatchNormalization", [x[0], *names], out, epsilon=float(c.get("epsilon", 1e-3)))
         elif lyr.cls == "LeakyReLU":
             alpha = c.get("alpha", c.get("negative_slope", 0.3))
@@ -359,8 +402,14 @@ def build_onnx(plan: Plan, weights: dict[str, dict[str, np.ndarray]], output_nam
         elif lyr.cls == "UpSampling2D":
             sh, sw = _pair(c.get("size", 2))
             scales = b.const(f"{lyr.name}.scales", np.array([1, 1, sh, sw], np.float32))
-            b.node("Resize", [x[0], "", scales], out, mode="nearest", coordinate_transformation_mode="asymmetric",
-                   nearest_mode="floor")
+            b.node(
+                "Resize",
+                [x[0], "", scales],
+                out,
+                mode="nearest",
+                coordinate_transformation_mode="asymmetric",
+                nearest_mode="floor",
+            )
         elif lyr.cls == "Concatenate":
             b.node("Concat", x, out, axis=1)
         elif lyr.cls == "Add":
@@ -389,8 +438,14 @@ def build_onnx(plan: Plan, weights: dict[str, dict[str, np.ndarray]], output_nam
     return Converted(model, input_name, (1, ci, hi, wi), outs, list(g.outputs), params)
 
 
-def convert(model_json: str | bytes | dict[str, Any], weights: Any, input_size: tuple[int, int] | None = None,
-            output_names: list[str] | None = None, doc: str = "", metadata: dict[str, str] | None = None) -> Converted:
+def convert(
+    model_json: str | bytes | dict[str, Any],
+    weights: Any,
+    input_size: tuple[int, int] | None = None,
+    output_names: list[str] | None = None,
+    doc: str = "",
+    metadata: dict[str, str] | None = None,
+) -> Converted:
     """JSON + weights (`keras_h5.H5Weights`, or `{layer: {short_name: array}}`) → `Converted`."""
     from app.importers.keras_h5 import H5Weights, match_weights
 
@@ -407,8 +462,10 @@ def convert(model_json: str | bytes | dict[str, Any], weights: Any, input_size: 
                 if k not in weights[name]:
                     raise ImportWeightsError(f"layer {name!r} ({cls}): weight {k!r} missing")
                 if tuple(np.shape(weights[name][k])) != tuple(shape):
-                    raise ImportWeightsError(f"layer {name!r} ({cls}) weight {k!r}: shape mismatch — got "
-                                             f"{tuple(np.shape(weights[name][k]))}, the graph expects {tuple(shape)}")
+                    raise ImportWeightsError(
+                        f"layer {name!r} ({cls}) weight {k!r}: shape mismatch — got "
+                        f"{tuple(np.shape(weights[name][k]))}, the graph expects {tuple(shape)}"
+                    )
             matched[name] = {k: np.asarray(weights[name][k], np.float32) for k in exp}
     conv = build_onnx(plan, matched, output_names, doc=doc, metadata=metadata)
     conv.notes = notes

@@ -126,8 +126,14 @@ def _split(name: str) -> tuple[str, int]:
     return prefix, int(idx) if idx is not None else 0
 
 
-def _pick(layer: str, cls: str, expected: dict[str, tuple[int, ...]], arrays: dict[str, np.ndarray],
-          order: list[str], file_layer: str) -> dict[str, np.ndarray]:
+def _pick(
+    layer: str,
+    cls: str,
+    expected: dict[str, tuple[int, ...]],
+    arrays: dict[str, np.ndarray],
+    order: list[str],
+    file_layer: str,
+) -> dict[str, np.ndarray]:
     """The arrays the graph needs, by short name (by position when the names are unusual)."""
     if set(expected) <= set(arrays):
         chosen = {k: arrays[k] for k in expected}
@@ -136,18 +142,21 @@ def _pick(layer: str, cls: str, expected: dict[str, tuple[int, ...]], arrays: di
     else:
         raise ImportWeightsError(
             f"layer {layer!r} ({cls}): the weights file's layer {file_layer!r} has {order}, the graph needs "
-            f"{list(expected)}")
+            f"{list(expected)}"
+        )
     for k, shape in expected.items():
         got = tuple(chosen[k].shape)
         if got != tuple(shape):
             raise ImportWeightsError(
                 f"layer {layer!r} ({cls}) weight {k!r}: shape mismatch — the weights file ({file_layer!r}) has "
-                f"{got}, the graph expects {tuple(shape)}")
+                f"{got}, the graph expects {tuple(shape)}"
+            )
     return {k: np.asarray(v, dtype=np.float32) for k, v in chosen.items()}
 
 
-def match_weights(expected: dict[str, tuple[str, dict[str, tuple[int, ...]]]], h5: H5Weights,
-                  notes: list[str] | None = None) -> dict[str, dict[str, np.ndarray]]:
+def match_weights(
+    expected: dict[str, tuple[str, dict[str, tuple[int, ...]]]], h5: H5Weights, notes: list[str] | None = None
+) -> dict[str, dict[str, np.ndarray]]:
     """Map the graph's weighted layers (`name → (class, {short: shape})`) to the file's arrays.
 
     Per name prefix: exact names when every one of them is in the file with the right shapes;
@@ -182,8 +191,10 @@ def match_weights(expected: dict[str, tuple[str, dict[str, tuple[int, ...]]]], h
         if len(gs) == len(fs) and gs and all(shapes_ok(g, f) for g, f in zip(gs, fs)):
             mapping.update(dict(zip(gs, fs)))
             offs = sorted({_split(f)[1] - _split(g)[1] for g, f in zip(gs, fs)})
-            notes.append(f"{prefix}: matched {len(gs)} layers by creation order (name offset "
-                         f"{offs[0] if len(offs) == 1 else offs}: {gs[0]} ← {fs[0]})")
+            notes.append(
+                f"{prefix}: matched {len(gs)} layers by creation order (name offset "
+                f"{offs[0] if len(offs) == 1 else offs}: {gs[0]} ← {fs[0]})"
+            )
             continue
         # report the most useful error: a missing name, or a shape mismatch on a present one
         for g in gs:
@@ -194,6 +205,7 @@ def match_weights(expected: dict[str, tuple[str, dict[str, tuple[int, ...]]]], h
                 have = ", ".join(fs[:12]) + (" …" if len(fs) > 12 else "") if fs else "none"
                 raise ImportWeightsError(
                     f"layer {g!r} ({cls}) is missing from the weights file {h5.path.name} "
-                    f"(its {prefix!r} layers: {have}; graph needs {len(gs)}, file has {len(fs)})")
+                    f"(its {prefix!r} layers: {have}; graph needs {len(gs)}, file has {len(fs)})"
+                )
         raise ImportWeightsError(f"layers {gs}: cannot match the weights file's {fs}")  # pragma: no cover
     return {g: _pick(g, expected[g][0], expected[g][1], h5.layers[f], h5.order[f], f) for g, f in mapping.items()}

@@ -17,25 +17,51 @@ class _Cfg:
         self.layers: list[dict[str, Any]] = []
 
     def add(self, cls: str, name: str, inputs: list[str], **config: Any) -> str:
-        self.layers.append({"class_name": cls, "name": name, "config": {"name": name, **config},
-                            "inbound_nodes": [[[i, 0, 0, {}] for i in inputs]] if inputs else []})
+        self.layers.append(
+            {
+                "class_name": cls,
+                "name": name,
+                "config": {"name": name, **config},
+                "inbound_nodes": [[[i, 0, 0, {}] for i in inputs]] if inputs else [],
+            }
+        )
         return name
 
     def input(self, name: str, h: int, w: int) -> str:
         return self.add("InputLayer", name, [], batch_input_shape=[None, h, w, 3], dtype="float32")
 
     def conv(self, name: str, x: str, filters: int, k: int, s: int = 1, act: str = "linear") -> str:
-        return self.add("Conv2D", name, [x], filters=filters, kernel_size=[k, k], strides=[s, s], padding="same",
-                        data_format="channels_last", dilation_rate=[1, 1], activation=act, use_bias=True)
+        return self.add(
+            "Conv2D",
+            name,
+            [x],
+            filters=filters,
+            kernel_size=[k, k],
+            strides=[s, s],
+            padding="same",
+            data_format="channels_last",
+            dilation_rate=[1, 1],
+            activation=act,
+            use_bias=True,
+        )
 
     def bn(self, name: str, x: str, momentum: float) -> str:
-        return self.add("BatchNormalization", name, [x], axis=-1, momentum=momentum, epsilon=0.001, center=True,
-                        scale=True)
+        return self.add(
+            "BatchNormalization", name, [x], axis=-1, momentum=momentum, epsilon=0.001, center=True, scale=True
+        )
 
     def model(self, inputs: list[str], outputs: list[str], keras_version: str) -> dict[str, Any]:
-        return {"class_name": "Model", "keras_version": keras_version, "backend": "tensorflow",
-                "config": {"name": self.name, "layers": self.layers, "input_layers": [[i, 0, 0] for i in inputs],
-                           "output_layers": [[o, 0, 0] for o in outputs]}}
+        return {
+            "class_name": "Model",
+            "keras_version": keras_version,
+            "backend": "tensorflow",
+            "config": {
+                "name": self.name,
+                "layers": self.layers,
+                "input_layers": [[i, 0, 0] for i in inputs],
+                "output_layers": [[o, 0, 0] for o in outputs],
+            },
+        }
 
 
 def funie_gan_generator(unpaired: bool = False) -> dict[str, Any]:
@@ -52,13 +78,18 @@ def funie_gan_generator(unpaired: bool = False) -> dict[str, Any]:
         skips.append(h)
     # decoder: Up2 → conv(ReLU) → BN → concat(BN, skip): skips e4, e3, e2, e1
     for i, f in enumerate([256, 256, 128, 32]):
-        u = g.add("UpSampling2D", f"up_sampling2d_{1 + i}", [h], size=[2, 2], data_format="channels_last",
-                  interpolation="nearest")
+        u = g.add(
+            "UpSampling2D",
+            f"up_sampling2d_{1 + i}",
+            [h],
+            size=[2, 2],
+            data_format="channels_last",
+            interpolation="nearest",
+        )
         c = g.conv(f"conv2d_{11 + i}", u, f, 3, 1, "relu")
         bnv = g.bn(f"batch_normalization_{8 + i}", c, 0.8)
         h = g.add("Concatenate", f"concatenate_{2 + i}", [bnv, skips[3 - i]], axis=-1)
-    u = g.add("UpSampling2D", "up_sampling2d_5", [h], size=[2, 2], data_format="channels_last",
-              interpolation="nearest")
+    u = g.add("UpSampling2D", "up_sampling2d_5", [h], size=[2, 2], data_format="channels_last", interpolation="nearest")
     out = g.conv("conv2d_15", u, 3, 4, 1, "tanh")
     return g.model([x], [out], "2.2.0" if unpaired else "2.2.4")
 
@@ -94,8 +125,9 @@ def deep_sesr_2x_fenet1d() -> dict[str, Any]:
     trunk = g.conv("conv2d_41", a10, 128, 1)
     lr = g.conv("conv2d_42", trunk, 3, 3, 1, "tanh")
     s1 = g.conv("conv2d_43", trunk, 64, 1)
-    up = g.add("UpSampling2D", "up_sampling2d_1", [s1], size=[2, 2], data_format="channels_last",
-               interpolation="nearest")
+    up = g.add(
+        "UpSampling2D", "up_sampling2d_1", [s1], size=[2, 2], data_format="channels_last", interpolation="nearest"
+    )
     s2 = g.add("Activation", "activation_28", [g.conv("conv2d_44", up, 256, 3)], activation="relu")
     hr = g.conv("conv2d_45", s2, 3, 3, 1, "tanh")
     a1 = g.conv("conv2d_46", adds[-1], 64, 3)

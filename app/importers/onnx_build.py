@@ -34,19 +34,28 @@ class OnnxBuilder:
         self.nodes.append(helper.make_node(op, inputs, [out], name=self.unique(f"{op}_{out}"), **attrs))
         return out
 
-    def model(self, inputs: list[tuple[str, list[int | str]]], outputs: list[tuple[str, list[int | str]]],
-              doc: str = "", metadata: dict[str, str] | None = None):
+    def model(
+        self,
+        inputs: list[tuple[str, list[int | str]]],
+        outputs: list[tuple[str, list[int | str]]],
+        doc: str = "",
+        metadata: dict[str, str] | None = None,
+    ):
         from onnx import TensorProto, checker, helper, numpy_helper
 
         def vi(name: str, shape: list[int | str]):
             return helper.make_tensor_value_info(name, TensorProto.FLOAT, shape)
 
         graph = helper.make_graph(
-            self.nodes, self.name, [vi(n, s) for n, s in inputs], [vi(n, s) for n, s in outputs],
+            self.nodes,
+            self.name,
+            [vi(n, s) for n, s in inputs],
+            [vi(n, s) for n, s in outputs],
             initializer=[numpy_helper.from_array(a, name=k) for k, a in self.inits.items()],
         )
-        model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)],
-                                  producer_name="seascope.importers", doc_string=doc)
+        model = helper.make_model(
+            graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="seascope.importers", doc_string=doc
+        )
         model.ir_version = IR_VERSION
         for k, v in (metadata or {}).items():
             entry = model.metadata_props.add()

@@ -36,9 +36,16 @@ from app.importers.errors import ImportWeightsError
 from app.importers.onnx_build import OnnxBuilder
 
 _DTYPES = {
-    "FloatStorage": np.float32, "DoubleStorage": np.float64, "HalfStorage": np.float16,
-    "BFloat16Storage": None, "LongStorage": np.int64, "IntStorage": np.int32, "ShortStorage": np.int16,
-    "CharStorage": np.int8, "ByteStorage": np.uint8, "BoolStorage": np.bool_,
+    "FloatStorage": np.float32,
+    "DoubleStorage": np.float64,
+    "HalfStorage": np.float16,
+    "BFloat16Storage": None,
+    "LongStorage": np.int64,
+    "IntStorage": np.int32,
+    "ShortStorage": np.int16,
+    "CharStorage": np.int8,
+    "ByteStorage": np.uint8,
+    "BoolStorage": np.bool_,
 }
 _LEGACY_MAGIC = 0x1950A86A20F9469CFC6C
 
@@ -56,16 +63,18 @@ class _Storage:
         self.data = data  # 1-D array of the storage's elements
 
 
-def _rebuild_tensor(storage: _Storage, offset: int, size: tuple[int, ...], stride: tuple[int, ...], *_: Any
-                    ) -> np.ndarray:
+def _rebuild_tensor(
+    storage: _Storage, offset: int, size: tuple[int, ...], stride: tuple[int, ...], *_: Any
+) -> np.ndarray:
     flat = storage.data
     if not size:
         return np.array(flat[offset], dtype=storage.dtype)
     need = offset + sum((s - 1) * st for s, st in zip(size, stride)) + 1
     if need > flat.size:
         raise ImportWeightsError(f"checkpoint tensor of size {tuple(size)} runs past its storage ({flat.size})")
-    view = np.lib.stride_tricks.as_strided(flat[offset:], shape=tuple(size),
-                                           strides=tuple(st * flat.itemsize for st in stride))
+    view = np.lib.stride_tricks.as_strided(
+        flat[offset:], shape=tuple(size), strides=tuple(st * flat.itemsize for st in stride)
+    )
     return np.array(view)  # copy: contiguous, owns its memory
 
 
@@ -87,8 +96,10 @@ class _Unpickler(pickle.Unpickler):
             return _rebuild_parameter
         if module == "torch" and name.endswith("Storage"):
             return _StorageType(name)
-        raise ImportWeightsError(f"checkpoint refers to {module}.{name}: not a plain state dict of tensors "
-                                 "(refused: only tensors and dicts are read)")
+        raise ImportWeightsError(
+            f"checkpoint refers to {module}.{name}: not a plain state dict of tensors "
+            "(refused: only tensors and dicts are read)"
+        )
 
     def persistent_load(self, pid: Any) -> Any:
         if not (isinstance(pid, tuple) and pid and pid[0] == "storage"):
@@ -171,8 +182,9 @@ def _load_legacy(path: Path) -> Any:
         stype, numel, _ = pending[key]
         (count,) = struct.unpack("<q", fh.read(8))
         nbytes = count * stype.dtype.itemsize
-        storages[key] = _Storage(stype.dtype, np.frombuffer(fh.read(nbytes), dtype=stype.dtype.newbyteorder("<"))
-                                 .astype(stype.dtype))
+        storages[key] = _Storage(
+            stype.dtype, np.frombuffer(fh.read(nbytes), dtype=stype.dtype.newbyteorder("<")).astype(stype.dtype)
+        )
 
     def resolve(v: Any) -> Any:
         if isinstance(v, tuple) and len(v) == 5 and v[0] == "tensor" and isinstance(v[1], _Lazy):
@@ -201,7 +213,9 @@ def load_state_dict(path: Path) -> "OrderedDict[str, np.ndarray]":
     except ImportWeightsError:
         raise
     except Exception as exc:  # any malformed file is the user's input error
-        raise ImportWeightsError(f"{path.name}: cannot read the PyTorch checkpoint ({type(exc).__name__}: {exc})") from exc
+        raise ImportWeightsError(
+            f"{path.name}: cannot read the PyTorch checkpoint ({type(exc).__name__}: {exc})"
+        ) from exc
     for wrapper in ("state_dict", "model", "generator", "net"):
         if isinstance(obj, dict) and wrapper in obj and isinstance(obj[wrapper], dict):
             obj = obj[wrapper]
@@ -209,14 +223,15 @@ def load_state_dict(path: Path) -> "OrderedDict[str, np.ndarray]":
         raise ImportWeightsError(f"{path.name}: not a state dict of tensors")
     out: OrderedDict[str, np.ndarray] = OrderedDict()
     for k, v in obj.items():
-        out[k[len("module."):] if k.startswith("module.") else k] = v
+        out[k[len("module.") :] if k.startswith("module.") else k] = v
     return out
 
 
 # -- layouts -----------------------------------------------------------------------------------
 def _bn(prefix: str, c: int) -> dict[str, tuple[int, ...]]:
     return {f"{prefix}.{k}": (c,) for k in ("weight", "bias", "running_mean", "running_var")} | {
-        f"{prefix}.num_batches_tracked": ()}
+        f"{prefix}.num_batches_tracked": ()
+    }
 
 
 GEN_DOWN = [(3, 32, False), (32, 128, True), (128, 256, True), (256, 256, True), (256, 256, False)]
@@ -259,25 +274,31 @@ def detect(sd: dict[str, np.ndarray]) -> str:
         return "generator"
     if any(k.startswith("model.0.") for k in sd):
         return "discriminator"
-    raise ImportWeightsError(f"state dict keys {list(sd)[:6]} … match neither the FUnIE-GAN PyTorch generator "
-                             "(down1…down5, up1…up4, final) nor its discriminator (model.0 … model.12)")
+    raise ImportWeightsError(
+        f"state dict keys {list(sd)[:6]} … match neither the FUnIE-GAN PyTorch generator "
+        "(down1…down5, up1…up4, final) nor its discriminator (model.0 … model.12)"
+    )
 
 
 def check_layout(sd: dict[str, np.ndarray], layout: dict[str, tuple[int, ...]], what: str) -> None:
     missing = [k for k in layout if k not in sd]
     extra = [k for k in sd if k not in layout]
     if missing or extra:
-        raise ImportWeightsError(f"FUnIE-GAN PyTorch {what}: missing keys {missing[:8]}"
-                                 f"{' …' if len(missing) > 8 else ''}; unexpected keys {extra[:8]}")
+        raise ImportWeightsError(
+            f"FUnIE-GAN PyTorch {what}: missing keys {missing[:8]}"
+            f"{' …' if len(missing) > 8 else ''}; unexpected keys {extra[:8]}"
+        )
     for k, shape in layout.items():
         if tuple(sd[k].shape) != tuple(shape):
-            raise ImportWeightsError(f"FUnIE-GAN PyTorch {what}: {k} has shape {tuple(sd[k].shape)}, expected "
-                                     f"{tuple(shape)}")
+            raise ImportWeightsError(
+                f"FUnIE-GAN PyTorch {what}: {k} has shape {tuple(sd[k].shape)}, expected {tuple(shape)}"
+            )
 
 
 def count_parameters(sd: dict[str, np.ndarray]) -> int:
-    return int(sum(v.size for k, v in sd.items() if not k.endswith(("running_mean", "running_var",
-                                                                        "num_batches_tracked"))))
+    return int(
+        sum(v.size for k, v in sd.items() if not k.endswith(("running_mean", "running_var", "num_batches_tracked")))
+    )
 
 
 def _f32(a: np.ndarray) -> np.ndarray:
@@ -285,8 +306,9 @@ def _f32(a: np.ndarray) -> np.ndarray:
 
 
 def _bn_node(b: OnnxBuilder, x: str, sd: dict[str, np.ndarray], prefix: str, eps: float) -> str:
-    names = [b.const(f"{prefix}.{k}", _f32(sd[f"{prefix}.{k}"])) for k in ("weight", "bias", "running_mean",
-                                                                            "running_var")]
+    names = [
+        b.const(f"{prefix}.{k}", _f32(sd[f"{prefix}.{k}"])) for k in ("weight", "bias", "running_mean", "running_var")
+    ]
     return b.node("BatchNormalization", [x, *names], f"{prefix}.out", epsilon=eps)
 
 
@@ -301,28 +323,54 @@ def generator_onnx(sd: dict[str, np.ndarray], size: tuple[int, int] = (256, 256)
     skips = []
     for i, (_cin, _cout, bn) in enumerate(GEN_DOWN, 1):
         p = f"down{i}.model"
-        x = b.node("Conv", [x, b.const(f"{p}.0.weight", _f32(sd[f"{p}.0.weight"]))], f"{p}.0.out",
-                   kernel_shape=[4, 4], strides=[2, 2], pads=[1, 1, 1, 1])
+        x = b.node(
+            "Conv",
+            [x, b.const(f"{p}.0.weight", _f32(sd[f"{p}.0.weight"]))],
+            f"{p}.0.out",
+            kernel_shape=[4, 4],
+            strides=[2, 2],
+            pads=[1, 1, 1, 1],
+        )
         if bn:
             x = _bn_node(b, x, sd, f"{p}.1", eps)
         x = b.node("LeakyRelu", [x], f"down{i}.out", alpha=0.2)
         skips.append(x)
     for i in range(1, 5):
         p = f"up{i}.model"
-        x = b.node("ConvTranspose", [x, b.const(f"{p}.0.weight", _f32(sd[f"{p}.0.weight"]))], f"{p}.0.out",
-                   kernel_shape=[4, 4], strides=[2, 2], pads=[1, 1, 1, 1])
+        x = b.node(
+            "ConvTranspose",
+            [x, b.const(f"{p}.0.weight", _f32(sd[f"{p}.0.weight"]))],
+            f"{p}.0.out",
+            kernel_shape=[4, 4],
+            strides=[2, 2],
+            pads=[1, 1, 1, 1],
+        )
         x = _bn_node(b, x, sd, f"{p}.1", eps)
         x = b.node("Relu", [x], f"{p}.2.out")
         x = b.node("Concat", [x, skips[4 - i]], f"up{i}.out", axis=1)  # u_i ‖ d_(5−i)
     scales = b.const("final.0.scales", np.array([1, 1, 2, 2], np.float32))
-    x = b.node("Resize", [x, "", scales], "final.0.out", mode="nearest", coordinate_transformation_mode="asymmetric",
-               nearest_mode="floor")
-    x = b.node("Conv", [x, b.const("final.2.weight", _f32(sd["final.2.weight"])),
-                        b.const("final.2.bias", _f32(sd["final.2.bias"]))], "final.2.out",
-               kernel_shape=[4, 4], strides=[1, 1], pads=[2, 2, 1, 1])
+    x = b.node(
+        "Resize",
+        [x, "", scales],
+        "final.0.out",
+        mode="nearest",
+        coordinate_transformation_mode="asymmetric",
+        nearest_mode="floor",
+    )
+    x = b.node(
+        "Conv",
+        [x, b.const("final.2.weight", _f32(sd["final.2.weight"])), b.const("final.2.bias", _f32(sd["final.2.bias"]))],
+        "final.2.out",
+        kernel_shape=[4, 4],
+        strides=[1, 1],
+        pads=[2, 2, 1, 1],
+    )
     b.node("Tanh", [x], "enhanced")
-    return b.model([("input", [1, 3, h, w])], [("enhanced", [1, 3, h, w])],
-                   doc="FUnIE-GAN generator (authors' PyTorch layout), converted by seascope.importers")
+    return b.model(
+        [("input", [1, 3, h, w])],
+        [("enhanced", [1, 3, h, w])],
+        doc="FUnIE-GAN generator (authors' PyTorch layout), converted by seascope.importers",
+    )
 
 
 def discriminator_onnx(sd: dict[str, np.ndarray], size: tuple[int, int] = (256, 256), eps: float = 1e-5):
@@ -333,15 +381,33 @@ def discriminator_onnx(sd: dict[str, np.ndarray], size: tuple[int, int] = (256, 
     x = b.node("Concat", ["judged", "condition"], "model.input", axis=1)
     idx = 0
     for _cin, _cout, bn in DISC:
-        x = b.node("Conv", [x, b.const(f"model.{idx}.weight", _f32(sd[f"model.{idx}.weight"])),
-                            b.const(f"model.{idx}.bias", _f32(sd[f"model.{idx}.bias"]))], f"model.{idx}.out",
-                   kernel_shape=[4, 4], strides=[2, 2], pads=[1, 1, 1, 1])
+        x = b.node(
+            "Conv",
+            [
+                x,
+                b.const(f"model.{idx}.weight", _f32(sd[f"model.{idx}.weight"])),
+                b.const(f"model.{idx}.bias", _f32(sd[f"model.{idx}.bias"])),
+            ],
+            f"model.{idx}.out",
+            kernel_shape=[4, 4],
+            strides=[2, 2],
+            pads=[1, 1, 1, 1],
+        )
         if bn:
             x = _bn_node(b, x, sd, f"model.{idx + 1}", eps)
         x = b.node("LeakyRelu", [x], f"model.{idx + (2 if bn else 1)}.out", alpha=0.2)
         idx += 3 if bn else 2
-    b.node("Conv", [x, b.const("model.12.weight", _f32(sd["model.12.weight"]))], "patch_scores",
-           kernel_shape=[4, 4], strides=[1, 1], pads=[2, 2, 1, 1])
+    b.node(
+        "Conv",
+        [x, b.const("model.12.weight", _f32(sd["model.12.weight"]))],
+        "patch_scores",
+        kernel_shape=[4, 4],
+        strides=[1, 1],
+        pads=[2, 2, 1, 1],
+    )
     oh, ow = h // 16, w // 16
-    return b.model([("judged", [1, 3, h, w]), ("condition", [1, 3, h, w])], [("patch_scores", [1, 1, oh, ow])],
-                   doc="FUnIE-GAN PatchGAN discriminator (authors' PyTorch layout), converted by seascope.importers")
+    return b.model(
+        [("judged", [1, 3, h, w]), ("condition", [1, 3, h, w])],
+        [("patch_scores", [1, 1, oh, ow])],
+        doc="FUnIE-GAN PatchGAN discriminator (authors' PyTorch layout), converted by seascope.importers",
+    )

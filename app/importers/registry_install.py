@@ -31,8 +31,14 @@ def check_id(model_id: str) -> str:
     return model_id
 
 
-def install(model: Any, card: dict[str, Any], models_dir: Path, model_id: str | None = None,
-            force: bool = False, registered: bool = True) -> tuple[Path, dict[str, Any]]:
+def install(
+    model: Any,
+    card: dict[str, Any],
+    models_dir: Path,
+    model_id: str | None = None,
+    force: bool = False,
+    registered: bool = True,
+) -> tuple[Path, dict[str, Any]]:
     """Write `model` (an `onnx.ModelProto`) + its card; returns (model folder, final card)."""
     from app.importers.convert import sha256_of
     from app.inference.card import ModelCard
@@ -42,16 +48,22 @@ def install(model: Any, card: dict[str, Any], models_dir: Path, model_id: str | 
     card["id"] = check_id(model_id or card["id"])
     target = models_dir / card["id"]
     if target.exists() and not force:
-        raise ImportWeightsError(f"{target} already exists (model {card['id']!r}); pass --force to replace it or "
-                                 "--id to choose another id")
+        raise ImportWeightsError(
+            f"{target} already exists (model {card['id']!r}); pass --force to replace it or --id to choose another id"
+        )
     models_dir.mkdir(parents=True, exist_ok=True)
     tmp = models_dir / f".tmp-{card['id']}-{uuid.uuid4().hex[:8]}"
     tmp.mkdir()
     try:
         onnx_path = tmp / ONNX_FILE
         onnx_path.write_bytes(model.SerializeToString())
-        card["weights"] = {"file": ONNX_FILE, "sha256": sha256_of(onnx_path), "bytes": onnx_path.stat().st_size,
-                           "precision": "fp32", "format": "onnx"}
+        card["weights"] = {
+            "file": ONNX_FILE,
+            "sha256": sha256_of(onnx_path),
+            "bytes": onnx_path.stat().st_size,
+            "precision": "fp32",
+            "format": "onnx",
+        }
         card.setdefault("kind", "onnx")
         card["source"] = "user"
         if registered:

@@ -27,9 +27,7 @@ def merge_params(card: ModelCard, params: dict[str, Any] | None) -> dict[str, An
     params = dict(params or {})
     unknown = sorted(set(params) - set(card.params))
     if unknown:
-        raise ParamError(
-            f"model {card.id!r} has no parameter(s) {unknown}; known: {sorted(card.params) or 'none'}"
-        )
+        raise ParamError(f"model {card.id!r} has no parameter(s) {unknown}; known: {sorted(card.params) or 'none'}")
     merged = dict(card.params)
     for key, value in params.items():
         default = card.params[key]

@@ -95,9 +95,11 @@ class OperatingThreshold(_Spec):
     """A quality model's measured decision threshold (read by the on-demand enhancement gate)."""
 
     youden_j: float | None = Field(
-        default=None, validation_alias=AliasChoices("youden_j", "youden_j_real_dev_euvp"),
+        default=None,
+        validation_alias=AliasChoices("youden_j", "youden_j_real_dev_euvp"),
         description="Youden-J optimal threshold of good vs bad frames on the split named in `note` "
-                    "(older cards: `youden_j_real_dev_euvp`, measured on real-dev EUVP)")
+        "(older cards: `youden_j_real_dev_euvp`, measured on real-dev EUVP)",
+    )
     dissertation_range: tuple[float, float] | None = None
     note: str | None = None
 
@@ -113,11 +115,28 @@ class WeightsInfo(BaseModel):
 
 
 #: ModelCard fields that are left out of the JSON while unset (None).
-_CARD_OPTIONALS = frozenset({
-    "deviations", "scale", "tile_overlap", "selection_size", "fidelity_floor_db", "max_abs_diff", "mask_agreement_floor",
-    "operating_threshold", "decoder", "precision_choice", "precision_comparison", "onnx", "reproduce", "speed",
-    "parameters_published", "parameters_published_architecture", "parameters_single_head", "weights_from",
-})
+_CARD_OPTIONALS = frozenset(
+    {
+        "deviations",
+        "scale",
+        "tile_overlap",
+        "selection_size",
+        "fidelity_floor_db",
+        "max_abs_diff",
+        "mask_agreement_floor",
+        "operating_threshold",
+        "decoder",
+        "precision_choice",
+        "precision_comparison",
+        "onnx",
+        "reproduce",
+        "speed",
+        "parameters_published",
+        "parameters_published_architecture",
+        "parameters_single_head",
+        "weights_from",
+    }
+)
 
 
 class ModelCard(_Spec):
@@ -149,18 +168,25 @@ class ModelCard(_Spec):
     scale: int | None = Field(default=None, ge=1, description="super-resolution factor: outputs are scale × the input")
     tile_overlap: int | None = Field(default=None, ge=0, description="pixels of overlap for resize='tile' (None = 32)")
     selection_size: tuple[int, int] | None = Field(
-        default=None, description="(width, height) the backend selection times and compares at (None = network size)")
+        default=None, description="(width, height) the backend selection times and compares at (None = network size)"
+    )
     fidelity_floor_db: float | None = Field(
-        default=None, description="least PSNR (dB) vs fp32 a reduced-precision / other backend must keep")
-    max_abs_diff: float | None = Field(default=None, description="largest |difference| vs fp32 of score maps and raw masks")
+        default=None, description="least PSNR (dB) vs fp32 a reduced-precision / other backend must keep"
+    )
+    max_abs_diff: float | None = Field(
+        default=None, description="largest |difference| vs fp32 of score maps and raw masks"
+    )
     mask_agreement_floor: float | None = Field(default=None, description="least pixel agreement of a mask vs fp32")
     operating_threshold: OperatingThreshold | None = None
     decoder: str | None = Field(
-        default=None, description="named decoder (app.inference.decoders) that turns the raw ONNX outputs into outputs")
+        default=None, description="named decoder (app.inference.decoders) that turns the raw ONNX outputs into outputs"
+    )
     weights_from: str | None = Field(
-        default=None, description="id of the model whose weights file this card runs (a second decoder over the same "
-                                  "network, no copy): `weights.file` is then `../<that id>/<its file>`, the only file "
-                                  "outside the card's folder a card may name")
+        default=None,
+        description="id of the model whose weights file this card runs (a second decoder over the same "
+        "network, no copy): `weights.file` is then `../<that id>/<its file>`, the only file "
+        "outside the card's folder a card may name",
+    )
 
     # -- provenance (descriptive; written by training/export, shown to users) ---------------------
     precision_choice: str | None = None

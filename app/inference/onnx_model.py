@@ -30,8 +30,14 @@ MAX_OUTPUT_TILE = 768
 def full_res_eligible(card: ModelCard) -> bool:
     """A tiled same-size enhancer: can run once at network size + full-res transfer instead of tiling."""
     spec = card.inputs[0]
-    return (card.kind == "onnx" and card.task == "enhance" and spec.resize == "tile" and bool(spec.network_size)
-            and not getattr(card, "scale", None) and any(o.kind == "image" for o in card.outputs))
+    return (
+        card.kind == "onnx"
+        and card.task == "enhance"
+        and spec.resize == "tile"
+        and bool(spec.network_size)
+        and not getattr(card, "scale", None)
+        and any(o.kind == "image" for o in card.outputs)
+    )
 
 
 def with_full_res_param(card: ModelCard) -> ModelCard:
@@ -104,8 +110,14 @@ class OnnxModel:
         sel = self.selection
         if sel is None:
             return None
-        return {"backend": sel.backend, "precision": sel.precision, "selected_by": sel.selected_by,
-                "ms_per_frame": sel.ms, "fidelity": sel.fidelity, "threads": self.intra_op_threads}
+        return {
+            "backend": sel.backend,
+            "precision": sel.precision,
+            "selected_by": sel.selected_by,
+            "ms_per_frame": sel.ms,
+            "fidelity": sel.fidelity,
+            "threads": self.intra_op_threads,
+        }
 
     def runner(self) -> BudgetedRunner:
         """The runner, built on first use without ever waiting for a measurement: a pinned or cached
@@ -119,8 +131,9 @@ class OnnxModel:
                     selector = self._selector or sl.default_selector()
                     digest = self.card.weights.sha256 if self.card.weights else None
                     if getattr(selector, "background", False):
-                        resolved = selector.resolve_now(self.card, self.path, self.intra_op_threads, sha=digest,
-                                                        on_done=self._adopt)
+                        resolved = selector.resolve_now(
+                            self.card, self.path, self.intra_op_threads, sha=digest, on_done=self._adopt
+                        )
                     else:
                         resolved = selector.resolve(self.card, self.path, self.intra_op_threads, sha=digest)
                     self.selection = resolved.selection
@@ -196,7 +209,9 @@ class OnnxModel:
             raw = net(img)
         elif mode == "resize":
             raw = net(pp.resize(img, net_size))
-            raw = [self._resize_chw(o, (w * self._out_scale(o, net_size), h * self._out_scale(o, net_size))) for o in raw]
+            raw = [
+                self._resize_chw(o, (w * self._out_scale(o, net_size), h * self._out_scale(o, net_size))) for o in raw
+            ]
         elif mode == "letterbox":
             boxed, lb = pp.letterbox(img, net_size)
             raw = []
@@ -255,12 +270,14 @@ class OnnxModel:
         result: dict[str, Any] = {}
         for y, (y0, y1) in zip(ys, cy):
             for x, (x0, x1) in zip(xs, cx):
-                dec = self._decode(net(np.ascontiguousarray(img[y:y + th, x:x + tw])))
+                dec = self._decode(net(np.ascontiguousarray(img[y : y + th, x : x + tw])))
                 for name, v in dec.items():
                     s = max(1, round(v.shape[0] / th))
                     if name not in result:
                         result[name] = np.empty((h * s, w * s) + v.shape[2:], v.dtype)
-                    result[name][y0 * s:y1 * s, x0 * s:x1 * s] = v[(y0 - y) * s:(y1 - y) * s, (x0 - x) * s:(x1 - x) * s]
+                    result[name][y0 * s : y1 * s, x0 * s : x1 * s] = v[
+                        (y0 - y) * s : (y1 - y) * s, (x0 - x) * s : (x1 - x) * s
+                    ]
         return result
 
     @staticmethod
@@ -285,8 +302,9 @@ class OnnxModel:
             img = image if spec.color_order == "RGB" else image[..., ::-1]
             size = spec.network_size
             x, context = pp.to_tensor(pp.resize(img, size) if size else img, spec.value_range), {}
-        return dec.decode(self.run_tensor(np.ascontiguousarray(x, np.float32)), self.card,
-                          DecodeInput(image, params, context))
+        return dec.decode(
+            self.run_tensor(np.ascontiguousarray(x, np.float32)), self.card, DecodeInput(image, params, context)
+        )
 
     def _decode(self, raw: list[np.ndarray]) -> dict[str, Any]:
         outputs: dict[str, Any] = {}

@@ -144,9 +144,7 @@ def tiled_multi(
                 wgt = np.outer(wy, wx)
                 accs[k][y * s : (y + th) * s, x * s : (x + tw) * s] += out * wgt[..., None]
                 wsum[k][y * s : (y + th) * s, x * s : (x + tw) * s] += wgt
-    return [
-        (acc / np.maximum(ws, 1e-8)[..., None])[: h * s, : w * s] for acc, ws, s in zip(accs, wsum, scales)
-    ]
+    return [(acc / np.maximum(ws, 1e-8)[..., None])[: h * s, : w * s] for acc, ws, s in zip(accs, wsum, scales)]
 
 
 def tiled(

@@ -67,8 +67,14 @@ class Entry:
 
 
 class Registry:
-    def __init__(self, intra_op_threads: int = 1, user_dir: Path | None = None, builtin: bool = True,
-                 selector=None, memory_budget_mb: float | None = None) -> None:
+    def __init__(
+        self,
+        intra_op_threads: int = 1,
+        user_dir: Path | None = None,
+        builtin: bool = True,
+        selector=None,
+        memory_budget_mb: float | None = None,
+    ) -> None:
         """`selector` chooses the backend × precision of ONNX models (`app.inference.selection.Selector`);
         None = the process-wide one built from the settings. `memory_budget_mb` (default
         ``SEASCOPE_MODEL_MEMORY_MB``, 2048; 0 = unlimited): the sessions of the least recently used ONNX
@@ -146,8 +152,10 @@ class Registry:
             # only a sibling model's file, named by `weights_from` (a second decoder over one network)
             root = card_path.parent.parent if card_path.name == "card.json" else card_path.parent
             if not from_id or not path.is_relative_to((root / str(from_id)).resolve()):
-                raise ValueError(f"weights file {file!r} lies outside the card's folder: only the file of the "
-                                 f"model named by weights_from may (\"../<id>/<file>\")")
+                raise ValueError(
+                    f"weights file {file!r} lies outside the card's folder: only the file of the "
+                    f'model named by weights_from may ("../<id>/<file>")'
+                )
         if not path.is_file():
             raise ValueError(f"weights file {file!r} not found")
         if not weights.get("sha256"):
@@ -230,8 +238,13 @@ class Registry:
                 break
             if mid == keep:
                 continue
-            log.info("closing the session of %s (%.0f MB; model memory %.0f MB > budget %.0f MB)", mid,
-                     sizes[mid], total, self.memory_budget_mb)
+            log.info(
+                "closing the session of %s (%.0f MB; model memory %.0f MB > budget %.0f MB)",
+                mid,
+                sizes[mid],
+                total,
+                self.memory_budget_mb,
+            )
             cast(Any, self._loaded[mid]).close()  # an OnnxModel (only they have a memory estimate)
             total -= sizes[mid]
             self.evictions += 1

@@ -68,7 +68,7 @@ def _crop_to(img: np.ndarray, size: tuple[int, int], pos: float = 0.5) -> np.nda
     nw, nh = max(w, math.ceil(iw * s)), max(h, math.ceil(ih * s))
     img = pp.resize(img, (nw, nh))
     x0, y0 = int((nw - w) * pos), int((nh - h) * pos)
-    return np.ascontiguousarray(img[y0:y0 + h, x0:x0 + w])
+    return np.ascontiguousarray(img[y0 : y0 + h, x0 : x0 + w])
 
 
 def _synthetic(size: tuple[int, int], n: int) -> list[np.ndarray]:
@@ -113,7 +113,7 @@ def calibration_images(size: tuple[int, int], n: int = 12, sample_dir: Path | No
     positions = (0.5, 0.0, 1.0, 0.25, 0.75)
     # interleave stills and frames so both halves of a split see both kinds
     half = len(sources) // 2
-    order = [x for pair in zip(sources[:half], sources[half:]) for x in pair] + sources[2 * half:]
+    order = [x for pair in zip(sources[:half], sources[half:]) for x in pair] + sources[2 * half :]
     return [_crop_to(img, size, positions[i % len(positions)]) for i, img in enumerate(order[:n])]
 
 
@@ -204,9 +204,12 @@ def fidelity(card: ModelCard, refs: Sequence[list[np.ndarray]], outs: Sequence[l
             vals = [psnr(r, o, p) for r, o, p in zip(r_all, o_all, peaks)]
             worst = min(vals)
             good = worst >= fl["fidelity_floor_db"]
-            per[name] = {"psnr_db": _num(worst), "psnr_db_mean": _num(statistics.fmean(
-                [v for v in vals if math.isfinite(v)] or [float("inf")])),
-                "floor": fl["fidelity_floor_db"], "ok": good}
+            per[name] = {
+                "psnr_db": _num(worst),
+                "psnr_db_mean": _num(statistics.fmean([v for v in vals if math.isfinite(v)] or [float("inf")])),
+                "floor": fl["fidelity_floor_db"],
+                "ok": good,
+            }
         ok = ok and good
     return {"ok": ok, "outputs": per}
 
@@ -216,8 +219,9 @@ def _num(v: float) -> float | None:
 
 
 # -- timing ----------------------------------------------------------------------------------
-def time_runner(runner: Runner, x: np.ndarray, repeats: int = 10, warmup: int = 2,
-                budget_s: float | None = None) -> dict[str, float]:
+def time_runner(
+    runner: Runner, x: np.ndarray, repeats: int = 10, warmup: int = 2, budget_s: float | None = None
+) -> dict[str, float]:
     """Median ms of `repeats` runs after `warmup`; with `budget_s`, stop early once that much time
     was spent (at least 3 timed runs) so a first-use selection of a heavy model stays short."""
     for _ in range(max(0, warmup)):
@@ -243,8 +247,10 @@ def measured_on() -> str:
         load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     except OSError:  # pragma: no cover - not on Linux/macOS
         load = "n/a"
-    return (f"measured on {cpu.get('model') or 'unknown CPU'} ({' '.join(cpu.get('flags') or []) or 'no speed flags'}, "
-            f"{cpu.get('cpus')} CPUs), load average {load}")
+    return (
+        f"measured on {cpu.get('model') or 'unknown CPU'} ({' '.join(cpu.get('flags') or []) or 'no speed flags'}, "
+        f"{cpu.get('cpus')} CPUs), load average {load}"
+    )
 
 
 # -- results ---------------------------------------------------------------------------------
@@ -302,10 +308,21 @@ def file_sha256(path: Path) -> str:
 class Selector:
     """Runs and caches the selection; one per process is enough (`default_selector()`)."""
 
-    def __init__(self, data_dir: Path | None = None, backend: str = "auto", pins: dict[str, str] | None = None,
-                 repeats: int = 10, warmup: int = 2, n_calib: int = 4, n_eval: int = 2,
-                 time_budget_s: float | None = 2.0, deadline_s: float | None = 20.0, background: bool = False,
-                 sample_dir: Path | None = None, extra_backends: Sequence[bk.Backend] = ()) -> None:
+    def __init__(
+        self,
+        data_dir: Path | None = None,
+        backend: str = "auto",
+        pins: dict[str, str] | None = None,
+        repeats: int = 10,
+        warmup: int = 2,
+        n_calib: int = 4,
+        n_eval: int = 2,
+        time_budget_s: float | None = 2.0,
+        deadline_s: float | None = 20.0,
+        background: bool = False,
+        sample_dir: Path | None = None,
+        extra_backends: Sequence[bk.Backend] = (),
+    ) -> None:
         """`time_budget_s`: timing per candidate; `deadline_s`: the whole measurement of one model —
         candidates not started by then are reported as skipped (the reference always runs).
         `background`: `OnnxModel` answers with onnxruntime fp32 at once and the measurement runs in
@@ -333,9 +350,13 @@ class Selector:
             from app.core.config import get_settings
 
             settings = get_settings()
-        return cls(data_dir=Path(settings.data_dir) / "engine", backend=getattr(settings, "backend", "auto"),
-                   pins=getattr(settings, "backend_pins", {}) or {}, background=True,
-                   sample_dir=Path(settings.sample_media).parent if getattr(settings, "sample_media", None) else None)
+        return cls(
+            data_dir=Path(settings.data_dir) / "engine",
+            backend=getattr(settings, "backend", "auto"),
+            pins=getattr(settings, "backend_pins", {}) or {},
+            background=True,
+            sample_dir=Path(settings.sample_media).parent if getattr(settings, "sample_media", None) else None,
+        )
 
     # -- paths ---------------------------------------------------------------------------
     @property
@@ -380,20 +401,33 @@ class Selector:
         return found
 
     def key(self, card: ModelCard, sha: str, threads: int, family: str | None, cands: Sequence[bk.Backend]) -> str:
-        blob = {"cpu": bk.cpu_info(), "threads": threads, "sha256": sha, "family": family,
-                "size": model_size(card), "floors": floors(card),
-                "backends": sorted(f"{bk.spec(b)}={b.version()}" for b in cands)}
+        blob = {
+            "cpu": bk.cpu_info(),
+            "threads": threads,
+            "sha256": sha,
+            "family": family,
+            "size": model_size(card),
+            "floors": floors(card),
+            "backends": sorted(f"{bk.spec(b)}={b.version()}" for b in cands),
+        }
         return hashlib.sha256(json.dumps(blob, sort_keys=True).encode()).hexdigest()[:32]
 
     # -- the work ------------------------------------------------------------------------
     def _images(self, card: ModelCard) -> tuple[list[np.ndarray], list[np.ndarray]]:
         imgs = calibration_images(model_size(card), self.n_calib + self.n_eval, self.sample_dir)
-        calib = imgs[0::2][: self.n_calib] + imgs[1::2][self.n_eval:]
+        calib = imgs[0::2][: self.n_calib] + imgs[1::2][self.n_eval :]
         evals = imgs[1::2][: self.n_eval]
         return to_tensors(card, calib), to_tensors(card, evals)
 
-    def measure(self, card: ModelCard, path: Path, threads: int, cands: Sequence[bk.Backend],
-                sha: str = "", repeats: int | None = None) -> list[dict[str, Any]]:
+    def measure(
+        self,
+        card: ModelCard,
+        path: Path,
+        threads: int,
+        cands: Sequence[bk.Backend],
+        sha: str = "",
+        repeats: int | None = None,
+    ) -> list[dict[str, Any]]:
         """Compile, time and check every candidate; rows in candidate order (reference first)."""
         """Bounded: tensors at `model_size` (never the full frame), `n_calib` + `n_eval` images, each
         timed run holds a slot of the shared thread budget (a background selection queues behind live
@@ -416,8 +450,11 @@ class Selector:
         repeats = repeats or self.repeats
         warmup = self.warmup if t_run < 0.25 else 1  # a slow model is warm after one run
         # what each candidate costs at least: eval + warm-up + 3 timed runs (+ int8 calibration passes)
-        needs = [t_run * (3 if bk.spec(b) == bk.REFERENCE else len(eval_t) + warmup + 3)
-                 + (2 * t_run * len(calib_t) if b.precision == "int8" else 0) for b in cands]
+        needs = [
+            t_run * (3 if bk.spec(b) == bk.REFERENCE else len(eval_t) + warmup + 3)
+            + (2 * t_run * len(calib_t) if b.precision == "int8" else 0)
+            for b in cands
+        ]
         for n_done, b in enumerate(cands):
             row: dict[str, Any] = {"backend": b.name, "precision": b.precision, "version": b.version()}
             via = getattr(b, "int8_via", None)  # OpenVINO only
@@ -429,8 +466,11 @@ class Selector:
                 left = self.deadline_s - (time.perf_counter() - t_start)
                 need = needs[n_done]
                 if not is_ref and rows and need > left:
-                    row.update(ok=False, skipped=f"selection deadline of {self.deadline_s:g} s: needs ≈ {need:.1f} s, "
-                               f"{max(0.0, left):.1f} s left")
+                    row.update(
+                        ok=False,
+                        skipped=f"selection deadline of {self.deadline_s:g} s: needs ≈ {need:.1f} s, "
+                        f"{max(0.0, left):.1f} s left",
+                    )
                     rows.append(row)
                     continue
                 # time beyond the 3 timed runs: an equal share of what the remaining candidates leave
@@ -439,8 +479,11 @@ class Selector:
             runner = None
             try:
                 t0 = time.perf_counter()
-                runner = ref if is_ref else b.compile(path, threads, calibration=calibration,
-                                                      cache_dir=self.quant_dir, tag=sha)
+                runner = (
+                    ref
+                    if is_ref
+                    else b.compile(path, threads, calibration=calibration, cache_dir=self.quant_dir, tag=sha)
+                )
                 row["compile_s"] = round(time.perf_counter() - t0, 3)
                 budgeted = BudgetedRunner(runner)
                 outs = [budgeted.run(x) for x in eval_t]
@@ -474,8 +517,9 @@ class Selector:
         rank = {"fp32": 0, "fp16": 1, "bf16": 1, "int8": 2}
         return min(near, key=lambda r: (rank.get(r["precision"], 3), good.index(r)))
 
-    def lookup(self, card: ModelCard, path: Path, threads: int = 1, sha: str | None = None,
-               force: bool = False) -> Selection | None:
+    def lookup(
+        self, card: ModelCard, path: Path, threads: int = 1, sha: str | None = None, force: bool = False
+    ) -> Selection | None:
         """The choice without measuring: a pin, the cached entry, or the reference when it is the only
         candidate. None when a measurement is needed."""
         path = Path(path)
@@ -494,17 +538,29 @@ class Selector:
             entry = raw["models"].get(card.id)
             if entry and not force:
                 if entry.get("sha256") != sha:
-                    log.info("model %s changed (sha256 %s… → %s…): re-selecting backend", card.id,
-                             str(entry.get("sha256"))[:12], sha[:12])
+                    log.info(
+                        "model %s changed (sha256 %s… → %s…): re-selecting backend",
+                        card.id,
+                        str(entry.get("sha256"))[:12],
+                        sha[:12],
+                    )
                 elif entry.get("key") == key:
                     return Selection(**{**entry, "cached": True})
         if len(cands) == 1 and bk.spec(cands[0]) == bk.REFERENCE:
-            return Selection(card.id, "onnxruntime", "fp32", "default" if by == "auto" else by, sha, key=key,
-                             note="only onnxruntime fp32 is available here")
+            return Selection(
+                card.id,
+                "onnxruntime",
+                "fp32",
+                "default" if by == "auto" else by,
+                sha,
+                key=key,
+                note="only onnxruntime fp32 is available here",
+            )
         return None
 
-    def select(self, card: ModelCard, path: Path, threads: int = 1, force: bool = False,
-               sha: str | None = None) -> Selection:
+    def select(
+        self, card: ModelCard, path: Path, threads: int = 1, force: bool = False, sha: str | None = None
+    ) -> Selection:
         """The choice for this model on this machine (cached unless `force`); no runner is built."""
         path = Path(path)
         sha = sha or file_sha256(path)
@@ -523,11 +579,28 @@ class Selector:
                 rows = self.measure(card, path, threads, cands, sha)
             best = self.choose(rows)
             if best is None:  # the reference failed too: fall back to it anyway and say so
-                sel = Selection(card.id, "onnxruntime", "fp32", "default", sha, table=rows, key=key,
-                                note="no candidate met the fidelity floor")
+                sel = Selection(
+                    card.id,
+                    "onnxruntime",
+                    "fp32",
+                    "default",
+                    sha,
+                    table=rows,
+                    key=key,
+                    note="no candidate met the fidelity floor",
+                )
             else:
-                sel = Selection(card.id, best["backend"], best["precision"], by, sha, ms=best["ms"],
-                                fidelity=best.get("fidelity"), table=rows, key=key)
+                sel = Selection(
+                    card.id,
+                    best["backend"],
+                    best["precision"],
+                    by,
+                    sha,
+                    ms=best["ms"],
+                    fidelity=best.get("fidelity"),
+                    table=rows,
+                    key=key,
+                )
             sel.note = (sel.note + "; " if sel.note else "") + measured_on()
         with _CACHE_LOCK:
             raw = self._load()
@@ -551,8 +624,10 @@ class Selector:
         b = self._backend(sel.backend, sel.precision)
         if not b.available():
             if sel.selected_by == "pin":
-                raise MissingBackend(f"model {card.id!r} is pinned to {sel.spec}, which cannot run here"
-                                     + (f": {bk.EXTRAS[sel.backend]}" if sel.backend in bk.EXTRAS else ""))
+                raise MissingBackend(
+                    f"model {card.id!r} is pinned to {sel.spec}, which cannot run here"
+                    + (f": {bk.EXTRAS[sel.backend]}" if sel.backend in bk.EXTRAS else "")
+                )
             sel = Selection(card.id, "onnxruntime", "fp32", "default", sel.sha256, note=f"{sel.spec} unavailable")
             b = bk.make("onnxruntime", "fp32")
         calib = _Lazy(lambda: self._images(card)[0])
@@ -578,8 +653,9 @@ class Selector:
                     del self._states[mid]
         return dropped
 
-    def resolve_now(self, card: ModelCard, path: Path, threads: int = 1, sha: str | None = None,
-                    on_done=None) -> Resolved:
+    def resolve_now(
+        self, card: ModelCard, path: Path, threads: int = 1, sha: str | None = None, on_done=None
+    ) -> Resolved:
         """A runner without waiting: the pinned / cached choice compiled now, or onnxruntime fp32 now
         (``selected_by = "interim"``) with the measurement queued in the background; `on_done(Resolved)`
         receives the chosen runner then (``runner = None`` when fp32 stays the choice)."""
@@ -589,8 +665,14 @@ class Selector:
         if found is not None:
             self._states[card.id] = "done"
             return self.resolve(card, path, threads, sha=sha)
-        interim = Selection(card.id, "onnxruntime", "fp32", "interim", sha,
-                            note="backend selection running in the background; onnxruntime fp32 until it is done")
+        interim = Selection(
+            card.id,
+            "onnxruntime",
+            "fp32",
+            "interim",
+            sha,
+            note="backend selection running in the background; onnxruntime fp32 until it is done",
+        )
         runner = bk.make("onnxruntime", "fp32").compile(path, threads)
         self.submit(card, path, threads, sha, on_done)
         return Resolved(interim, runner)
@@ -670,6 +752,20 @@ def selection_state(model_id: str) -> str | None:
     return default_selector().selection_state(model_id)
 
 
-__all__ = ["MissingBackend", "Resolved", "Selection", "Selector", "UnknownBackend", "calibration_images",
-           "default_selector", "fidelity", "selection_state", "floors", "model_size", "psnr", "set_default_selector",
-           "time_runner", "to_tensors"]
+__all__ = [
+    "MissingBackend",
+    "Resolved",
+    "Selection",
+    "Selector",
+    "UnknownBackend",
+    "calibration_images",
+    "default_selector",
+    "fidelity",
+    "selection_state",
+    "floors",
+    "model_size",
+    "psnr",
+    "set_default_selector",
+    "time_runner",
+    "to_tensors",
+]

@@ -45,8 +45,14 @@ def planned_runtime(registry, card) -> dict[str, Any] | None:
         return None
     if sel is None:
         return None
-    return {"backend": sel.backend, "precision": sel.precision, "selected_by": sel.selected_by,
-            "ms_per_frame": sel.ms, "fidelity": sel.fidelity, "threads": registry.intra_op_threads}
+    return {
+        "backend": sel.backend,
+        "precision": sel.precision,
+        "selected_by": sel.selected_by,
+        "ms_per_frame": sel.ms,
+        "fidelity": sel.fidelity,
+        "threads": registry.intra_op_threads,
+    }
 
 
 def precision_pair(card, runtime: dict[str, Any] | None) -> dict[str, Any] | None:
@@ -54,8 +60,11 @@ def precision_pair(card, runtime: dict[str, Any] | None) -> dict[str, Any] | Non
     if card.kind != "onnx" or card.weights is None:
         return None
     served = runtime.get("precision") if runtime else None
-    return {"card": card.weights.precision, "served": served,
-            "same": None if served is None else served == card.weights.precision}
+    return {
+        "card": card.weights.precision,
+        "served": served,
+        "same": None if served is None else served == card.weights.precision,
+    }
 
 
 def card_out(registry, card, planned: bool = False) -> dict[str, Any]:

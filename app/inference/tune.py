@@ -11,8 +11,9 @@ from typing import Any, Optional
 
 import typer
 
-tune_cli = typer.Typer(help="Pick the fastest backend × precision per ONNX model (measured, cached).",
-                       invoke_without_command=True)
+tune_cli = typer.Typer(
+    help="Pick the fastest backend × precision per ONNX model (measured, cached).", invoke_without_command=True
+)
 
 
 def tune(model_ids: list[str] | None = None, force: bool = True, settings=None) -> list[dict]:
@@ -74,11 +75,15 @@ def main(
         if "error" in r:
             typer.echo(f"{r['model_id']}: {r['error']}")
             continue
-        typer.echo(f"{r['model_id']}: {r['backend']}:{r['precision']} ({r['selected_by']}"
-                   f"{', cached' if r.get('cached') else ''}){' — ' + r['note'] if r.get('note') else ''}")
+        typer.echo(
+            f"{r['model_id']}: {r['backend']}:{r['precision']} ({r['selected_by']}"
+            f"{', cached' if r.get('cached') else ''}){' — ' + r['note'] if r.get('note') else ''}"
+        )
         for row in r.get("table") or []:
             mark = "*" if (row["backend"], row["precision"]) == (r["backend"], r["precision"]) else " "
             status = "ok " if row.get("ok") else "rej"
             ms = f"{row['ms']:9.2f} ms" if row.get("ms") is not None else "        — ms"
-            typer.echo(f" {mark} {row['backend'] + ':' + row['precision']:<28} {ms}  {status} "
-                       f"{_fmt_fid(row)} {row.get('error', '')}")
+            typer.echo(
+                f" {mark} {row['backend'] + ':' + row['precision']:<28} {ms}  {status} "
+                f"{_fmt_fid(row)} {row.get('error', '')}"
+            )

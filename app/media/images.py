@@ -26,8 +26,14 @@ from app.media.sniff import IMAGE_FORMATS, image_size, sniff
 
 _PIL_FORMATS = {"jpeg": "JPEG", "png": "PNG", "bmp": "BMP", "tiff": "TIFF", "webp": "WEBP"}
 _EXT_FORMATS = {
-    ".jpg": "jpeg", ".jpeg": "jpeg", ".jpe": "jpeg", ".png": "png", ".bmp": "bmp",
-    ".tif": "tiff", ".tiff": "tiff", ".webp": "webp",
+    ".jpg": "jpeg",
+    ".jpeg": "jpeg",
+    ".jpe": "jpeg",
+    ".png": "png",
+    ".bmp": "bmp",
+    ".tif": "tiff",
+    ".tiff": "tiff",
+    ".webp": "webp",
 }
 # JPEGs may carry trailing data after EOI (maker-note trailers, padding); search this far back.
 _JPEG_EOI_WINDOW = 1 << 20
@@ -54,7 +60,9 @@ def check_pixels(width: int, height: int, what: str = "image") -> None:
     if int(width) * int(height) > _max_pixels:
         raise MediaError(
             f"{what} of {width}x{height} = {width * height / 1e6:.1f} MP is above the limit of "
-            f"{_max_pixels / 1e6:g} MP (SEASCOPE_MAX_IMAGE_PIXELS)", TOO_LARGE)
+            f"{_max_pixels / 1e6:g} MP (SEASCOPE_MAX_IMAGE_PIXELS)",
+            TOO_LARGE,
+        )
 
 
 def _check_complete(data: bytes, fmt: str) -> None:
@@ -142,9 +150,7 @@ def decode_image(data: bytes) -> np.ndarray:
     fmt = sniff(data[:64])
     if fmt not in IMAGE_FORMATS:
         what = f"'{fmt}' data" if fmt else "unrecognised data"
-        raise MediaError(
-            f"not a supported image ({what}); expected JPEG, PNG, BMP, TIFF or WebP", UNSUPPORTED
-        )
+        raise MediaError(f"not a supported image ({what}); expected JPEG, PNG, BMP, TIFF or WebP", UNSUPPORTED)
     _check_complete(data, fmt)
     pil_error: Exception | None = None
     try:

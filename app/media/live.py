@@ -69,11 +69,14 @@ def classify_url(url: str) -> str:
         return "file"
     if Path(url).exists():
         return "file"
-    raise MediaError(f"unsupported stream URL {url!r}: use rtsp://, udp://, rtp://, http(s):// (MJPEG), "
-                     "/dev/videoN or a file path", status=422)
+    raise MediaError(
+        f"unsupported stream URL {url!r}: use rtsp://, udp://, rtp://, http(s):// (MJPEG), /dev/videoN or a file path",
+        status=422,
+    )
 
 
 # -- frame producers: generators yielding RGB frames until the stream ends or stalls -------------
+
 
 def _pyav_frames(url: str, kind: str, stall_s: float, stop: threading.Event) -> Iterator[np.ndarray]:
     import av
@@ -157,9 +160,16 @@ def _file_frames(path: str, stop: threading.Event, loop: bool) -> Iterator[np.nd
 class LiveSource:
     """Newest-frame-wins reader with reconnect. Thread-safe; `latest()` never blocks."""
 
-    def __init__(self, url: str, source_id: str = "", stall_s: float = 2.0, loop_file: bool = True,
-                 backoff: Backoff | None = None, on_state: Callable[[State, str], None] | None = None,
-                 max_failures: int | None = None) -> None:
+    def __init__(
+        self,
+        url: str,
+        source_id: str = "",
+        stall_s: float = 2.0,
+        loop_file: bool = True,
+        backoff: Backoff | None = None,
+        on_state: Callable[[State, str], None] | None = None,
+        max_failures: int | None = None,
+    ) -> None:
         self.url = url
         self.max_failures = max_failures
         self.kind = classify_url(url)
@@ -199,8 +209,9 @@ class LiveSource:
     def wait_newer(self, seq: int, timeout: float = 1.0) -> LiveFrame | None:
         """Block until a frame newer than `seq` arrives (or timeout); returns the newest one."""
         with self._cond:
-            self._cond.wait_for(lambda: self._stop.is_set() or (self._latest is not None and self._latest.seq > seq),
-                                timeout)
+            self._cond.wait_for(
+                lambda: self._stop.is_set() or (self._latest is not None and self._latest.seq > seq), timeout
+            )
             lf = self._latest
         return lf if lf is not None and lf.seq > seq else None
 
@@ -239,9 +250,13 @@ class LiveSource:
                         t_start = now
                     seq += 1
                     arrivals = [t for t in arrivals if now - t < 2.0] + [now]
-                    self._fps = (len(arrivals) - 1) / max(1e-6, arrivals[-1] - arrivals[0]) if len(arrivals) > 1 else 0.0
+                    self._fps = (
+                        (len(arrivals) - 1) / max(1e-6, arrivals[-1] - arrivals[0]) if len(arrivals) > 1 else 0.0
+                    )
                     with self._cond:
-                        self._latest = LiveFrame(Frame(img, seq - 1, now - t_start, self.source_id, self._fps), now, seq)
+                        self._latest = LiveFrame(
+                            Frame(img, seq - 1, now - t_start, self.source_id, self._fps), now, seq
+                        )
                         self._cond.notify_all()
                     self.frames_received += 1
                 if self._stop.is_set():

@@ -61,8 +61,11 @@ def image_size(path_or_bytes: str | os.PathLike[str] | bytes | bytearray | memor
     from PIL import Image
 
     try:
-        src = io.BytesIO(bytes(path_or_bytes)) if isinstance(path_or_bytes, (bytes, bytearray, memoryview)) \
+        src = (
+            io.BytesIO(bytes(path_or_bytes))
+            if isinstance(path_or_bytes, (bytes, bytearray, memoryview))
             else open(path_or_bytes, "rb")
+        )
     except OSError:
         return None
     try:

@@ -70,6 +70,8 @@ def _bounded_member_reader(zf: zipfile.ZipFile) -> Callable[[str], bytes]:
         return data
 
     return load
+
+
 # FFmpeg demuxers that "succeed" on arbitrary text/image data; never accept them as video.
 _REJECTED_DEMUXERS = {"tty", "image2", "image2pipe", "lavfi", "txt", "data", "bin", "ansi"}
 # Decode forward instead of seeking when the target is at most this many frames ahead and no
@@ -189,7 +191,10 @@ class MediaSource:
 
     def _frame(self, i: int, img: np.ndarray) -> Frame:
         return Frame(
-            image=img, index=i, timestamp=self._timestamp(i), source_id=self.source_id,
+            image=img,
+            index=i,
+            timestamp=self._timestamp(i),
+            source_id=self.source_id,
             fps=self.info.fps,
         )
 
@@ -255,7 +260,13 @@ class ImageSource(MediaSource):
     def __init__(self, image: np.ndarray, fmt: str, source_id: str) -> None:
         h, w = image.shape[:2]
         info = MediaInfo(
-            kind="image", container=fmt, codec=fmt, width=w, height=h, fps=0.0, frame_count=1,
+            kind="image",
+            container=fmt,
+            codec=fmt,
+            width=w,
+            height=h,
+            fps=0.0,
+            frame_count=1,
             duration_s=0.0,
         )
         super().__init__(info, source_id)
@@ -305,8 +316,14 @@ class SequenceSource(MediaSource):
         fmt = sniff(loader(names[0])[:64]) or "image"
         h, w = first.shape[:2]
         info = MediaInfo(
-            kind="sequence", container=container, codec=fmt, width=w, height=h, fps=float(fps),
-            frame_count=len(names), duration_s=len(names) / float(fps),
+            kind="sequence",
+            container=container,
+            codec=fmt,
+            width=w,
+            height=h,
+            fps=float(fps),
+            frame_count=len(names),
+            duration_s=len(names) / float(fps),
         )
         super().__init__(info, source_id)
         self._cache: tuple[int, np.ndarray] | None = (0, first)
@@ -352,9 +369,7 @@ def _open_directory(path: Path, fps: float, source_id: str) -> SequenceSource:
             files.append(p)
     files.sort(key=lambda p: natural_key(p.name))
     by_name = {p.name: p for p in files}
-    return SequenceSource(
-        [p.name for p in files], lambda n: by_name[n].read_bytes(), "dir", fps, source_id
-    )
+    return SequenceSource([p.name for p in files], lambda n: by_name[n].read_bytes(), "dir", fps, source_id)
 
 
 def _open_zip(path: Path, fps: float, source_id: str) -> SequenceSource:
@@ -453,9 +468,7 @@ class _Cursor:
 
     def _rewind(self) -> None:
         try:
-            self._container.seek(
-                self._index.key_seek_ts.get(0, 0), stream=self._stream, backward=True
-            )
+            self._container.seek(self._index.key_seek_ts.get(0, 0), stream=self._stream, backward=True)
             self._gen = self._frames()
         except Exception:  # noqa: BLE001 - some demuxers cannot seek: reopen instead
             self._open()
@@ -628,9 +641,7 @@ class VideoSource(MediaSource):
         container = av.open(str(path), "r")
         try:
             fmt_name = container.format.name.split(",")[0]
-            if container_name is None and (
-                fmt_name in _REJECTED_DEMUXERS or fmt_name.endswith("_pipe")
-            ):
+            if container_name is None and (fmt_name in _REJECTED_DEMUXERS or fmt_name.endswith("_pipe")):
                 raise MediaError(f"{path.name}: not a video file ({fmt_name} data)", UNSUPPORTED)
             if not container.streams.video:
                 raise MediaError(f"{path.name}: no video stream in the container", UNSUPPORTED)
@@ -670,8 +681,14 @@ class VideoSource(MediaSource):
         # timestamps are quantised to the time base (1 ms in Matroska): read_at tolerates that
         self._ts_eps = float(time_base) / 2 if idx.by_pts else 1e-6
         info = MediaInfo(
-            kind="video", container=container_name or fmt_name, codec=codec, width=w, height=h,
-            fps=fps, frame_count=n, duration_s=duration,
+            kind="video",
+            container=container_name or fmt_name,
+            codec=codec,
+            width=w,
+            height=h,
+            fps=fps,
+            frame_count=n,
+            duration_s=duration,
         )
         return info, first
 
@@ -884,4 +901,3 @@ __all__ = [
     "natural_key",
     "open_media",
 ]
-

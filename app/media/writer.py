@@ -33,8 +33,7 @@ import numpy as np
 from app.frames import Frame, check_rgb
 from app.media.errors import BAD_PARAMETER, MediaError
 
-_FORMATS = {".mp4": "mp4", ".m4v": "mp4", ".mov": "mov", ".mkv": "matroska", ".avi": "avi",
-            ".webm": "webm"}
+_FORMATS = {".mp4": "mp4", ".m4v": "mp4", ".mov": "mov", ".mkv": "matroska", ".avi": "avi", ".webm": "webm"}
 
 
 def _have_encoder(name: str) -> bool:

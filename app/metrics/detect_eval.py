@@ -96,15 +96,18 @@ def pair_gt(images: Path, gt: Path) -> list[tuple[str, Path, list[dict]]]:
     return out
 
 
-def operating_point(dets: list[list[dict]], gts: list[list[dict]], label: str, iou_thr: float,
-                    score_thr: float) -> tuple[int, int, int]:
+def operating_point(
+    dets: list[list[dict]], gts: list[list[dict]], label: str, iou_thr: float, score_thr: float
+) -> tuple[int, int, int]:
     """(true positives, detections kept, gt boxes) of one label: detections at score ≥ ``score_thr``
     matched one-to-one to gt boxes at IoU ≥ ``iou_thr``, highest score first."""
     tp = n_det = n_gt = 0
     for d, g in zip(dets, gts):
         gb = np.array([b["box"] for b in g if b["label"] == label], dtype=np.float64).reshape(-1, 4)
-        ds = sorted((b for b in d if b["label"] == label and float(b.get("score", 1.0)) >= score_thr),
-                    key=lambda b: -float(b.get("score", 1.0)))
+        ds = sorted(
+            (b for b in d if b["label"] == label and float(b.get("score", 1.0)) >= score_thr),
+            key=lambda b: -float(b.get("score", 1.0)),
+        )
         n_gt += len(gb)
         n_det += len(ds)
         if not len(gb) or not ds:
@@ -120,16 +123,24 @@ def operating_point(dets: list[list[dict]], gts: list[list[dict]], label: str, i
     return tp, n_det, n_gt
 
 
-def evaluate_detections(dets: list[list[dict]], gts: list[list[dict]], model: str, names: list[str],
-                        iou_thr: float = 0.3, score_thr: float = 0.5) -> DetectEvalResult:
+def evaluate_detections(
+    dets: list[list[dict]],
+    gts: list[list[dict]],
+    model: str,
+    names: list[str],
+    iou_thr: float = 0.3,
+    score_thr: float = 0.5,
+) -> DetectEvalResult:
     """Score per-image detections against per-image gt (both lists of ``{"label", "box", "score"}``)."""
     labels = [lb for lb in LABELS if any(b["label"] == lb for g in gts for b in g)]
     ids = {lb: i for i, lb in enumerate(LABELS)}
 
     def rec(boxes: list[dict], with_score: bool) -> dict:
         known = [b for b in boxes if b["label"] in ids]
-        r = {"boxes": np.array([b["box"] for b in known], dtype=np.float64).reshape(-1, 4),
-             "labels": np.array([ids[b["label"]] for b in known], dtype=np.int64)}
+        r = {
+            "boxes": np.array([b["box"] for b in known], dtype=np.float64).reshape(-1, 4),
+            "labels": np.array([ids[b["label"]] for b in known], dtype=np.int64),
+        }
         if with_score:
             r["scores"] = np.array([float(b.get("score", 1.0)) for b in known], dtype=np.float64)
         return r
@@ -139,16 +150,29 @@ def evaluate_detections(dets: list[list[dict]], gts: list[list[dict]], model: st
     for lb in labels:
         r, p, n_pos = class_pr(drec, grec, ids[lb], iou_thr)
         tp, n_det, n_gt = operating_point(dets, gts, lb, iou_thr, score_thr)
-        scores.append(LabelScore(
-            label=lb, n_gt=n_gt, n_det=n_det, tp=tp, recall=tp / n_gt if n_gt else None,
-            precision=tp / n_det if n_det else None, ap=ap_from_pr(r, p) if n_pos else None,
-            pr_recall=[round(float(v), 4) for v in r], pr_precision=[round(float(v), 4) for v in p]))
-    return DetectEvalResult(model=model, n=len(dets), iou_thr=iou_thr, score_thr=score_thr, labels=scores,
-                            images=names)
+        scores.append(
+            LabelScore(
+                label=lb,
+                n_gt=n_gt,
+                n_det=n_det,
+                tp=tp,
+                recall=tp / n_gt if n_gt else None,
+                precision=tp / n_det if n_det else None,
+                ap=ap_from_pr(r, p) if n_pos else None,
+                pr_recall=[round(float(v), 4) for v in r],
+                pr_precision=[round(float(v), 4) for v in p],
+            )
+        )
+    return DetectEvalResult(model=model, n=len(dets), iou_thr=iou_thr, score_thr=score_thr, labels=scores, images=names)
 
 
-def evaluate_model(predict: Callable[[np.ndarray], list[dict]], pairs: list[tuple[str, Path, list[dict]]],
-                   model: str, iou_thr: float = 0.3, score_thr: float = 0.5) -> DetectEvalResult:
+def evaluate_model(
+    predict: Callable[[np.ndarray], list[dict]],
+    pairs: list[tuple[str, Path, list[dict]]],
+    model: str,
+    iou_thr: float = 0.3,
+    score_thr: float = 0.5,
+) -> DetectEvalResult:
     dets = [list(predict(read_rgb(p))) for _, p, _ in pairs]
     return evaluate_detections(dets, [g for _, _, g in pairs], model, [s for s, _, _ in pairs], iou_thr, score_thr)
 
@@ -167,9 +191,14 @@ def pr_plot(results: list[DetectEvalResult], path: Path) -> Path:
                 ax.plot(s.pr_recall, s.pr_precision, label=f"{r.model} {s.label} (AP {s.ap or 0:.2f})")
             if s.recall is not None and s.precision is not None:
                 ax.plot([s.recall], [s.precision], "o", color=ax.lines[-1].get_color() if ax.lines else None)
-    ax.set(xlabel="recall", ylabel="precision", xlim=(0, 1), ylim=(0, 1.02),
-           title=f"PR at IoU ≥ {results[0].iou_thr if results else 0.3} (dot: score ≥ "
-                 f"{results[0].score_thr if results else 0.5})")
+    ax.set(
+        xlabel="recall",
+        ylabel="precision",
+        xlim=(0, 1),
+        ylim=(0, 1.02),
+        title=f"PR at IoU ≥ {results[0].iou_thr if results else 0.3} (dot: score ≥ "
+        f"{results[0].score_thr if results else 0.5})",
+    )
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7, loc="lower left")

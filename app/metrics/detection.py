@@ -46,7 +46,9 @@ def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def iou_xywh(a: Sequence[float], b: Sequence[float]) -> float:
     """IoU of two boxes ``[x, y, w, h]``: intersection area / union area, a float in [0, 1]."""
-    return float(iou_matrix(np.asarray(a, dtype=np.float64).reshape(1, 4), np.asarray(b, dtype=np.float64).reshape(1, 4))[0, 0])
+    return float(
+        iou_matrix(np.asarray(a, dtype=np.float64).reshape(1, 4), np.asarray(b, dtype=np.float64).reshape(1, 4))[0, 0]
+    )
 
 
 def ap_from_pr(recall: np.ndarray, precision: np.ndarray) -> float:
@@ -138,9 +140,7 @@ def class_pr(
     return recall, precision, n_pos
 
 
-def average_precision(
-    dets: Sequence[Mapping], gts: Sequence[Mapping], iou_thr: float = 0.5
-) -> dict[int, float]:
+def average_precision(dets: Sequence[Mapping], gts: Sequence[Mapping], iou_thr: float = 0.5) -> dict[int, float]:
     """VOC all-point AP per class at IoU threshold ``iou_thr``.
 
     dets/gts: per-image dicts as in the module docstring. Returns ``{label: AP}`` for every label

@@ -17,7 +17,15 @@ from .image_quality import paired_quality, resize_image
 from .saliency import evaluate_saliency_maps
 from .uiqm import uiqm
 
-__all__ = ["IMAGE_EXTENSIONS", "list_images", "pair_files", "read_rgb", "read_gray", "evaluate_enhancement", "evaluate_saliency"]
+__all__ = [
+    "IMAGE_EXTENSIONS",
+    "list_images",
+    "pair_files",
+    "read_rgb",
+    "read_gray",
+    "evaluate_enhancement",
+    "evaluate_saliency",
+]
 
 IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 
@@ -104,7 +112,9 @@ def _stats(values: list[float]) -> dict:
     return {"mean": float(np.mean(a)), "std": float(np.std(a))}
 
 
-def evaluate_enhancement(pred_dir: str | Path, ref_dir: str | Path, *, size: tuple[int, int] | None = (256, 256)) -> dict:
+def evaluate_enhancement(
+    pred_dir: str | Path, ref_dir: str | Path, *, size: tuple[int, int] | None = (256, 256)
+) -> dict:
     """Evaluate enhanced images against references, the authors' EUVP/UFO-120 convention.
 
     Per pair: :func:`~app.metrics.image_quality.paired_quality` (both resized to ``size``; SSIM on

@@ -100,8 +100,16 @@ def list_images(folder: Path) -> list[Path]:
 def score_report(name: str, bad: list[float], good: list[float]) -> ScoreReport:
     s, y = np.array(bad + good), np.array([0] * len(bad) + [1] * len(good))
     t = youden_threshold(s, y)
-    return ScoreReport(name=name, auc=auc(s, y), threshold=t["threshold"], youden_j=t["j"], tpr=t["tpr"],
-                       fpr=t["fpr"], distorted=[float(v) for v in bad], good=[float(v) for v in good])
+    return ScoreReport(
+        name=name,
+        auc=auc(s, y),
+        threshold=t["threshold"],
+        youden_j=t["j"],
+        tpr=t["tpr"],
+        fpr=t["fpr"],
+        distorted=[float(v) for v in bad],
+        good=[float(v) for v in good],
+    )
 
 
 def evaluate_scorers(scorers: dict[str, Callable[[np.ndarray], float]], distorted: Path, good: Path) -> QualityReport:
@@ -114,8 +122,9 @@ def evaluate_scorers(scorers: dict[str, Callable[[np.ndarray], float]], distorte
             reps.append(score_report(name, [float(fn(i)) for i in bad_imgs], [float(fn(i)) for i in good_imgs]))
         except Exception as exc:  # noqa: BLE001 - reported per scorer
             reps.append(ScoreReport(name=name, status=f"error: {exc}"))
-    return QualityReport(distorted_dir=str(distorted), good_dir=str(good), n_distorted=len(bad_imgs),
-                         n_good=len(good_imgs), scores=reps)
+    return QualityReport(
+        distorted_dir=str(distorted), good_dir=str(good), n_distorted=len(bad_imgs), n_good=len(good_imgs), scores=reps
+    )
 
 
 def default_scorers(registry, model: str = "e-light") -> dict[str, Callable[[np.ndarray], float]]:
@@ -171,7 +180,9 @@ def _panel(rep: ScoreReport, size: tuple[int, int], bins: int = 12) -> np.ndarra
         cv2.line(img, (tx, top), (tx, h - bottom), (0, 0, 0), 1, cv2.LINE_AA)
     for t in np.linspace(edges[0], edges[-1], 5):
         x = int(left + (t - edges[0]) / (edges[-1] - edges[0]) * pw)
-        cv2.putText(img, f"{t:.2f}", (x - 14, h - bottom + 14), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 0), 1, cv2.LINE_AA)
+        cv2.putText(
+            img, f"{t:.2f}", (x - 14, h - bottom + 14), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 0), 1, cv2.LINE_AA
+        )
     title = f"{rep.name}  AUC {rep.auc:.3f}  thr {rep.threshold:.3f}" if rep.auc is not None else rep.name
     cv2.putText(img, title, (left, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
     cv2.putText(img, "distorted", (left + 4, 36), cv2.FONT_HERSHEY_SIMPLEX, 0.4, BAD_BGR, 1, cv2.LINE_AA)

@@ -88,11 +88,18 @@ def score_model(predict, pairs: list[tuple[str, Path, Path]], threshold: int = 1
         preds.append(saliency_map(out, (gt.shape[1], gt.shape[0])))
         gts.append(gt)
     r = evaluate_saliency_maps(preds, gts)
-    return ModelScores(model=name, n=r["n"], fbeta_max=round(r["fbeta_max"], 4), fbeta_threshold=r["fbeta_threshold"],
-                       mean_fbeta_curve_max=round(r["mean_fbeta_curve_max"], 4), s_measure=round(r["s_measure"], 4),
-                       mae=round(r["mae"], 4), ms_per_image=round(float(np.median(ts)), 2),
-                       precision=[round(float(v), 5) for v in r["precision"]],
-                       recall=[round(float(v), 5) for v in r["recall"]])
+    return ModelScores(
+        model=name,
+        n=r["n"],
+        fbeta_max=round(r["fbeta_max"], 4),
+        fbeta_threshold=r["fbeta_threshold"],
+        mean_fbeta_curve_max=round(r["mean_fbeta_curve_max"], 4),
+        s_measure=round(r["s_measure"], 4),
+        mae=round(r["mae"], 4),
+        ms_per_image=round(float(np.median(ts)), 2),
+        precision=[round(float(v), 5) for v in r["precision"]],
+        recall=[round(float(v), 5) for v in r["recall"]],
+    )
 
 
 def evaluate_models(registry, model_ids: list[str], images: Path, masks: Path, threshold: int = 128) -> SaliencyReport:
@@ -109,15 +116,20 @@ def evaluate_models(registry, model_ids: list[str], images: Path, masks: Path, t
             continue
         model = registry.get(mid)
         rows.append(score_model(model.predict, pairs, threshold, mid))
-    return SaliencyReport(images=str(images), masks=str(masks), threshold=threshold,
-                          names=[s for s, _, _ in pairs], models=rows)
+    return SaliencyReport(
+        images=str(images), masks=str(masks), threshold=threshold, names=[s for s, _, _ in pairs], models=rows
+    )
 
 
 COLOURS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75)]
 
 
-def pr_plot(path: str | Path, curves: dict[str, tuple[list[float], list[float]]], title: str = "PR curves",
-            size: tuple[int, int] = (640, 520)) -> Path:
+def pr_plot(
+    path: str | Path,
+    curves: dict[str, tuple[list[float], list[float]]],
+    title: str = "PR curves",
+    size: tuple[int, int] = (640, 520),
+) -> Path:
     """Precision (y) vs recall (x), both [0, 1], one line per `{name: (precision, recall)}`; PNG."""
     w, h = size
     left, right, top, bottom = 60, 20, 30, 45
@@ -131,8 +143,16 @@ def pr_plot(path: str | Path, curves: dict[str, tuple[list[float], list[float]]]
         cv2.line(img, px(0, t), px(1, t), (225, 225, 225), 1)
         cv2.line(img, px(t, 0), px(t, 1), (225, 225, 225), 1)
         cv2.putText(img, f"{t:.1f}", (8, px(0, t)[1] + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
-        cv2.putText(img, f"{t:.1f}", (px(t, 0)[0] - 10, h - bottom + 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0),
-                    1, cv2.LINE_AA)
+        cv2.putText(
+            img,
+            f"{t:.1f}",
+            (px(t, 0)[0] - 10, h - bottom + 16),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.4,
+            (0, 0, 0),
+            1,
+            cv2.LINE_AA,
+        )
     for i, (name, (prec, rec)) in enumerate(curves.items()):
         col = COLOURS[i % len(COLOURS)][::-1]
         pts = np.array([px(r, p) for p, r in zip(prec, rec) if not (p == 0 and r == 0)], np.int32)

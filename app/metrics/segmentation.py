@@ -90,9 +90,7 @@ def suim_to_rgb(labels: np.ndarray) -> np.ndarray:
     return _SUIM_PALETTE[lab.astype(np.intp)]
 
 
-def confusion_matrix(
-    pred: np.ndarray, gt: np.ndarray, num_classes: int, ignore_index: int | None = None
-) -> np.ndarray:
+def confusion_matrix(pred: np.ndarray, gt: np.ndarray, num_classes: int, ignore_index: int | None = None) -> np.ndarray:
     """Pixel confusion matrix ``(C, C)`` int64, rows = ground truth class, columns = predicted.
 
     pred, gt: same-shape integer label maps ``(H, W)`` with values in ``0..C-1``; pixels whose gt
@@ -162,9 +160,7 @@ def mean_iou(pred: np.ndarray, gt: np.ndarray, num_classes: int) -> float:
     return scores_from_confusion(confusion_matrix(pred, gt, num_classes))["miou"]
 
 
-def segmentation_scores(
-    pred: np.ndarray, gt: np.ndarray, num_classes: int, ignore_index: int | None = None
-) -> dict:
+def segmentation_scores(pred: np.ndarray, gt: np.ndarray, num_classes: int, ignore_index: int | None = None) -> dict:
     """All per-class scores for one pair of label maps (see :func:`scores_from_confusion`),
     plus ``"confusion"`` (the ``(C, C)`` matrix) and ``"pixel_accuracy"``."""
     cm = confusion_matrix(pred, gt, num_classes, ignore_index)

@@ -31,14 +31,14 @@ FIVE_ORDER = ("HD", "WR", "RO", "RI", "FV")  #: the dissertation's table order
 SALIENT = (1, 3, 4, 6)  #: HD, WR, RO, FV
 #: Dissertation Table (full SUIM test set, percent): F and mIoU per class, then combined and saliency.
 DISSERTATION = {
-    "suim-net-rsb": {"f": {"HD": 89.04, "WR": 65.37, "RO": 74.18, "RI": 71.92, "FV": 84.36, "combined": 78.86,
-                           "saliency": 81.36},
-                     "miou": {"HD": 81.12, "WR": 80.68, "RO": 65.79, "RI": 84.90, "FV": 76.81, "combined": 77.77,
-                              "saliency": 80.86}},
-    "suim-net-vgg": {"f": {"HD": 93.56, "WR": 86.02, "RO": 78.06, "RI": 83.49, "FV": 93.73, "combined": 86.97,
-                           "saliency": 91.91},
-                     "miou": {"HD": 85.09, "WR": 89.90, "RO": 72.49, "RI": 89.51, "FV": 83.78, "combined": 84.14,
-                              "saliency": 87.67}},
+    "suim-net-rsb": {
+        "f": {"HD": 89.04, "WR": 65.37, "RO": 74.18, "RI": 71.92, "FV": 84.36, "combined": 78.86, "saliency": 81.36},
+        "miou": {"HD": 81.12, "WR": 80.68, "RO": 65.79, "RI": 84.90, "FV": 76.81, "combined": 77.77, "saliency": 80.86},
+    },
+    "suim-net-vgg": {
+        "f": {"HD": 93.56, "WR": 86.02, "RO": 78.06, "RI": 83.49, "FV": 93.73, "combined": 86.97, "saliency": 91.91},
+        "miou": {"HD": 85.09, "WR": 89.90, "RO": 72.49, "RI": 89.51, "FV": 83.78, "combined": 84.14, "saliency": 87.67},
+    },
 }
 
 
@@ -65,8 +65,11 @@ class SuimEvalResult(BaseModel):
     saliency_f: float | None = None
     saliency_iou: float | None = None
     images: list[str] = Field(default_factory=list)
-    confusion: list[list[int]] | None = Field(default=None, description="8×8 pixel counts, rows = ground truth, "
-                                              "columns = prediction, SUIM order (5-class runs: PF/SR folded into BW)")
+    confusion: list[list[int]] | None = Field(
+        default=None,
+        description="8×8 pixel counts, rows = ground truth, "
+        "columns = prediction, SUIM order (5-class runs: PF/SR folded into BW)",
+    )
     dissertation: dict | None = Field(default=None, description="published full-test-set numbers (percent), 5-class")
 
 
@@ -105,16 +108,27 @@ def score_label_maps(preds: list[np.ndarray], gts: list[np.ndarray], classes: in
         sal += confusion_matrix(np.isin(p, SALIENT).astype(np.uint8), np.isin(g, SALIENT).astype(np.uint8), 2)
     s = scores_from_confusion(cm)
     keep = [SUIM_CODES.index(c) for c in FIVE_ORDER] if classes == 5 else list(range(8))
-    per = [ClassScore(code=SUIM_CODES[i], f_score=_nan_none(s["f_score"][i]), iou=_nan_none(s["iou"][i]),
-                      support=int(s["support"][i])) for i in keep]
+    per = [
+        ClassScore(
+            code=SUIM_CODES[i],
+            f_score=_nan_none(s["f_score"][i]),
+            iou=_nan_none(s["iou"][i]),
+            support=int(s["support"][i]),
+        )
+        for i in keep
+    ]
     fs = [c.f_score for c in per if c.f_score is not None]
     ious = [c.iou for c in per if c.iou is not None]
     ss = scores_from_confusion(sal)
-    return {"per_class": per, "mean_f": float(np.mean(fs)) if fs else None,
-            "miou": float(np.mean(ious)) if ious else None,
-            "pixel_accuracy": float(np.trace(cm) / max(1, cm.sum())),
-            "saliency_f": _nan_none(ss["f_score"][1]), "saliency_iou": _nan_none(ss["iou"][1]),
-            "confusion": cm.astype(int).tolist()}
+    return {
+        "per_class": per,
+        "mean_f": float(np.mean(fs)) if fs else None,
+        "miou": float(np.mean(ious)) if ious else None,
+        "pixel_accuracy": float(np.trace(cm) / max(1, cm.sum())),
+        "saliency_f": _nan_none(ss["f_score"][1]),
+        "saliency_iou": _nan_none(ss["iou"][1]),
+        "confusion": cm.astype(int).tolist(),
+    }
 
 
 def confusion_plot(results: list[SuimEvalResult], path: Path) -> Path:
@@ -145,8 +159,12 @@ def confusion_plot(results: list[SuimEvalResult], path: Path) -> Path:
     return Path(path)
 
 
-def evaluate_predictor(predict: Callable[[np.ndarray], np.ndarray], pairs: list[tuple[str, Path, Path]],
-                       classes: int = 8, model: str = "model") -> SuimEvalResult:
+def evaluate_predictor(
+    predict: Callable[[np.ndarray], np.ndarray],
+    pairs: list[tuple[str, Path, Path]],
+    classes: int = 8,
+    model: str = "model",
+) -> SuimEvalResult:
     """Run `predict(image) → RGB mask` on every pair and score it (the mask is resized to the gt
     mask's size with nearest neighbour when they differ)."""
     preds, gts = [], []
@@ -158,11 +176,19 @@ def evaluate_predictor(predict: Callable[[np.ndarray], np.ndarray], pairs: list[
         preds.append(rgb_to_suim(m))
         gts.append(gt)
     r = score_label_maps(preds, gts, classes)
-    return SuimEvalResult(model=model, classes=classes, n=len(pairs), images=[s for s, _, _ in pairs],
-                          dissertation=DISSERTATION.get(model), **r)
+    return SuimEvalResult(
+        model=model,
+        classes=classes,
+        n=len(pairs),
+        images=[s for s, _, _ in pairs],
+        dissertation=DISSERTATION.get(model),
+        **r,
+    )
 
 
-def evaluate_models(registry, model_ids: list[str], images: Path, masks: Path, classes: int = 8) -> list[SuimEvalResult]:
+def evaluate_models(
+    registry, model_ids: list[str], images: Path, masks: Path, classes: int = 8
+) -> list[SuimEvalResult]:
     """Adapter: registry models' ``mask`` output (``classes`` param) over a folder pair."""
     pairs = pair_folder(images, masks)
     out = []
@@ -187,8 +213,14 @@ def format_table(results: list[SuimEvalResult]) -> str:
         return "   n/a" if v is None else f"{100 * v:6.2f}"
 
     for r in results:
-        lines.append(f"{r.model:14s} {'F':6s} " + " ".join(pct(c.f_score) for c in r.per_class)
-                     + f" {pct(r.mean_f)} {pct(r.saliency_f)}")
-        lines.append(f"{'':14s} {'IoU':6s} " + " ".join(pct(c.iou) for c in r.per_class)
-                     + f" {pct(r.miou)} {pct(r.saliency_iou)}")
+        lines.append(
+            f"{r.model:14s} {'F':6s} "
+            + " ".join(pct(c.f_score) for c in r.per_class)
+            + f" {pct(r.mean_f)} {pct(r.saliency_f)}"
+        )
+        lines.append(
+            f"{'':14s} {'IoU':6s} "
+            + " ".join(pct(c.iou) for c in r.per_class)
+            + f" {pct(r.miou)} {pct(r.saliency_iou)}"
+        )
     return "\n".join(lines)

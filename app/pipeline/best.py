@@ -36,7 +36,10 @@ def resolve(registry: Registry, tp: TaskPipeline) -> tuple[str, str] | None:
     card = registry.best(tp.task, tp.output)
     if card is not None:
         val = card.metrics["validation"]
-        return card.id, f"best validation {val.get('metric', 'score')} {float(val['score']):.4g} on {val.get('split', '?')}"
+        return (
+            card.id,
+            f"best validation {val.get('metric', 'score')} {float(val['score']):.4g} on {val.get('split', '?')}",
+        )
     for c in registry.cards(tp.task):
         if tp.output in {o.name for o in c.outputs}:
             return c.id, "no card carries a validation score: first registered model of the task"
@@ -51,6 +54,12 @@ def task_pipeline_specs(registry: Registry) -> list[PipelineSpec]:
         if got is None:
             continue
         model_id, why = got
-        out.append(PipelineSpec(id=tp.id, name=tp.name, description=f"runs {model_id} ({why})",
-                                stages=[StageSpec(model=model_id, name=tp.id)]))
+        out.append(
+            PipelineSpec(
+                id=tp.id,
+                name=tp.name,
+                description=f"runs {model_id} ({why})",
+                stages=[StageSpec(model=model_id, name=tp.id)],
+            )
+        )
     return out

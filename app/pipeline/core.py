@@ -24,8 +24,9 @@ from app.inference.card import ModelCard, OutputSpec
 class StageSpec(BaseModel):
     model: str = Field(description="model id, or a registered stage type")
     name: str | None = Field(default=None, description="stage name in timings (default: model id)")
-    input: str = Field(default="image", description="'image' (original) or an earlier image output; "
-                       "'auto' = the latest image output")
+    input: str = Field(
+        default="image", description="'image' (original) or an earlier image output; 'auto' = the latest image output"
+    )
     params: dict[str, Any] = Field(default_factory=dict)
     outputs: dict[str, str] = Field(default_factory=dict, description="rename map: model output → result name")
 

@@ -30,7 +30,9 @@ class LocalExecutor:
         self._queue: queue.Queue[str | None] = queue.Queue()
         self._events: dict[str, threading.Event] = {}
         self._lock = threading.Lock()
-        self._threads = [threading.Thread(target=self._loop, name=f"seascope-job-{i}", daemon=True) for i in range(workers)]
+        self._threads = [
+            threading.Thread(target=self._loop, name=f"seascope-job-{i}", daemon=True) for i in range(workers)
+        ]
         for t in self._threads:
             t.start()
 

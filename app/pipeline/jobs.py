@@ -44,8 +44,9 @@ class JobError(ValueError):
 
 
 class JobService:
-    def __init__(self, db: Database, pipelines: Pipelines, data_dir: Path, workers: int = 1,
-                 executor: Executor | None = None) -> None:
+    def __init__(
+        self, db: Database, pipelines: Pipelines, data_dir: Path, workers: int = 1, executor: Executor | None = None
+    ) -> None:
         self.db = db
         self.pipelines = pipelines
         self.root = Path(data_dir) / "jobs"
@@ -77,9 +78,18 @@ class JobService:
         self.executor.shutdown(wait=True)
 
     # -- API ---------------------------------------------------------------------------------
-    def create(self, media_id: str, pipeline: str, params: dict[str, Any] | None = None,
-               start: int = 0, stop: int | None = None, step: int = 1, overlay: bool = False,
-               executor: str = "local", media_ids: list[str] | None = None) -> JobRow:
+    def create(
+        self,
+        media_id: str,
+        pipeline: str,
+        params: dict[str, Any] | None = None,
+        start: int = 0,
+        stop: int | None = None,
+        step: int = 1,
+        overlay: bool = False,
+        executor: str = "local",
+        media_ids: list[str] | None = None,
+    ) -> JobRow:
         params = params or {}
         if executor == "ray":  # an archive job over media_id + media_ids (app/batch/jobs_bridge.py)
             from app.batch.jobs_bridge import create_archive_job
@@ -99,9 +109,19 @@ class JobService:
         if stop <= start:
             raise JobError("stop must be greater than start")
         n = len(range(start, stop, step))
-        row = JobRow(id=new_id(), media_id=media_id, pipeline=pipeline, params=params, status="queued",
-                     frames_total=n, frames_done=0, start_frame=start, stop_frame=stop, step=step,
-                     options={"overlay": bool(overlay)})
+        row = JobRow(
+            id=new_id(),
+            media_id=media_id,
+            pipeline=pipeline,
+            params=params,
+            status="queued",
+            frames_total=n,
+            frames_done=0,
+            start_frame=start,
+            stop_frame=stop,
+            step=step,
+            options={"overlay": bool(overlay)},
+        )
         with self.db.session() as s:
             s.add(row)
         self.executor.submit(row.id)
@@ -141,8 +161,9 @@ class JobService:
             s.delete(row)
         shutil.rmtree(self.root / job_id, ignore_errors=True)
 
-    def results(self, job_id: str, start: int | None = None, stop: int | None = None,
-                limit: int = 1000) -> builtins.list[ResultRow]:
+    def results(
+        self, job_id: str, start: int | None = None, stop: int | None = None, limit: int = 1000
+    ) -> builtins.list[ResultRow]:
         with self.db.session() as s:
             q = select(ResultRow).where(ResultRow.job_id == job_id)
             if start is not None:
@@ -171,8 +192,11 @@ class JobService:
         with self.db.session() as s:
             row = s.get(JobRow, job_id)
             if row is not None:  # a new dict: SQLAlchemy only sees a reassigned JSON value
-                row.options = {**(row.options or {}), "phase": phase,
-                               "phase_progress": None if progress is None else round(min(1.0, progress), 4)}
+                row.options = {
+                    **(row.options or {}),
+                    "phase": phase,
+                    "phase_progress": None if progress is None else round(min(1.0, progress), 4),
+                }
 
     def stored_image_outputs(self, job_id: str) -> builtins.list[str]:
         """The image outputs stored for this job's frames (what its videos are built from)."""
@@ -217,8 +241,17 @@ class JobService:
             msg = str(exc) if isinstance(exc, (MediaError, ValueError, KeyError)) else f"{type(exc).__name__}: {exc}"
             self._set(job_id, status="failed", error=msg, finished_at=utcnow())
 
-    def _process(self, job_id: str, media: MediaRow | None, pipeline: str, params: dict, start: int,
-                 stop: int | None, step: int, cancel: threading.Event) -> None:
+    def _process(
+        self,
+        job_id: str,
+        media: MediaRow | None,
+        pipeline: str,
+        params: dict,
+        start: int,
+        stop: int | None,
+        step: int,
+        cancel: threading.Event,
+    ) -> None:
         if media is None or not Path(media.path).exists():
             raise JobError("the job's media no longer exists")
         run = self.pipelines.build(pipeline, params)
@@ -243,9 +276,18 @@ class JobService:
                 image_outputs |= set(images)
                 done += 1
                 with self.db.session() as s:
-                    s.merge(ResultRow(job_id=job_id, frame_index=frame.index, timestamp=frame.timestamp,
-                                      data={"outputs": data, "images": sorted(images),
-                                            "timings_ms": {k: round(v, 3) for k, v in res.timings_ms.items()}}))
+                    s.merge(
+                        ResultRow(
+                            job_id=job_id,
+                            frame_index=frame.index,
+                            timestamp=frame.timestamp,
+                            data={
+                                "outputs": data,
+                                "images": sorted(images),
+                                "timings_ms": {k: round(v, 3) for k, v in res.timings_ms.items()},
+                            },
+                        )
+                    )
                     cast(JobRow, s.get(JobRow, job_id)).frames_done = done  # same transaction as the result row
             fps = src.info.fps or 15.0
         if cancel.is_set():
@@ -276,8 +318,9 @@ class JobService:
     def _frame_files(self, job_id: str, output: str) -> builtins.list[Path]:
         return sorted((self.root / job_id / "frames").glob(f"*/{output}.png"))
 
-    def _assemble_video(self, job_id: str, output: str, fps: float, overlay: bool = False,
-                        progress: tuple[int, int] | None = None) -> None:
+    def _assemble_video(
+        self, job_id: str, output: str, fps: float, overlay: bool = False, progress: tuple[int, int] | None = None
+    ) -> None:
         """One H.264 MP4 per image output, from the stored frames (overlays burned in on request).
         The writer is atomic: until it finishes, no (partial) MP4 exists at the final path."""
         import cv2

@@ -42,8 +42,10 @@ class LiveLook:
         """One line for the player panel: the name, its measured quality and why it was chosen."""
         cost = f"{self.ms:.0f} ms per run" if self.ms is not None else "no card timing (classical filter)"
         ssim = f", SSIM {self.ssim:.3f}" if self.ssim is not None else ""
-        return (f"Default look: **{self.name}** (`{self.pipeline}`) · real-dev EUVP PSNR **{self.psnr:.2f} dB**{ssim}"
-                f" · {cost} · {self.why}")
+        return (
+            f"Default look: **{self.name}** (`{self.pipeline}`) · real-dev EUVP PSNR **{self.psnr:.2f} dB**{ssim}"
+            f" · {cost} · {self.why}"
+        )
 
 
 def _num(v: Any) -> float | None:
@@ -101,8 +103,12 @@ def choose(registry, pipeline_ids, budget_ms: float = LIVE_BUDGET_MS) -> LiveLoo
         if ms is not None and ms > budget_ms:
             skipped.append(f"{mid} {psnr:.2f} dB needs {ms:.0f} ms")
             continue
-        why = (f"best measured of {len(ranked)} enhancers within the {budget_ms:.0f} ms live budget" if not skipped
-               else f"best within the {budget_ms:.0f} ms live budget ({'; '.join(skipped)})")
-        return LiveLook(pipeline=mid, model=mid, name=card.name, psnr=psnr, ssim=ssim if ssim >= 0 else None,
-                        ms=ms, why=why)
+        why = (
+            f"best measured of {len(ranked)} enhancers within the {budget_ms:.0f} ms live budget"
+            if not skipped
+            else f"best within the {budget_ms:.0f} ms live budget ({'; '.join(skipped)})"
+        )
+        return LiveLook(
+            pipeline=mid, model=mid, name=card.name, psnr=psnr, ssim=ssim if ssim >= 0 else None, ms=ms, why=why
+        )
     return None

@@ -55,8 +55,11 @@ def unprepared(registry, model_ids) -> list[str]:
 def preparing_now(registry) -> list[str]:
     """ONNX models that are loaded but whose runner is still being built (selection in progress:
     a stage asked for a model the spec did not name)."""
-    return [m for m in registry.ids() if is_onnx(registry, m) and registry.is_loaded(m)
-            and getattr(registry.get(m), "loaded", True) is False]
+    return [
+        m
+        for m in registry.ids()
+        if is_onnx(registry, m) and registry.is_loaded(m) and getattr(registry.get(m), "loaded", True) is False
+    ]
 
 
 def prepare(registry, model_id: str) -> float:

@@ -59,7 +59,9 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-def split_outputs(outputs: dict[str, Any], specs: dict[str, OutputSpec]) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def split_outputs(
+    outputs: dict[str, Any], specs: dict[str, OutputSpec]
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Separate image-like outputs (written as PNG) from the rest (written as JSON)."""
     images: dict[str, np.ndarray] = {}
     data: dict[str, Any] = {}

@@ -73,8 +73,9 @@ class PlayerView(Protocol):
     """What the loop needs from the widgets."""
 
     def status(self, text: str) -> None: ...
-    def show_preparing(self, models: list[str], elapsed: float, index: int, count: int, image: np.ndarray,
-                       frame_too: bool) -> None: ...
+    def show_preparing(
+        self, models: list[str], elapsed: float, index: int, count: int, image: np.ndarray, frame_too: bool
+    ) -> None: ...
     def preparing_done(self) -> None: ...
     def outputs_changed(self, kinds: dict[str, str]) -> None: ...
     def show_result(self, result: FrameResult) -> None: ...
@@ -136,8 +137,9 @@ class PlayerLoop:
         from types import SimpleNamespace
 
         reg = self.svc.registry
-        return model_prep.unprepared(reg, model_prep.run_models(
-            SimpleNamespace(spec=self.svc.pipelines.spec(pipeline), stages=[]), reg))
+        return model_prep.unprepared(
+            reg, model_prep.run_models(SimpleNamespace(spec=self.svc.pipelines.spec(pipeline), stages=[]), reg)
+        )
 
     # -- one frame -------------------------------------------------------------------------
     def render_once(self) -> FrameResult | None:
@@ -161,21 +163,37 @@ class PlayerLoop:
         processed, pname, timings, uiqm, scalars, first_use = None, "processed", {}, {}, {}, []
         is_image, outputs = False, None
         if run is not None:
-            res, first_use = self.process(run, Frame(image, idx, src.timestamp(idx), st.media_id or "",
-                                                     src.info.fps), idx, pipeline)
+            res, first_use = self.process(
+                run, Frame(image, idx, src.timestamp(idx), st.media_id or "", src.info.fps), idx, pipeline
+            )
             if st.pipeline != pipeline:  # switched while this frame ran: its results are stale
                 return None
             timings, outputs = res.timings_ms, res.outputs
             processed, shown_as, is_image = processed_view(image, res.outputs, res.specs, st.output, st.hidden)
             pname = shown_as or "processed"
-            scalars = {k: float(v) for k, v in res.outputs.items()
-                       if isinstance(v, (int, float)) and not isinstance(v, bool)}
+            scalars = {
+                k: float(v) for k, v in res.outputs.items() if isinstance(v, (int, float)) and not isinstance(v, bool)
+            }
         if st.uiqm:
             uiqm = self.uiqm(image, processed, is_image, scalars)
         if st.pipeline != pipeline:  # switched meanwhile: never show this frame's results for the new one
             return None
-        result = FrameResult(idx, len(src), image, processed, pname, timings, uiqm, scalars, first_use, decode_ms,
-                             pipeline, outputs, src.timestamp(idx), src.info)
+        result = FrameResult(
+            idx,
+            len(src),
+            image,
+            processed,
+            pname,
+            timings,
+            uiqm,
+            scalars,
+            first_use,
+            decode_ms,
+            pipeline,
+            outputs,
+            src.timestamp(idx),
+            src.info,
+        )
         self.view.show_result(result)
         if first_use and not st.playing:
             with st.lock:
@@ -189,8 +207,12 @@ class PlayerLoop:
         out: dict[str, float] = {}
         if "uiqm_original" not in scalars:
             out["original"] = q.predict(image)["uiqm"]
-        if is_image and processed is not None and processed.ndim == 3 and not any(
-                k.startswith("uiqm_") and k != "uiqm_original" for k in scalars):
+        if (
+            is_image
+            and processed is not None
+            and processed.ndim == 3
+            and not any(k.startswith("uiqm_") and k != "uiqm_original" for k in scalars)
+        ):
             out["processed"] = q.predict(as_rgb(processed))["uiqm"]
         return out
 
@@ -252,8 +274,10 @@ class PlayerLoop:
                     continue  # quick so far, or stale: the status belongs to the pipeline chosen since
                 busy = model_prep.preparing_now(reg)
                 self.view.status(
-                    f"⏳ **Preparing model** `{'`, `'.join(busy)}` (measuring backends…) · **{el:.1f} s**" if busy
-                    else f"⏳ running `{pipeline}` on frame {idx + 1}… **{el:.1f} s**")
+                    f"⏳ **Preparing model** `{'`, `'.join(busy)}` (measuring backends…) · **{el:.1f} s**"
+                    if busy
+                    else f"⏳ running `{pipeline}` on frame {idx + 1}… **{el:.1f} s**"
+                )
 
         watcher = threading.Thread(target=watch, daemon=True)
         watcher.start()
@@ -303,8 +327,9 @@ class PlayerLoop:
                         self.render_once()
                         now = time.perf_counter()
                         shown_times = [t for t in shown_times if now - t < 2.0] + [now]
-                        self.measured_fps = ((len(shown_times) - 1) / max(1e-6, now - shown_times[0])
-                                             if len(shown_times) > 1 else 0.0)
+                        self.measured_fps = (
+                            (len(shown_times) - 1) / max(1e-6, now - shown_times[0]) if len(shown_times) > 1 else 0.0
+                        )
                         fps = (src.info.fps or 15.0) * st.speed
                         wait = 1.0 / fps - (now - last_tick)
                         if wait > 0:
@@ -340,6 +365,11 @@ def results_for_media(svc, media_id: str) -> tuple[list[dict[str, Any]], str]:
         return data.get("results", []), f"recording `{rec.id}` ({data.get('pipeline')})"
     if job is not None:
         rows = svc.jobs.results(job.id, limit=100000)
-        return ([{"frame_index": r.frame_index, "timestamp": r.timestamp, "outputs": r.data.get("outputs", {})}
-                 for r in rows], f"job `{job.id}` ({job.pipeline})")
+        return (
+            [
+                {"frame_index": r.frame_index, "timestamp": r.timestamp, "outputs": r.data.get("outputs", {})}
+                for r in rows
+            ],
+            f"job `{job.id}` ({job.pipeline})",
+        )
     return [], ""

@@ -42,8 +42,15 @@ def flatten_scalars(outputs: dict[str, Any], prefix: str = "") -> dict[str, Any]
 
 
 class Recorder:
-    def __init__(self, stream: Stream, folder: Path, db: Database, fps: float | None = None,
-                 overlay: bool = True, max_queue: int = 60) -> None:
+    def __init__(
+        self,
+        stream: Stream,
+        folder: Path,
+        db: Database,
+        fps: float | None = None,
+        overlay: bool = True,
+        max_queue: int = 60,
+    ) -> None:
         self.id = new_id()
         self.stream = stream
         self.folder = Path(folder) / self.id
@@ -87,21 +94,44 @@ class Recorder:
                 if self.overlay:
                     img = burn(img, i, t, data, p.result.timings_ms)
                 vw.write(img)
-                self.entries.append({"frame_index": i, "t": t, "seq": p.seq, "capture_t": p.result.timestamp,
-                                     "latency_ms": round(p.latency_ms, 3), "outputs": p.data,
-                                     "timings_ms": {k: round(v, 3) for k, v in p.result.timings_ms.items()}})
+                self.entries.append(
+                    {
+                        "frame_index": i,
+                        "t": t,
+                        "seq": p.seq,
+                        "capture_t": p.result.timestamp,
+                        "latency_ms": round(p.latency_ms, 3),
+                        "outputs": p.data,
+                        "timings_ms": {k: round(v, 3) for k, v in p.result.timings_ms.items()},
+                    }
+                )
 
     def stop(self, media_store=None) -> dict[str, Any]:
         """Finish the MP4 and the sidecars; register the MP4 as media so the player can replay it."""
         self._unsub()
         self._q.put(None)
         self._thread.join(timeout=60)
-        sidecar = {"recording_id": self.id, "stream_id": self.stream.id, "url": self.stream.url,
-                   "pipeline": self.stream.pipeline, "fps": self.fps, "frames": len(self.entries),
-                   "dropped": self.dropped, "results": self.entries}
+        sidecar = {
+            "recording_id": self.id,
+            "stream_id": self.stream.id,
+            "url": self.stream.url,
+            "pipeline": self.stream.pipeline,
+            "fps": self.fps,
+            "frames": len(self.entries),
+            "dropped": self.dropped,
+            "results": self.entries,
+        }
         atomic_write_json(self.folder / "sidecar.json", sidecar)
-        rows = [{"frame_index": e["frame_index"], "t": e["t"], "seq": e["seq"], "latency_ms": e["latency_ms"],
-                 **flatten_scalars(e["outputs"])} for e in self.entries]
+        rows = [
+            {
+                "frame_index": e["frame_index"],
+                "t": e["t"],
+                "seq": e["seq"],
+                "latency_ms": e["latency_ms"],
+                **flatten_scalars(e["outputs"]),
+            }
+            for e in self.entries
+        ]
         lead = ["frame_index", "t", "seq", "latency_ms"]
         cols = lead + sorted({k for r in rows for k in r} - set(lead))
         buf = io.StringIO()
@@ -118,5 +148,10 @@ class Recorder:
             row.frames = len(self.entries)
             row.media_id = media_id
             row.finished_at = utcnow()
-        return {"id": self.id, "frames": len(self.entries), "dropped": self.dropped, "media_id": media_id,
-                "folder": str(self.folder)}
+        return {
+            "id": self.id,
+            "frames": len(self.entries),
+            "dropped": self.dropped,
+            "media_id": media_id,
+            "folder": str(self.folder),
+        }

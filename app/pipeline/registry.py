@@ -16,12 +16,28 @@ BUILTIN_PIPELINES: list[PipelineSpec] = [
         name="Enhance + UIQM before/after",
         description="UIQM of the raw frame, an enhancer (param `enhancer`, default gw-clahe), UIQM of its output",
         stages=[
-            StageSpec(model="uiqm", name="uiqm-original", outputs={"uiqm": "uiqm_original", "uicm": "uicm_original",
-                                                                   "uism": "uism_original", "uiconm": "uiconm_original"}),
+            StageSpec(
+                model="uiqm",
+                name="uiqm-original",
+                outputs={
+                    "uiqm": "uiqm_original",
+                    "uicm": "uicm_original",
+                    "uism": "uism_original",
+                    "uiconm": "uiconm_original",
+                },
+            ),
             StageSpec(model="gw-clahe", name="enhance"),
-            StageSpec(model="uiqm", name="uiqm-enhanced", input="enhanced",
-                      outputs={"uiqm": "uiqm_enhanced", "uicm": "uicm_enhanced",
-                               "uism": "uism_enhanced", "uiconm": "uiconm_enhanced"}),
+            StageSpec(
+                model="uiqm",
+                name="uiqm-enhanced",
+                input="enhanced",
+                outputs={
+                    "uiqm": "uiqm_enhanced",
+                    "uicm": "uicm_enhanced",
+                    "uism": "uism_enhanced",
+                    "uiconm": "uiconm_enhanced",
+                },
+            ),
         ],
     ),
 ]

@@ -45,8 +45,10 @@ def check_source(url: str, roots: Iterable[Path] | None) -> str:
                 raise _refuse("v4l2:// must name a /dev/videoN device")
             return url
         if scheme != "file":
-            raise _refuse(f"scheme {scheme!r} is not allowed (rtsp, udp, rtp, tcp, srt, http(s), /dev/videoN, "
-                          "a camera index, or a file under the data dir / media roots)")
+            raise _refuse(
+                f"scheme {scheme!r} is not allowed (rtsp, udp, rtp, tcp, srt, http(s), /dev/videoN, "
+                "a camera index, or a file under the data dir / media roots)"
+            )
         url = rest
     if url.startswith("/dev/"):
         if not DEVICE.match(url):
@@ -67,8 +69,7 @@ def _check_file(path: Path, roots: Iterable[Path] | None) -> Path:
         if real.is_relative_to(Path(root).resolve()):
             break
     else:
-        raise _refuse("files can only be streamed from the data dir or a configured media root "
-                      "(SEASCOPE_MEDIA_ROOTS)")
+        raise _refuse("files can only be streamed from the data dir or a configured media root (SEASCOPE_MEDIA_ROOTS)")
     if not real.exists():
         raise _refuse("no such file")
     return real

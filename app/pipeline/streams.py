@@ -32,8 +32,9 @@ from app.store.files import new_id
 log = logging.getLogger(__name__)
 
 
-def run_stages(stages: list, specs: dict, frame, ctx: dict | None = None,
-               timings: dict | None = None) -> tuple[dict, dict]:
+def run_stages(
+    stages: list, specs: dict, frame, ctx: dict | None = None, timings: dict | None = None
+) -> tuple[dict, dict]:
     """Run `stages` on `frame` continuing from `ctx` / `timings` (what `PipelineRun.process` does,
     split so consecutive stage groups can run in different threads)."""
     ctx = dict(ctx or {})
@@ -73,8 +74,12 @@ def percentiles(values: list[float]) -> dict[str, float | None]:
         return {"p50": None, "p95": None, "p99": None, "mean": None}
     a = np.asarray(values, np.float64)
     p50, p95, p99 = np.percentile(a, [50, 95, 99])
-    return {"p50": round(float(p50), 2), "p95": round(float(p95), 2), "p99": round(float(p99), 2),
-            "mean": round(float(a.mean()), 2)}
+    return {
+        "p50": round(float(p50), 2),
+        "p95": round(float(p95), 2),
+        "p99": round(float(p99), 2),
+        "mean": round(float(a.mean()), 2),
+    }
 
 
 @dataclass
@@ -125,13 +130,19 @@ class Stream:
 
     def wait_newer(self, seq: int, timeout: float = 1.0) -> Processed | None:
         with self._cond:
-            self._cond.wait_for(lambda: self._stop.is_set() or (self.latest is not None and self.latest.seq > seq), timeout)
+            self._cond.wait_for(
+                lambda: self._stop.is_set() or (self.latest is not None and self.latest.seq > seq), timeout
+            )
             p = self.latest
         return p if p is not None and p.seq > seq else None
 
     def _loop(self) -> None:
-        if (self.overlap and len(getattr(self._run, "stages", ())) >= 2 and hasattr(self._run, "specs")
-                and not getattr(getattr(self._run, "spec", None), "stateful", True)):
+        if (
+            self.overlap
+            and len(getattr(self._run, "stages", ())) >= 2
+            and hasattr(self._run, "specs")
+            and not getattr(getattr(self._run, "spec", None), "stateful", True)
+        ):
             return self._loop_overlapped()
         seq = 0
         while not self._stop.is_set():
@@ -227,17 +238,27 @@ class Stream:
 
     def status(self) -> dict[str, Any]:
         return {
-            "id": self.id, "url": self.url, "kind": self.source.kind, "pipeline": self.pipeline,
-            "params": self.params, "state": self.state, "fps": round(self.fps_out(), 2),
+            "id": self.id,
+            "url": self.url,
+            "kind": self.source.kind,
+            "pipeline": self.pipeline,
+            "params": self.params,
+            "state": self.state,
+            "fps": round(self.fps_out(), 2),
             "fps_in": round(self.source.fps_in, 2),
             "latency_ms": percentiles(list(self._latencies)),
             "stages_ms": {k: percentiles(list(v)) for k, v in self._stage_ms.items()},
-            "frames_received": self.source.frames_received, "frames_processed": self.processed,
+            "frames_received": self.source.frames_received,
+            "frames_processed": self.processed,
             "frames_dropped": max(0, self.source.frames_received - self.processed),
-            "reconnects": self.source.reconnects, "last_error": self.last_error or self.source.error,
+            "reconnects": self.source.reconnects,
+            "last_error": self.last_error or self.source.error,
             "outputs": sorted(self.latest.result.outputs) if self.latest else [],
-            "links": {"self": f"/v1/streams/{self.id}", "mjpeg": f"/v1/streams/{self.id}/mjpeg",
-                      "snapshot": f"/v1/streams/{self.id}/snapshot.jpg"},
+            "links": {
+                "self": f"/v1/streams/{self.id}",
+                "mjpeg": f"/v1/streams/{self.id}/mjpeg",
+                "snapshot": f"/v1/streams/{self.id}/snapshot.jpg",
+            },
         }
 
 
@@ -247,8 +268,14 @@ class StreamManager:
     `roots`: folders whose files may be streamed (None: any file; see `app.pipeline.sources`);
     `max_failures`: a file source that fails this many times in a row ends `failed` and inactive."""
 
-    def __init__(self, db: Database, pipelines: Pipelines, stall_s: float = 2.0, roots: list | None = None,
-                 max_failures: int | None = None) -> None:
+    def __init__(
+        self,
+        db: Database,
+        pipelines: Pipelines,
+        stall_s: float = 2.0,
+        roots: list | None = None,
+        max_failures: int | None = None,
+    ) -> None:
         self.db = db
         self.pipelines = pipelines
         self.stall_s = stall_s
@@ -324,4 +351,3 @@ class StreamManager:
     def shutdown(self) -> None:
         for st in list(self._streams.values()):
             st.stop()  # definitions stay active in the DB: they restart with the server
-

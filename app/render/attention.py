@@ -44,8 +44,14 @@ def object_contours(sal: np.ndarray, threshold: float = 0.5) -> list[np.ndarray]
     return list(contours)
 
 
-def saliency_overlay(image: np.ndarray, sal: np.ndarray, opacity: float = 0.6, threshold: float = 0.5,
-                     contours: bool = True, thickness: int = 2) -> np.ndarray:
+def saliency_overlay(
+    image: np.ndarray,
+    sal: np.ndarray,
+    opacity: float = 0.6,
+    threshold: float = 0.5,
+    contours: bool = True,
+    thickness: int = 2,
+) -> np.ndarray:
     """Blend the green saliency layer `(0, 255·s, 0)` over `image` with `opacity`, then draw the red
     object contours: `out = (1 − opacity)·image + opacity·(0, 255·s, 0)`.
 
@@ -88,8 +94,9 @@ def _indices(classes: Iterable[str | int]) -> list[int]:
     return out
 
 
-def suim_overlay(image: np.ndarray, mask: np.ndarray, visible: Iterable[str | int] | None = None,
-                 opacity: float = 0.5) -> np.ndarray:
+def suim_overlay(
+    image: np.ndarray, mask: np.ndarray, visible: Iterable[str | int] | None = None, opacity: float = 0.5
+) -> np.ndarray:
     """Blend the official SUIM colour of each *visible* class over its pixels; hidden classes keep
     the image's pixels. `visible=None` shows all classes."""
     if not 0.0 <= opacity <= 1.0:
@@ -117,8 +124,13 @@ def class_aware_saliency(mask: np.ndarray, classes: Iterable[str | int], sal: np
     return saliency_map(sal, labels.shape) * keep
 
 
-def draw_rois(image: np.ndarray, boxes: Sequence[Box], color: tuple[int, int, int] = ROI_COLOR,
-              thickness: int = 2, numbers: bool = True) -> np.ndarray:
+def draw_rois(
+    image: np.ndarray,
+    boxes: Sequence[Box],
+    color: tuple[int, int, int] = ROI_COLOR,
+    thickness: int = 2,
+    numbers: bool = True,
+) -> np.ndarray:
     """Outline each RoI `(x, y, w, h)` and number it (1 = most salient) at its top-left corner."""
     out = image.copy()
     for i, (x, y, w, h) in enumerate(boxes):
@@ -141,8 +153,9 @@ def roi_at(boxes: Sequence[Box], x: float, y: float) -> int | None:
     return min(hits)[1] if hits else None
 
 
-def quality_gauge(value: float, vmin: float, vmax: float, threshold: float | None = None,
-                  size: tuple[int, int] = (240, 28)) -> np.ndarray:
+def quality_gauge(
+    value: float, vmin: float, vmax: float, threshold: float | None = None, size: tuple[int, int] = (240, 28)
+) -> np.ndarray:
     """A horizontal gauge `(h, w, 3)`: dark track, bar filled to `value` (red below `threshold`,
     green at or above it), white marker at `threshold`. Values outside the range are clipped."""
     if vmax <= vmin:

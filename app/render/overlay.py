@@ -55,7 +55,9 @@ class BoxAnnotator:
         return out
 
 
-def frame_hud_lines(index: int, timestamp: float, data: Mapping[str, Any], timings_ms: Mapping[str, float]) -> list[str]:
+def frame_hud_lines(
+    index: int, timestamp: float, data: Mapping[str, Any], timings_ms: Mapping[str, float]
+) -> list[str]:
     """HUD lines for a processed frame: index/time, scalar outputs, total latency."""
     lines = [f"frame {index}  t={timestamp:.2f}s"]
     for k, v in data.items():
@@ -66,8 +68,9 @@ def frame_hud_lines(index: int, timestamp: float, data: Mapping[str, Any], timin
     return lines
 
 
-def burn(scene: np.ndarray, index: int, timestamp: float, data: Mapping[str, Any],
-         timings_ms: Mapping[str, float]) -> np.ndarray:
+def burn(
+    scene: np.ndarray, index: int, timestamp: float, data: Mapping[str, Any], timings_ms: Mapping[str, float]
+) -> np.ndarray:
     """The default overlay for saved videos: boxes outputs (any list of box dicts), value types
     (`app.core.values`: drawn by their annotator, `app.render.values`) + a HUD."""
     from app.render.values import annotate_value, is_value
@@ -85,8 +88,7 @@ def burn(scene: np.ndarray, index: int, timestamp: float, data: Mapping[str, Any
 
 #: the servo command scalars of the diver-following controller (Ch. 4 'autonomous diver following')
 SERVO_KEYS = ("yaw", "pitch", "surge")
-STATE_COLORS = {"tracking": (90, 220, 120), "uncertain": (240, 200, 60), "lost": (240, 80, 80),
-                "idle": (170, 170, 170)}
+STATE_COLORS = {"tracking": (90, 220, 120), "uncertain": (240, 200, 60), "lost": (240, 80, 80), "idle": (170, 170, 170)}
 
 
 def _u8_rgb(img: np.ndarray) -> np.ndarray:
@@ -118,8 +120,13 @@ class MaskAnnotator:
     def __init__(self, opacity: float = 0.55, scale: float = 0.45) -> None:
         self.opacity, self.scale = opacity, scale
 
-    def annotate(self, scene: np.ndarray, mask: np.ndarray, classes: Sequence[Mapping[str, Any]] | None = None,
-                 hidden: Collection[str] = ()) -> np.ndarray:
+    def annotate(
+        self,
+        scene: np.ndarray,
+        mask: np.ndarray,
+        classes: Sequence[Mapping[str, Any]] | None = None,
+        hidden: Collection[str] = (),
+    ) -> np.ndarray:
         m = _fit(_u8_rgb(np.asarray(mask)), scene, cv2.INTER_NEAREST)
         coloured = m.any(axis=2, keepdims=True)  # black = background / no class: the scene shows through
         for rgb in class_colours(classes, hidden):
@@ -169,18 +176,26 @@ class TokenAnnotator:
     def __init__(self, scale: float = 0.5) -> None:
         self.scale = scale
 
-    def annotate(self, scene: np.ndarray, tokens: Mapping[str, Any], fsm: Mapping[str, Any] | None = None
-                 ) -> np.ndarray:
+    def annotate(
+        self, scene: np.ndarray, tokens: Mapping[str, Any], fsm: Mapping[str, Any] | None = None
+    ) -> np.ndarray:
         out = scene.copy()
         for hand in tokens.get("hands") or []:
             color = (64, 200, 255) if hand.get("handedness") == "Left" else (255, 160, 60)
             if "box" in hand:
                 x0, y0, x1, y1 = (int(round(v)) for v in hand["box"])
                 cv2.rectangle(out, (x0, y0), (x1, y1), color, 2)
-                _text(out, f"{hand.get('token', '?')} {float(hand.get('confidence', 0)):.2f}",
-                      (x0 + 2, max(14, y0 - 5)), self.scale, color)
-        side = [f"{s['token']} {float(s['confidence']):.2f}" if s else "-" for s in
-                (tokens.get("left"), tokens.get("right"))]
+                _text(
+                    out,
+                    f"{hand.get('token', '?')} {float(hand.get('confidence', 0)):.2f}",
+                    (x0 + 2, max(14, y0 - 5)),
+                    self.scale,
+                    color,
+                )
+        side = [
+            f"{s['token']} {float(s['confidence']):.2f}" if s else "-"
+            for s in (tokens.get("left"), tokens.get("right"))
+        ]
         line = f"L {side[0]} | R {side[1]}"
         if fsm:
             line += f" | {fsm.get('state', '?')}" + (f" '{fsm['partial']}'" if fsm.get("partial") else "")
@@ -198,8 +213,9 @@ class VectorAnnotator:
     def __init__(self, scale: float = 0.5) -> None:
         self.scale = scale
 
-    def annotate(self, scene: np.ndarray, yaw: float, pitch: float, surge: float, state: str | None = None
-                 ) -> np.ndarray:
+    def annotate(
+        self, scene: np.ndarray, yaw: float, pitch: float, surge: float, state: str | None = None
+    ) -> np.ndarray:
         out = scene.copy()
         h, w = out.shape[:2]
         cx, cy = w // 2, h // 2
@@ -217,8 +233,13 @@ class VectorAnnotator:
         cv2.rectangle(out, (min(cx, x), by), (max(cx, x), by + 8), color, -1)
         step = int(22 * self.scale / 0.5)
         _text(out, f"yaw {yaw:+.2f} pitch {pitch:+.2f}", (cx + 4, by + 8 + step), self.scale, color)
-        _text(out, f"surge {surge:+.2f}" + (f" [{state}]" if state else ""), (cx + 4, by + 8 + 2 * step),
-              self.scale, color)
+        _text(
+            out,
+            f"surge {surge:+.2f}" + (f" [{state}]" if state else ""),
+            (cx + 4, by + 8 + 2 * step),
+            self.scale,
+            color,
+        )
         return out
 
 
@@ -226,8 +247,13 @@ def _is_boxes(v: Any) -> bool:
     return isinstance(v, list) and bool(v) and isinstance(v[0], Mapping) and "box" in v[0]
 
 
-def annotate_results(scene: np.ndarray, outputs: Mapping[str, Any], specs: Mapping[str, Any] | None = None,
-                     layers: bool = True, hidden: Collection[str] = ()) -> tuple[np.ndarray, list[str]]:
+def annotate_results(
+    scene: np.ndarray,
+    outputs: Mapping[str, Any],
+    specs: Mapping[str, Any] | None = None,
+    layers: bool = True,
+    hidden: Collection[str] = (),
+) -> tuple[np.ndarray, list[str]]:
     """Draw every result of one processed frame on `scene` (`(H, W, 3) uint8` at the frame's size):
     masks with a legend and score maps (when `layers`), boxes with labels and scores, gesture tokens
     and servo commands. Returns the annotated copy and the names of the outputs drawn.
@@ -240,8 +266,9 @@ def annotate_results(scene: np.ndarray, outputs: Mapping[str, Any], specs: Mappi
     if layers:
         for k, v in outputs.items():
             if kind[k] == "mask" and isinstance(v, np.ndarray):
-                out = MaskAnnotator().annotate(out, v, outputs.get("classes") if isinstance(
-                    outputs.get("classes"), list) else None, hidden=hidden)
+                out = MaskAnnotator().annotate(
+                    out, v, outputs.get("classes") if isinstance(outputs.get("classes"), list) else None, hidden=hidden
+                )
                 drawn.append(k)
             elif kind[k] == "score_map" and isinstance(v, np.ndarray):
                 out = HeatAnnotator().annotate(out, v)
@@ -261,6 +288,8 @@ def annotate_results(scene: np.ndarray, outputs: Mapping[str, Any], specs: Mappi
     if all(isinstance(outputs.get(k), (int, float)) and not isinstance(outputs.get(k), bool) for k in SERVO_KEYS):
         state = outputs.get("state")
         yaw, pitch, surge = (float(outputs[k]) for k in SERVO_KEYS)
-        out = VectorAnnotator(text_scale).annotate(out, yaw, pitch, surge, state=state if isinstance(state, str) else None)
+        out = VectorAnnotator(text_scale).annotate(
+            out, yaw, pitch, surge, state=state if isinstance(state, str) else None
+        )
         drawn += list(SERVO_KEYS)
     return (out if drawn else scene.copy()), drawn

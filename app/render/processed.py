@@ -16,8 +16,13 @@ from app.render.compare import as_rgb
 from app.render.overlay import annotate_results
 
 
-def processed_view(frame: np.ndarray, outputs: dict[str, Any], specs: dict[str, Any], choice: str | None = None,
-                   hidden: Collection[str] = ()) -> tuple[np.ndarray | None, str | None, bool]:
+def processed_view(
+    frame: np.ndarray,
+    outputs: dict[str, Any],
+    specs: dict[str, Any],
+    choice: str | None = None,
+    hidden: Collection[str] = (),
+) -> tuple[np.ndarray | None, str | None, bool]:
     """What the 'processed' side shows for one frame's results (pure; tested).
 
     Returns `(image, name, is_image_output)`: an image output (the chosen one, else the first) with
@@ -31,8 +36,9 @@ def processed_view(frame: np.ndarray, outputs: dict[str, Any], specs: dict[str, 
         if kinds[n] == "image" and isinstance(v, np.ndarray) and v.ndim == 2:
             kinds[n] = "score_map"
     specs = {**specs, **{n: SimpleNamespace(kind=k) for n, k in kinds.items() if k is not None}}
-    images = {n: v for n, v in outputs.items() if kinds[n] in IMAGE_KINDS and isinstance(v, np.ndarray)
-              and v.ndim in (2, 3)}
+    images = {
+        n: v for n, v in outputs.items() if kinds[n] in IMAGE_KINDS and isinstance(v, np.ndarray) and v.ndim in (2, 3)
+    }
     others = {n: v for n, v in outputs.items() if n not in images}
     name = choice if choice in images else next((n for n in images if kinds[n] == "image"), next(iter(images), None))
     if name is None:

@@ -69,8 +69,12 @@ class KeypointsAnnotator:
         return out
 
 
-ANNOTATORS: dict[type, type] = {Boxes: BoxesAnnotator, Mask: MaskAnnotator, SaliencyMap: HeatMapAnnotator,
-                                Keypoints: KeypointsAnnotator}
+ANNOTATORS: dict[type, type] = {
+    Boxes: BoxesAnnotator,
+    Mask: MaskAnnotator,
+    SaliencyMap: HeatMapAnnotator,
+    Keypoints: KeypointsAnnotator,
+}
 
 
 def is_value(value: Any) -> bool:

@@ -21,8 +21,17 @@ from app.store.db import Database, MediaRow
 from app.store.files import UploadTooLarge, new_id, safe_filename
 
 ACCEPTED = ("jpeg", "png", "bmp", "tiff", "webp", "mp4", "mkv", "avi", "zip")
-_EXT = {"jpeg": ".jpg", "png": ".png", "bmp": ".bmp", "tiff": ".tif", "webp": ".webp", "mp4": ".mp4",
-        "mkv": ".mkv", "avi": ".avi", "zip": ".zip"}
+_EXT = {
+    "jpeg": ".jpg",
+    "png": ".png",
+    "bmp": ".bmp",
+    "tiff": ".tif",
+    "webp": ".webp",
+    "mp4": ".mp4",
+    "mkv": ".mkv",
+    "avi": ".avi",
+    "zip": ".zip",
+}
 
 
 class MediaStore:
@@ -35,8 +44,12 @@ class MediaStore:
         self.tmp.mkdir(parents=True, exist_ok=True)
 
     # -- ingest ----------------------------------------------------------------------------
-    async def ingest_stream(self, chunks: AsyncIterator[bytes], filename: str | Callable[[], str | None] | None,
-                            run: Callable[..., Any] | None = None) -> MediaRow:
+    async def ingest_stream(
+        self,
+        chunks: AsyncIterator[bytes],
+        filename: str | Callable[[], str | None] | None,
+        run: Callable[..., Any] | None = None,
+    ) -> MediaRow:
         """Stream `chunks` to a temp file (limit enforced as they arrive), then validate and register.
 
         `filename` may be a callable, read after the stream ends (multipart names arrive with the part).
@@ -98,9 +111,19 @@ class MediaStore:
         final = folder / final_name
         os.replace(tmp, final)
         row = MediaRow(
-            id=mid, filename=name, path=str(final), kind=info.kind, container=info.container, codec=info.codec,
-            width=info.width, height=info.height, fps=info.fps, frame_count=info.frame_count,
-            duration_s=info.duration_s, size_bytes=size, sha256=digest,
+            id=mid,
+            filename=name,
+            path=str(final),
+            kind=info.kind,
+            container=info.container,
+            codec=info.codec,
+            width=info.width,
+            height=info.height,
+            fps=info.fps,
+            frame_count=info.frame_count,
+            duration_s=info.duration_s,
+            size_bytes=size,
+            sha256=digest,
         )
         try:
             with self.db.session() as s:

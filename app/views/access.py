@@ -78,8 +78,9 @@ def host_name(host_header: str | None) -> str | None:
     return urlsplit(f"//{host_header}").hostname
 
 
-def origin_allowed(origin: str | None, host_header: str | None, cors_origins: Iterable[str] = (),
-                   extra_origins: Iterable[str] = ()) -> bool:
+def origin_allowed(
+    origin: str | None, host_header: str | None, cors_origins: Iterable[str] = (), extra_origins: Iterable[str] = ()
+) -> bool:
     """A browser `Origin` is allowed when it is the served origin (same scheme-less host:port as the
     request's `Host`), in the CORS allow-list or one of `extra_origins`. No `Origin` (a non-browser
     client) is allowed; `null` and non-http(s) origins are not."""
@@ -112,8 +113,12 @@ class AccessPolicy:
 
     def check_handshake(self, headers, path: str) -> tuple[int, dict[str, str], str] | None:
         host = headers.get("Host")
-        if (self.token is None and is_loopback(self.bind_host) and not is_loopback(host_name(host))
-                and host_name(host) not in {urlsplit(o).hostname for o in self.cors_origins}):
+        if (
+            self.token is None
+            and is_loopback(self.bind_host)
+            and not is_loopback(host_name(host))
+            and host_name(host) not in {urlsplit(o).hostname for o in self.cors_origins}
+        ):
             return 403, {}, "this dashboard is bound to loopback; open it via localhost / 127.0.0.1"
         if headers.get("Upgrade", "").lower() == "websocket":
             if not origin_allowed(headers.get("Origin"), host, self.cors_origins):
@@ -130,8 +135,11 @@ class AccessPolicy:
             if hmac.compare_digest(given.encode(), self.token.encode()):
                 rest = urlencode([(k, v) for k, v in pairs if k != "token"])
                 location = "/" + route.lstrip("/\\") + (f"?{rest}" if rest else "")  # never `//host` (open redirect)
-                return 303, {"Location": location, "Set-Cookie": set_cookie_header(self.token),
-                             "Cache-Control": "no-store"}, ""
+                return (
+                    303,
+                    {"Location": location, "Set-Cookie": set_cookie_header(self.token), "Cache-Control": "no-store"},
+                    "",
+                )
             return 401, {"Content-Type": "text/html; charset=utf-8"}, login_page("wrong token")
         if valid_session(cookie_from_header(headers.get("Cookie")), self.token):
             return None
@@ -141,12 +149,14 @@ class AccessPolicy:
 def login_page(error: str | None = None) -> str:
     """A self-contained login form (GET: the token is exchanged for the cookie and dropped from the URL)."""
     msg = f'<p style="color:#f87171">{html.escape(error)}</p>' if error else ""
-    return ("<!doctype html><html><head><meta charset='utf-8'><title>SeaScope: log in</title>"
-            "<meta name='referrer' content='no-referrer'></head>"
-            "<body style='font-family:sans-serif;background:#0f1720;color:#e5e7eb;display:grid;place-items:center;"
-            "height:100vh;margin:0'><form method='get' action='/' style='display:grid;gap:.6em'>"
-            "<h2>SeaScope dashboard</h2><label>API token <input name='token' type='password' autofocus "
-            f"autocomplete='current-password'></label>{msg}<button>Log in</button></form></body></html>")
+    return (
+        "<!doctype html><html><head><meta charset='utf-8'><title>SeaScope: log in</title>"
+        "<meta name='referrer' content='no-referrer'></head>"
+        "<body style='font-family:sans-serif;background:#0f1720;color:#e5e7eb;display:grid;place-items:center;"
+        "height:100vh;margin:0'><form method='get' action='/' style='display:grid;gap:.6em'>"
+        "<h2>SeaScope dashboard</h2><label>API token <input name='token' type='password' autofocus "
+        f"autocomplete='current-password'></label>{msg}<button>Log in</button></form></body></html>"
+    )
 
 
 def cookie_authorizes(headers, token: str | None, cors_origins: Iterable[str] = (), ui_port: int | None = None) -> bool:
@@ -170,9 +180,11 @@ def bind_refusal(host: str, token: str | None, allow_unauthenticated: bool) -> s
     anyone on the network could drive the robot's tools, so that needs an explicit opt-in."""
     if token or allow_unauthenticated or is_loopback(host):
         return None
-    return (f"refusing to serve on {host!r} without SEASCOPE_API_TOKEN: anyone who can reach this machine could "
-            "start jobs, delete media and open streams. Set SEASCOPE_API_TOKEN, bind to 127.0.0.1, or pass "
-            "--allow-unauthenticated if this network is trusted.")
+    return (
+        f"refusing to serve on {host!r} without SEASCOPE_API_TOKEN: anyone who can reach this machine could "
+        "start jobs, delete media and open streams. Set SEASCOPE_API_TOKEN, bind to 127.0.0.1, or pass "
+        "--allow-unauthenticated if this network is trusted."
+    )
 
 
 # -- hooking the policy into viser's websockets server -----------------------------------------------

@@ -18,20 +18,26 @@ EDITOR_HEIGHT = 760
 def editor_iframe(api_base: str, item_id: str | None, dataset_id: str | None = None) -> str:
     q = f"item={item_id}" if item_id else (f"dataset={dataset_id}" if dataset_id else "")
     src = f"{api_base.rstrip('/')}/static/annotate/index.html?{q}"
-    return (f'<iframe src="{html.escape(src)}" style="width:100%;height:{EDITOR_HEIGHT}px;border:0;'
-            f'border-radius:6px;background:#0f1720" allow="clipboard-write"></iframe>'
-            f'<div style="font-size:11px;opacity:.7"><a href="{html.escape(src)}" target="_blank">'
-            'open the editor in its own tab</a></div>')
+    return (
+        f'<iframe src="{html.escape(src)}" style="width:100%;height:{EDITOR_HEIGHT}px;border:0;'
+        f'border-radius:6px;background:#0f1720" allow="clipboard-write"></iframe>'
+        f'<div style="font-size:11px;opacity:.7"><a href="{html.escape(src)}" target="_blank">'
+        "open the editor in its own tab</a></div>"
+    )
 
 
 def items_table(items, api_base: str, limit: int = 40) -> str:
     rows = "".join(
         f"<tr><td>{it.seq}</td><td><a href='{html.escape(api_base.rstrip('/'))}/static/annotate/index.html?item={it.id}' "
         f"target='_blank'>{html.escape(it.name)}</a></td><td>{it.state}</td><td>v{it.head_version}</td>"
-        f"<td>{html.escape(it.assignee or '')}</td></tr>" for it in items[:limit])
+        f"<td>{html.escape(it.assignee or '')}</td></tr>"
+        for it in items[:limit]
+    )
     more = f"<div>… {len(items) - limit} more</div>" if len(items) > limit else ""
-    return ("<table style='font-size:11px;width:100%'><tr><th>#</th><th>item</th><th>state</th><th>ver</th>"
-            f"<th>who</th></tr>{rows}</table>{more}")
+    return (
+        "<table style='font-size:11px;width:100%'><tr><th>#</th><th>item</th><th>state</th><th>ver</th>"
+        f"<th>who</th></tr>{rows}</table>{more}"
+    )
 
 
 def stats_markdown(stats: dict) -> str:
@@ -96,7 +102,11 @@ class AnnotateView:
         def _(_e) -> None:
             self.refresh_datasets()
 
-        for button, state in ((self.gui_done, "done"), (self.gui_reviewed, "reviewed"), (self.gui_rejected, "rejected")):
+        for button, state in (
+            (self.gui_done, "done"),
+            (self.gui_reviewed, "reviewed"),
+            (self.gui_rejected, "rejected"),
+        ):
             button.on_click(lambda _e, s=state: self.set_state(s))
 
         @self.gui_send.on_click
@@ -131,7 +141,9 @@ class AnnotateView:
         self.gui_dataset.value = keep if keep in opts else opts[-1]
         media = self.svc.media.list() if getattr(self.svc, "media", None) else []
         self.gui_media.options = ("(empty)", *(f"{m.id} · {m.filename}" for m in media))
-        models = [c.id for t in ("saliency", "segment") for c in self.svc.registry.cards(t)] if self.svc.registry else []
+        models = (
+            [c.id for t in ("saliency", "segment") for c in self.svc.registry.cards(t)] if self.svc.registry else []
+        )
         self.gui_model.options = ("(none)", *models)
         self.refresh_items()
 
@@ -166,8 +178,9 @@ class AnnotateView:
             if media == "(empty)":
                 ds_id = self.ann.create_dataset(name, task).id
             else:
-                ds_id = interop.dataset_from_media(self.ann, media.split(" · ")[0], name, task,
-                                                   step=int(self.gui_step.value))
+                ds_id = interop.dataset_from_media(
+                    self.ann, media.split(" · ")[0], name, task, step=int(self.gui_step.value)
+                )
         except Exception as exc:  # noqa: BLE001 — shown to the user
             self.gui_create_msg.content = f"⚠️ {exc}"
             return
@@ -189,9 +202,12 @@ class AnnotateView:
         except Exception as exc:  # noqa: BLE001 - shown to the user
             self.gui_agree_out.content = f"⚠️ {exc}"
             return
-        keys = [k for k in ("items", "miou", "mean_f", "pixel_accuracy", "iou", "f_beta", "max_f_beta", "mae") if k in res]
+        keys = [
+            k for k in ("items", "miou", "mean_f", "pixel_accuracy", "iou", "f_beta", "max_f_beta", "mae") if k in res
+        ]
         self.gui_agree_out.content = " · ".join(
-            f"{k} **{res[k]:.3f}**" if isinstance(res[k], float) else f"{k} **{res[k]}**" for k in keys)
+            f"{k} **{res[k]:.3f}**" if isinstance(res[k], float) else f"{k} **{res[k]}**" for k in keys
+        )
 
 
 def build(client, services, api_base: str) -> AnnotateView:

@@ -33,9 +33,16 @@ from app.systems.saliency.roi import meanshift_rois
 Mode = Literal["none", "saliency", "SUIM", "class-aware"]
 MODES: tuple[str, ...] = ("none", "saliency", "SUIM", "class-aware")
 SUIM_ORDER = ("suim-net-rsb", "suim-net-vgg")
-LABELS = {"svam-net": "SVAM-Net", "svam-net-light": "SVAM-Net Light", "spectral-residual": "spectral residual",
-          "suim-net-rsb": "SUIM-Net RSB", "suim-net-vgg": "SUIM-Net VGG", "suim-mobilenetv2": "SUIM MobileNetV2",
-          "e-light": "E-Light", "uiqm": "UIQM"}
+LABELS = {
+    "svam-net": "SVAM-Net",
+    "svam-net-light": "SVAM-Net Light",
+    "spectral-residual": "spectral residual",
+    "suim-net-rsb": "SUIM-Net RSB",
+    "suim-net-vgg": "SUIM-Net VGG",
+    "suim-mobilenetv2": "SUIM MobileNetV2",
+    "e-light": "E-Light",
+    "uiqm": "UIQM",
+}
 NO_SUIM = "no SUIM model installed"
 #: salient pixels sampled for the display RoIs (guided uses 4000; 1500 gives the same boxes on the
 #: sample footage at under half the cost, which matters at display rate)
@@ -49,8 +56,10 @@ GAUGE_RANGE = {"e-light": (0.0, 1.0), "uiqm": (0.0, 5.0)}
 _D: dict[str, Any] = OnDemandEnhance.defaults
 #: (threshold, hysteresis half-band): E-Light the dissertation's 0.45–0.55 unless its card carries a
 #: measured operating threshold (then ± 0.05, as on-demand-enhance does); UIQM the stage's defaults
-QUALITY_DEFAULTS = {"e-light": (0.5, 0.05),
-                    "uiqm": ((_D["uiqm_low"] + _D["uiqm_high"]) / 2, (_D["uiqm_high"] - _D["uiqm_low"]) / 2)}
+QUALITY_DEFAULTS = {
+    "e-light": (0.5, 0.05),
+    "uiqm": ((_D["uiqm_low"] + _D["uiqm_high"]) / 2, (_D["uiqm_high"] - _D["uiqm_low"]) / 2),
+}
 
 
 class AttentionModels(BaseModel):
@@ -79,6 +88,7 @@ class AttentionSettings(BaseModel):
 def available_models(registry) -> AttentionModels:
     """Registered models per role: the known ids first (in the guided pipelines' order), then any
     other card of that task (a user model)."""
+
     def order(known: tuple[str, ...], task: str, output: str) -> list[str]:
         ids = [m for m in known if m in registry]
         extra = [c.id for c in registry.cards(task) if c.id not in ids and any(o.name == output for o in c.outputs)]
@@ -90,9 +100,12 @@ def available_models(registry) -> AttentionModels:
     if best is not None and best.id in suim:
         suim.remove(best.id)
         suim.insert(0, best.id)
-    return AttentionModels(saliency=order(SALIENCY_ORDER, "saliency", "saliency"),
-                           suim=suim,
-                           quality=[m for m in QUALITY_ORDER if m in registry], enhancer=enh)
+    return AttentionModels(
+        saliency=order(SALIENCY_ORDER, "saliency", "saliency"),
+        suim=suim,
+        quality=[m for m in QUALITY_ORDER if m in registry],
+        enhancer=enh,
+    )
 
 
 def hysteresis(on: bool, q: float, low: float, high: float) -> bool:
@@ -127,7 +140,8 @@ class AttentionEngine:
         self.models = available_models(registry)
         m = self.models
         self.settings = settings or AttentionSettings(
-            saliency_model=m.saliency[0] if m.saliency else None, suim_model=m.suim[0] if m.suim else None)
+            saliency_model=m.saliency[0] if m.saliency else None, suim_model=m.suim[0] if m.suim else None
+        )
         self.size = size  # analysis size (longer side), as guided's `saliency_size`
         self.quality_model = m.quality[0] if m.quality else None
         self.enhancing = True
@@ -171,8 +185,9 @@ class AttentionEngine:
             return None
         small, _ = self._small(image)
         params = {"classes": self.settings.suim_classes} if "classes" in self.registry.card(mid).params else {}
-        m = self._cached(f"{mid}/{params}", idx, image,
-                         lambda: np.asarray(self.registry.get(mid).predict(small, **params)["mask"]))
+        m = self._cached(
+            f"{mid}/{params}", idx, image, lambda: np.asarray(self.registry.get(mid).predict(small, **params)["mask"])
+        )
         h, w = image.shape[:2]
         return m if m.shape[:2] == (h, w) else cv2.resize(m, (w, h), interpolation=cv2.INTER_NEAREST)
 
@@ -214,12 +229,14 @@ class AttentionEngine:
             small, s = sal
             if st.mode == "class-aware":
                 mh, mw = small.shape
-                small = A.class_aware_saliency(cv2.resize(out["mask"], (mw, mh), interpolation=cv2.INTER_NEAREST),
-                                               st.visible, small)
+                small = A.class_aware_saliency(
+                    cv2.resize(out["mask"], (mw, mh), interpolation=cv2.INTER_NEAREST), st.visible, small
+                )
             out["map"] = A.saliency_map(small, (h, w))
             if st.rois:
-                boxes = meanshift_rois(small, thr=st.threshold, max_rois=st.max_rois, min_area=16,
-                                       max_points=ROI_POINTS)
+                boxes = meanshift_rois(
+                    small, thr=st.threshold, max_rois=st.max_rois, min_area=16, max_points=ROI_POINTS
+                )
                 out["rois"] = A.scale_boxes(boxes, s)
         return out
 
@@ -245,8 +262,12 @@ class AttentionEngine:
             return image, processed, pname
         info = self.analyse(idx, image)
         self.last.update(rois=info["rois"], shares=info.get("shares"), error=info.get("error"))
-        same = (isinstance(processed, np.ndarray) and processed.ndim == 3 and processed.dtype == np.uint8
-                and processed.shape[:2] == image.shape[:2])
+        same = (
+            isinstance(processed, np.ndarray)
+            and processed.ndim == 3
+            and processed.dtype == np.uint8
+            and processed.shape[:2] == image.shape[:2]
+        )
         if same and view == "processed":
             return image, self.render(processed, info), pname
         if same and info["rois"]:  # RoI boxes continue across the split / both halves
@@ -275,28 +296,47 @@ class AttentionView:
         t, _, _ = quality_band(qm, None, services.registry)
         lo, hi = GAUGE_RANGE.get(qm, (0.0, 1.0))
         with gui.add_folder("Attention (where to look)"):
-            self.gui_mode = gui.add_dropdown("Overlay", modes, initial_value="none",
-                                             hint="saliency: green intensity + red object contours (SVAM-Net figures)")
-            self.gui_sal = gui.add_dropdown("Saliency model", list(self._sal) or ["(none)"],
-                                            initial_value=next(iter(self._sal), "(none)"))
+            self.gui_mode = gui.add_dropdown(
+                "Overlay",
+                modes,
+                initial_value="none",
+                hint="saliency: green intensity + red object contours (SVAM-Net figures)",
+            )
+            self.gui_sal = gui.add_dropdown(
+                "Saliency model", list(self._sal) or ["(none)"], initial_value=next(iter(self._sal), "(none)")
+            )
             self.gui_opacity = gui.add_slider("Opacity", 0.0, 1.0, 0.05, eng.settings.opacity)
-            self.gui_thr = gui.add_slider("Contour level", 0.05, 0.95, 0.05, eng.settings.threshold,
-                                          hint="saliency level of the red object contours and of the RoIs")
-            self.gui_rois = gui.add_checkbox("RoI boxes (click one to zoom)", True,
-                                             hint="mean-shift RoIs of the saliency map (Ch. 6)")
+            self.gui_thr = gui.add_slider(
+                "Contour level",
+                0.05,
+                0.95,
+                0.05,
+                eng.settings.threshold,
+                hint="saliency level of the red object contours and of the RoIs",
+            )
+            self.gui_rois = gui.add_checkbox(
+                "RoI boxes (click one to zoom)", True, hint="mean-shift RoIs of the saliency map (Ch. 6)"
+            )
             self.gui_info = gui.add_markdown("")
             self._build_suim(gui)
             with gui.add_folder("Quality / on-demand enhancement"):
-                self.gui_gauge = gui.add_image(A.quality_gauge(float("nan"), lo, hi, t), label=_label(qm),
-                                               format="png")
+                self.gui_gauge = gui.add_image(A.quality_gauge(float("nan"), lo, hi, t), label=_label(qm), format="png")
                 self.gui_quality = gui.add_markdown("_quality appears when 'enhance only when needed' is on._")
-                self.gui_ondemand = gui.add_checkbox("Enhance only when needed", False,
-                                                     hint="run the pipeline only while quality is low (hysteresis)")
+                self.gui_ondemand = gui.add_checkbox(
+                    "Enhance only when needed", False, hint="run the pipeline only while quality is low (hysteresis)"
+                )
                 self.gui_qthr = gui.add_slider("Quality threshold", lo, hi, 0.01 if hi <= 1 else 0.05, t)
         self._range = (lo, hi)
         self._mode = "none"
-        for h in (self.gui_sal, self.gui_opacity, self.gui_thr, self.gui_rois, self.gui_qthr,
-                  *([self.gui_suim, self.gui_head] if self.gui_suim else []), *self.gui_classes.values()):
+        for h in (
+            self.gui_sal,
+            self.gui_opacity,
+            self.gui_thr,
+            self.gui_rois,
+            self.gui_qthr,
+            *([self.gui_suim, self.gui_head] if self.gui_suim else []),
+            *self.gui_classes.values(),
+        ):
             h.on_update(lambda _e: self.apply())
 
         @self.gui_mode.on_update
@@ -316,6 +356,7 @@ class AttentionView:
             self.apply()
 
         if zoom is not None:
+
             @client.scene.on_click()
             def _(event) -> None:
                 self.click(event.screen_pos)
@@ -339,8 +380,12 @@ class AttentionView:
             return
         with gui.add_folder("SUIM classes") as self.gui_suim_folder:
             self.gui_suim = gui.add_dropdown("SUIM model", list(self._suim), initial_value=next(iter(self._suim)))
-            self.gui_head = gui.add_dropdown("Classes", ("8", "5"), initial_value="8",
-                                             hint="SUIM-Net head: 8 classes, or the 5-class (HD RO FV WR RI) one")
+            self.gui_head = gui.add_dropdown(
+                "Classes",
+                ("8", "5"),
+                initial_value="8",
+                hint="SUIM-Net head: 8 classes, or the 5-class (HD RO FV WR RI) one",
+            )
             with self.results.container() if self.results is not None else nullcontext():
                 self.gui_legend = gui.add_html(A.legend_html({}, SUIM_CODES))
             self.gui_classes = {c.code: gui.add_checkbox(c.code, True, hint=f"show {c.name}") for c in SUIM_CLASSES}
@@ -350,11 +395,17 @@ class AttentionView:
         eng = self.engine
         visible = [c for c, h in self.gui_classes.items() if h.value] if self.gui_classes else list(SUIM_CODES)
         eng.settings = AttentionSettings(
-            mode=self.gui_mode.value, saliency_model=self._sal.get(self.gui_sal.value),
+            mode=self.gui_mode.value,
+            saliency_model=self._sal.get(self.gui_sal.value),
             suim_model=self._suim.get(self.gui_suim.value) if self.gui_suim else None,
-            opacity=float(self.gui_opacity.value), threshold=float(self.gui_thr.value), rois=bool(self.gui_rois.value),
-            visible=visible, suim_classes=cast(Literal[5, 8], int(self.gui_head.value)) if self.gui_head else 8,
-            on_demand=bool(self.gui_ondemand.value), quality_threshold=float(self.gui_qthr.value))
+            opacity=float(self.gui_opacity.value),
+            threshold=float(self.gui_thr.value),
+            rois=bool(self.gui_rois.value),
+            visible=visible,
+            suim_classes=cast(Literal[5, 8], int(self.gui_head.value)) if self.gui_head else 8,
+            on_demand=bool(self.gui_ondemand.value),
+            quality_threshold=float(self.gui_qthr.value),
+        )
         self.gui_sal.visible = eng.settings.mode in ("saliency", "class-aware")
         self.gui_thr.visible = self.gui_rois.visible = self.gui_sal.visible
         if self.gui_suim_folder is not None:
@@ -377,16 +428,23 @@ class AttentionView:
             classes = None if st.suim_classes == 8 else FIVE_CLASS
             self._set(self.gui_legend, "content", A.legend_html(last["shares"], st.visible, classes))
         rois = last.get("rois") or []
-        info = last.get("error") or (f"{len(rois)} RoI(s): " + ", ".join(
-            f"**{i + 1}** {w}×{h} @ ({x},{y})" for i, (x, y, w, h) in enumerate(rois)) if rois else "")
+        info = last.get("error") or (
+            f"{len(rois)} RoI(s): "
+            + ", ".join(f"**{i + 1}** {w}×{h} @ ({x},{y})" for i, (x, y, w, h) in enumerate(rois))
+            if rois
+            else ""
+        )
         self._set(self.gui_info, "content", info)
         if st.on_demand and last.get("quality") is not None:
             q, t = last["quality"], last["threshold"]
             lo, hi = self._range
             self._set(self.gui_gauge, "image", A.quality_gauge(q, lo, hi, t), key=(round(q, 3), round(t, 3)))
             state = "**ON** (quality below threshold)" if last["enhancing"] else "off (quality ok)"
-            self._set(self.gui_quality, "content",
-                      f"{_label(str(self.engine.quality_model))} **{q:.3f}** · threshold {t:.2f} · enhancer {state}")
+            self._set(
+                self.gui_quality,
+                "content",
+                f"{_label(str(self.engine.quality_model))} **{q:.3f}** · threshold {t:.2f} · enhancer {state}",
+            )
 
     def _set(self, handle, attr: str, value, key=None) -> None:
         k = (id(handle), attr)

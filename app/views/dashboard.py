@@ -34,8 +34,10 @@ class Dashboard:
         @server.on_client_connect
         def _(client: viser.ClientHandle) -> None:
             # links and the editor iframe use the host the browser connected with, never 0.0.0.0
-            api = f"http://{access.public_host(access.client_host(server, client.client_id), services.settings.host)}" \
-                  f":{services.settings.api_port}"
+            api = (
+                f"http://{access.public_host(access.client_host(server, client.client_id), services.settings.host)}"
+                f":{services.settings.api_port}"
+            )
             # picture first: a narrower, collapsible panel docked right; the frame fits the rest
             client.gui.configure_theme(control_width="medium", dark_mode=True)
             dock_controls(client)

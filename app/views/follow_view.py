@@ -83,8 +83,13 @@ def draw_gauges(cmd: dict[str, Any] | None, width: int = 360, height: int = 110)
         return img
     colors = {"tracking": (90, 220, 120), "uncertain": (240, 200, 60), "lost": (240, 80, 80), "idle": (160, 160, 160)}
     state = str(cmd.get("state", "?"))
-    _txt(img, f"state: {state}" + (f"  search: {cmd['search']}" if cmd.get("search") else ""), (8, 16), 0.45,
-         colors.get(state, (220, 220, 220)))
+    _txt(
+        img,
+        f"state: {state}" + (f"  search: {cmd['search']}" if cmd.get("search") else ""),
+        (8, 16),
+        0.45,
+        colors.get(state, (220, 220, 220)),
+    )
     L, R = 70, width - 12
     mid = (L + R) // 2
     for i, k in enumerate(("yaw", "pitch", "surge")):
@@ -98,8 +103,9 @@ def draw_gauges(cmd: dict[str, Any] | None, width: int = 360, height: int = 110)
     return img
 
 
-def draw_command_plot(history: list[tuple[int, float, float, float, str]], width: int = 360, height: int = 130
-                      ) -> np.ndarray:
+def draw_command_plot(
+    history: list[tuple[int, float, float, float, str]], width: int = 360, height: int = 130
+) -> np.ndarray:
     """yaw (cyan) / pitch (orange) / surge (green) over the last frames; lost frames shaded red."""
     img = np.full((height, width, 3), BG, np.uint8)
     if len(history) < 2:
@@ -137,8 +143,7 @@ def to_scene(box: list[float], size: tuple[int, int], frame: int) -> np.ndarray:
     return np.stack([xs, ys, np.full(4, frame * Z_STEP)], 1).astype(np.float32)
 
 
-def trajectory_surface(track: list[tuple[int, list[float]]], size: tuple[int, int]
-                       ) -> tuple[np.ndarray, np.ndarray]:
+def trajectory_surface(track: list[tuple[int, list[float]]], size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """Tube surface through the detected flipper windows over time.
 
     Args:
@@ -178,8 +183,11 @@ def describe_boxes(boxes: list[dict[str, Any]] | None) -> str:
         return "_No boxes on this frame._"
     rows = ["| label | score | x, y, w, h |", "|---|---|---|"]
     for b in boxes[:8]:
-        rows.append(f"| {b.get('label', '')} | {float(b.get('score', 0)):.2f} | "
-                    + ", ".join(f"{v:.0f}" for v in b["box"]) + " |")
+        rows.append(
+            f"| {b.get('label', '')} | {float(b.get('score', 0)):.2f} | "
+            + ", ".join(f"{v:.0f}" for v in b["box"])
+            + " |"
+        )
     return "\n".join(rows)
 
 
@@ -242,8 +250,15 @@ class FollowPanel:
                     self._draw_3d(traj)
             if "yaw" in outputs and "state" in outputs:
                 self.gui_gauges.image = draw_gauges({**outputs, **(outputs.get("follow") or {})})
-                self.history.append((self.frame, float(outputs["yaw"]), float(outputs["pitch"]),
-                                     float(outputs["surge"]), str(outputs["state"])))
+                self.history.append(
+                    (
+                        self.frame,
+                        float(outputs["yaw"]),
+                        float(outputs["pitch"]),
+                        float(outputs["surge"]),
+                        str(outputs["state"]),
+                    )
+                )
                 self.gui_plot.image = draw_command_plot(list(self.history))
 
     def _draw_3d(self, traj: list[dict[str, Any]]) -> None:

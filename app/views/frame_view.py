@@ -17,7 +17,7 @@ def short_source(text: str, limit: int = 40) -> str:
     if len(text) <= limit:
         return text
     head, _, tail = text.rpartition("/")
-    tail = tail or text[-limit // 2:]
+    tail = tail or text[-limit // 2 :]
     keep = max(8, limit - len(tail) - 1)
     return (head[:keep] + "…/" + tail) if head else text[: limit - 1] + "…"
 
@@ -33,8 +33,9 @@ def banner(image: np.ndarray, text: str) -> np.ndarray:
     return label(out, text, org=(12, y0 + int(band * 0.65)), scale=scale)
 
 
-def timing_table(timings: dict, uiqm: dict, decode_ms: float, scalars: dict, prep: dict[str, float],
-                 first_use: list[str]) -> str:
+def timing_table(
+    timings: dict, uiqm: dict, decode_ms: float, scalars: dict, prep: dict[str, float], first_use: list[str]
+) -> str:
     """The stage table (pure; tested): frame decode, one row per stage (inference time only: a frame
     whose run also prepared a model says so instead of a number), UIQM of original / processed,
     the pipeline's own scalars, and each model's one-time preparation on its own row."""

@@ -28,8 +28,11 @@ def describe_inputs(j, limit: int = 8) -> str:
     it failed, the reason; '' for ordinary jobs."""
     inputs = (j.options or {}).get("inputs") or []
     icon = {"done": "✅", "failed": "❌"}
-    lines = [f"- {icon.get(i.get('status'), '⏳')} `{i.get('label')}` {i.get('frames_done', 0)}/{i.get('frames_total', 0)}"
-             + (f" — {i['error']}" if i.get("error") else "") for i in inputs[:limit]]
+    lines = [
+        f"- {icon.get(i.get('status'), '⏳')} `{i.get('label')}` {i.get('frames_done', 0)}/{i.get('frames_total', 0)}"
+        + (f" — {i['error']}" if i.get("error") else "")
+        for i in inputs[:limit]
+    ]
     if len(inputs) > limit:
         lines.append(f"- … {len(inputs) - limit} more inputs")
     return ("\n" + "\n".join(lines)) if lines else ""

@@ -22,8 +22,9 @@ class MediaBrowser:
         self.client, self.svc, self.on_change = client, services, on_change
         gui = client.gui
         self.gui_table = gui.add_markdown(media_table(services.media.list()))
-        self.gui_upload = gui.add_upload_button("Upload", icon="upload",
-                                                hint="small files; use the upload page for large videos")
+        self.gui_upload = gui.add_upload_button(
+            "Upload", icon="upload", hint="small files; use the upload page for large videos"
+        )
         gui.add_markdown(f"Large files: [upload page]({api_base}/static/upload.html) · [API docs]({api_base}/docs)")
         self.gui_delete_id = gui.add_text("Media id", "")
         self.gui_delete = gui.add_button("Delete media", color="red", icon="trash")

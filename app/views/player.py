@@ -35,8 +35,13 @@ LIVE = "● live"
 SPEEDS = ("0.25", "0.5", "1", "2", "4")
 
 
-def compose(original: np.ndarray, processed: np.ndarray | None, view: str, split: float,
-            names: tuple[str, str] = ("original", "processed")) -> np.ndarray:
+def compose(
+    original: np.ndarray,
+    processed: np.ndarray | None,
+    view: str,
+    split: float,
+    names: tuple[str, str] = ("original", "processed"),
+) -> np.ndarray:
     """What the viewport shows for a view mode (pure; tested). Labels sit in the bottom corners,
     clear of the control panel and notifications."""
     h = original.shape[0]
@@ -151,12 +156,17 @@ class Player:
         st.pipeline = self.look.pipeline if self.look is not None else NONE
 
         with gui.add_folder("Player"):
-            self.gui_media = gui.add_dropdown("Source", media_opts, initial_value=initial,
-                                              hint=self._source_hint(initial))
-            self.gui_pipeline = gui.add_dropdown("Pipeline", pipelines, initial_value=st.pipeline,
-                                                 hint="model or pipeline applied to each frame")
-            self.gui_look = gui.add_markdown(self.look.markdown() if self.look is not None else
-                                             "_No enhancer card carries a real-dev measurement: no default look._")
+            self.gui_media = gui.add_dropdown(
+                "Source", media_opts, initial_value=initial, hint=self._source_hint(initial)
+            )
+            self.gui_pipeline = gui.add_dropdown(
+                "Pipeline", pipelines, initial_value=st.pipeline, hint="model or pipeline applied to each frame"
+            )
+            self.gui_look = gui.add_markdown(
+                self.look.markdown()
+                if self.look is not None
+                else "_No enhancer card carries a real-dev measurement: no default look._"
+            )
             self.gui_output = gui.add_dropdown("Output", ["(auto)"], initial_value="(auto)")
             self.gui_view = gui.add_dropdown("View", VIEWS, initial_value=st.view)
             self.gui_split = gui.add_slider("Split", 0.0, 1.0, 0.01, st.split)
@@ -167,14 +177,20 @@ class Player:
             self.gui_speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1")
             self.gui_uiqm = gui.add_checkbox("UIQM readout", st.uiqm)
             self.gui_status = gui.add_markdown("…")
-            self.gui_cancel = gui.add_button("Cancel model preparation", icon="x", color="gray", visible=False,
-                                             hint="go back to the previous pipeline; the preparation finishes "
-                                                  "in the background and the model is ready next time")
+            self.gui_cancel = gui.add_button(
+                "Cancel model preparation",
+                icon="x",
+                color="gray",
+                visible=False,
+                hint="go back to the previous pipeline; the preparation finishes "
+                "in the background and the model is ready next time",
+            )
             self.gui_timings = gui.add_markdown("")
             with gui.add_folder("Mask classes", visible=False) as self.gui_mask_folder:
                 self.gui_mask_legend = gui.add_html(legend_html({}, [c.code for c in SUIM_CLASSES]))
-                self.gui_classes = {c.code: gui.add_checkbox(f"{c.code} {c.name}", True, hint=f"draw {c.name}")
-                                    for c in SUIM_CLASSES}
+                self.gui_classes = {
+                    c.code: gui.add_checkbox(f"{c.code} {c.name}", True, hint=f"draw {c.name}") for c in SUIM_CLASSES
+                }
 
         with gui.add_folder("Live", expand_by_default=False):
             self.gui_url = gui.add_text("Stream URL", "", hint="rtsp://…, udp://@:5600, http://…/mjpeg, /dev/video0")
@@ -182,8 +198,14 @@ class Player:
             with gui.add_folder("Capture", expand_by_default=True):
                 self.gui_snapshot = gui.add_button("Snapshot", icon="camera")
                 self.gui_record = gui.add_button("Record", icon="player-record", color="red")
-            self.gui_fps_cap = gui.add_slider("Display fps cap", 2, 30, 1, 10,
-                                              hint="frames sent to this browser per second (processing is not affected)")
+            self.gui_fps_cap = gui.add_slider(
+                "Display fps cap",
+                2,
+                30,
+                1,
+                10,
+                hint="frames sent to this browser per second (processing is not affected)",
+            )
             self.gui_live = gui.add_markdown("_Select a ● live source to see its state and latency._")
         self.timeline = Timeline(gui, self.seek)
 
@@ -235,7 +257,9 @@ class Player:
             if sid in self.svc.recorders:
                 out = self.svc.stop_recording(sid)
                 self.gui_record.label = "Record"
-                self.gui_live.content = f"Saved recording `{out['id']}` ({out['frames']} frames) as media `{out['media_id']}`."
+                self.gui_live.content = (
+                    f"Saved recording `{out['id']}` ({out['frames']} frames) as media `{out['media_id']}`."
+                )
                 self.refresh_media()
             else:
                 rec = self.svc.start_recording(sid)
@@ -250,8 +274,9 @@ class Player:
             self._announce_preparation(st.pipeline)
             cur = self.current
             if cur is not None and st.live_id is None:  # at once: no picture of the previous pipeline's results
-                self._show(cur[0], banner(cur[1], f"switching to {st.pipeline}..."), None, None,
-                           overlays=False, raw=cur[1])
+                self._show(
+                    cur[0], banner(cur[1], f"switching to {st.pipeline}..."), None, None, overlays=False, raw=cur[1]
+                )
 
         @self.gui_cancel.on_click
         def _(_e) -> None:
@@ -261,6 +286,7 @@ class Player:
             self.gui_pipeline.value = back
 
         try:
+
             @self.client.camera.on_update
             def _(cam) -> None:  # the panel was collapsed / resized: refit the frame to the new viewport
                 a = float(cam.aspect)
@@ -347,8 +373,7 @@ class Player:
         except Exception:  # noqa: BLE001 - an unknown pipeline is reported by the player thread
             return
         if todo:
-            self.gui_status.content = (f"⏳ **Preparing model** `{'`, `'.join(todo)}` (measuring backends…) · "
-                                       "**0.0 s**")
+            self.gui_status.content = f"⏳ **Preparing model** `{'`, `'.join(todo)}` (measuring backends…) · **0.0 s**"
 
     def reset_results(self) -> None:
         """The pipeline or source changed: nothing shown may belong to the previous one."""
@@ -374,8 +399,11 @@ class Player:
             s = self.svc.streams.get(sid)
             return f"live stream {sid}: {s.url}" if s is not None else option
         m = self.svc.media.get(option.split(" · ")[0]) if option != NONE else None
-        return (f"{m.filename} ({m.id}, {m.kind}, {m.frame_count} frames)" if m is not None
-                else "recorded media, or a live stream (● live)")
+        return (
+            f"{m.filename} ({m.id}, {m.kind}, {m.frame_count} frames)"
+            if m is not None
+            else "recorded media, or a live stream (● live)"
+        )
 
     def _select(self, option: str) -> None:
         st = self.state
@@ -416,14 +444,17 @@ class Player:
     def status(self, text: str) -> None:
         self.gui_status.content = text
 
-    def show_preparing(self, models: list[str], elapsed: float, index: int, count: int, image: np.ndarray,
-                       frame_too: bool) -> None:
+    def show_preparing(
+        self, models: list[str], elapsed: float, index: int, count: int, image: np.ndarray, frame_too: bool
+    ) -> None:
         if not self.gui_cancel.visible:
             self.gui_cancel.visible = True
             self.gui_timings.content = ""
-        self.gui_status.content = (f"⏳ **Preparing model** `{'`, `'.join(models)}` (measuring backends…) · "
-                                   f"**{elapsed:.1f} s** · frame {index + 1}/{count} · first use of this model on "
-                                   "this machine; later uses start at once")
+        self.gui_status.content = (
+            f"⏳ **Preparing model** `{'`, `'.join(models)}` (measuring backends…) · "
+            f"**{elapsed:.1f} s** · frame {index + 1}/{count} · first use of this model on "
+            "this machine; later uses start at once"
+        )
         if frame_too:  # the frame itself says so too (the panel may be collapsed)
             text = f"preparing model {', '.join(models)} (measuring backends…) {elapsed:.1f} s"
             self._show(index, banner(image, text), None, None, raw=image)
@@ -447,19 +478,35 @@ class Player:
         shown = self._show(r.index, r.image, r.processed, r.pname, tag=r.pipeline)
         shares = {}
         if r.outputs is not None and isinstance(r.outputs.get("classes"), list):
-            shares = {str(c.get("code")): float(c.get("share", 0.0)) for c in r.outputs["classes"]
-                      if isinstance(c, dict)}
-        self.last_shown = {"index": r.index, "image": shown, "timings": r.timings, "uiqm": r.uiqm,
-                           "decode_ms": r.decode_ms, "pipeline": r.pipeline,
-                           "processed_name": r.pname if r.processed is not None else None,
-                           "first_use": r.first_use, "shares": shares}
+            shares = {
+                str(c.get("code")): float(c.get("share", 0.0)) for c in r.outputs["classes"] if isinstance(c, dict)
+            }
+        self.last_shown = {
+            "index": r.index,
+            "image": shown,
+            "timings": r.timings,
+            "uiqm": r.uiqm,
+            "decode_ms": r.decode_ms,
+            "pipeline": r.pipeline,
+            "processed_name": r.pname if r.processed is not None else None,
+            "first_use": r.first_use,
+            "shares": shares,
+        }
         if self.gui_mask_folder.visible:
             self._update_legend(shares)
         self._hud(r)
         self.timeline.set_playhead(r.index)
 
-    def _show(self, idx: int, image: np.ndarray, processed: np.ndarray | None, pname: str | None,
-              overlays: bool = True, raw: np.ndarray | None = None, tag: str | None = None) -> np.ndarray:
+    def _show(
+        self,
+        idx: int,
+        image: np.ndarray,
+        processed: np.ndarray | None,
+        pname: str | None,
+        overlays: bool = True,
+        raw: np.ndarray | None = None,
+        tag: str | None = None,
+    ) -> np.ndarray:
         """Compose, outline the zoomed RoI, letterbox to the viewport and send; remember the geometry.
         `tag` (the pipeline) prefixes the processed side's label, so the look's name is on the frame."""
         with self._show_lock:
@@ -480,8 +527,9 @@ class Player:
             aspect = shown.shape[1] / shown.shape[0]
         self._aspect = aspect
         framed, offset = fit_to_aspect(shown, aspect)
-        self.geometry = ViewGeometry(framed.shape[1], framed.shape[0], offset[0], offset[1],
-                                     st.view, image.shape[1], image.shape[0])
+        self.geometry = ViewGeometry(
+            framed.shape[1], framed.shape[0], offset[0], offset[1], st.view, image.shape[1], image.shape[0]
+        )
         self.current = (idx, raw)
         self.client.scene.set_background_image(framed, format="jpeg", jpeg_quality=85)
         return shown
@@ -499,8 +547,9 @@ class Player:
         raw = p.raw
         if stream.state != "running":  # say so on the last good frame instead of a black screen
             raw = label(raw, f"{stream.state.upper()}...", org=(8, 28), scale=0.9)
-        processed, pname, _ = processed_view(p.raw, p.result.outputs, p.result.specs, self.state.output,
-                                             self.state.hidden)
+        processed, pname, _ = processed_view(
+            p.raw, p.result.outputs, p.result.specs, self.state.output, self.state.hidden
+        )
         if processed is None:
             processed, pname = p.display, p.display_name
         shown = self._show(p.seq, raw, processed, pname)
@@ -508,27 +557,35 @@ class Player:
         s = stream.status()
         lat = s["latency_ms"]
         rec = self.svc.recorders.get(stream.id)
-        self.gui_status.content = (f"**{s['state']}** · {s['kind']} · in {s['fps_in']:.1f} fps · processed "
-                                   f"**{s['fps']:.1f} fps** · dropped {s['frames_dropped']}"
-                                   + (f" · ⏺ recording {len(rec.entries)} frames" if rec else ""))
+        self.gui_status.content = (
+            f"**{s['state']}** · {s['kind']} · in {s['fps_in']:.1f} fps · processed "
+            f"**{s['fps']:.1f} fps** · dropped {s['frames_dropped']}"
+            + (f" · ⏺ recording {len(rec.entries)} frames" if rec else "")
+        )
         rows = [f"| capture→processed p50/p95/p99 | {lat['p50']} / {lat['p95']} / {lat['p99']} ms |"]
         rows += [f"| {k} | {v:.1f} ms |" for k, v in p.result.timings_ms.items()]
-        rows += [f"| {k} | {v:.4g} |" for k, v in p.data.items() if isinstance(v, (int, float)) and not isinstance(v, bool)]
+        rows += [
+            f"| {k} | {v:.4g} |" for k, v in p.data.items() if isinstance(v, (int, float)) and not isinstance(v, bool)
+        ]
         self.gui_timings.content = "| stage | value |\n|---|---|\n" + "\n".join(rows)
         self.gui_live.content = f"`{s['url']}` · reconnects {s['reconnects']}" + (
-            f" · last error: {s['last_error']}" if s["last_error"] else "")
+            f" · last error: {s['last_error']}" if s["last_error"] else ""
+        )
 
     render_live = show_live
 
     def _hud(self, r: FrameResult) -> None:
         info = r.info
-        status = (f"**Frame** {r.index + 1}/{r.count} · t = {r.timestamp:.2f} s · {info.width}×{info.height} "
-                  f"· source {info.fps:.2f} fps")
+        status = (
+            f"**Frame** {r.index + 1}/{r.count} · t = {r.timestamp:.2f} s · {info.width}×{info.height} "
+            f"· source {info.fps:.2f} fps"
+        )
         if self.state.playing:  # a rate only means something while frames are being played
             status += f" · shown **{self.loop.measured_fps:.1f} fps**"
         self.gui_status.content = status
-        self.gui_timings.content = timing_table(r.timings, r.uiqm, r.decode_ms, r.scalars, self.loop.prep_times,
-                                                r.first_use)
+        self.gui_timings.content = timing_table(
+            r.timings, r.uiqm, r.decode_ms, r.scalars, self.loop.prep_times, r.first_use
+        )
 
     def close(self) -> None:
         self.loop.close()

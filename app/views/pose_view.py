@@ -35,8 +35,20 @@ log = logging.getLogger(__name__)
 SAMPLE_DIR = Path(__file__).resolve().parents[2] / "sample_media" / "multiview"
 #: leader-left camera frame (x right, y down, z forward) → viewer frame (z up)
 R_VIEW = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
-PALETTE = np.array([[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48], [145, 30, 180],
-                    [70, 240, 240], [240, 50, 230], [210, 245, 60]], np.uint8)
+PALETTE = np.array(
+    [
+        [230, 25, 75],
+        [60, 180, 75],
+        [255, 225, 25],
+        [0, 130, 200],
+        [245, 130, 48],
+        [145, 30, 180],
+        [70, 240, 240],
+        [240, 50, 230],
+        [210, 245, 60],
+    ],
+    np.uint8,
+)
 
 
 def person_color(i: int) -> tuple[int, int, int]:
@@ -75,12 +87,26 @@ def annotate_view(img: np.ndarray, kps: np.ndarray, ids: list[int | None], thick
         ok = valid_mask(kp)
         for a, b in OPENPOSE_PAIRS:
             if ok[a] and ok[b]:
-                cv2.line(out, tuple(int(round(v)) for v in kp[a]), tuple(int(round(v)) for v in kp[b]), col, thickness,
-                         cv2.LINE_AA)
+                cv2.line(
+                    out,
+                    tuple(int(round(v)) for v in kp[a]),
+                    tuple(int(round(v)) for v in kp[b]),
+                    col,
+                    thickness,
+                    cv2.LINE_AA,
+                )
         if ok.any():
             x, y = kp[ok].min(0)
-            cv2.putText(out, "?" if pid is None else f"L{pid}", (int(x), max(12, int(y) - 4)), cv2.FONT_HERSHEY_SIMPLEX,
-                        0.5, col, 2, cv2.LINE_AA)
+            cv2.putText(
+                out,
+                "?" if pid is None else f"L{pid}",
+                (int(x), max(12, int(y) - 4)),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.5,
+                col,
+                2,
+                cv2.LINE_AA,
+            )
     return out
 
 
@@ -105,12 +131,16 @@ def reid_table_html(result) -> str:
             who = "–" if m.leader is None else f"<b style='color:rgb{person_color(m.leader)}'>L{m.leader}</b>"
             score = "–" if m.score is None else f"{m.score:.3f}"
             ver = {True: "✓", False: "✗", None: ""}[m.verified]
-            rows.append(f"<tr><td>F{f.index}</td><td>P{m.follower}</td><td>{who}</td><td>{score}</td>"
-                        f"<td>{ver}</td><td style='font-size:0.8em'>{parts}</td></tr>")
+            rows.append(
+                f"<tr><td>F{f.index}</td><td>P{m.follower}</td><td>{who}</td><td>{score}</td>"
+                f"<td>{ver}</td><td style='font-size:0.8em'>{parts}</td></tr>"
+            )
         status = "ok" if f.ok else (f.error or "failed")
         rmse = "" if not np.isfinite(f.rmse_px) else f" · reproj {f.rmse_px:.2f} px (raw {f.rmse_px_raw:.2f})"
-        rows.append(f"<tr><td colspan=6 style='font-size:0.8em'>F{f.index}: {status} · {f.correspondences} corr, "
-                    f"{f.inliers} inliers{rmse}</td></tr>")
+        rows.append(
+            f"<tr><td colspan=6 style='font-size:0.8em'>F{f.index}: {status} · {f.correspondences} corr, "
+            f"{f.inliers} inliers{rmse}</td></tr>"
+        )
     head = "<tr><th>cam</th><th>person</th><th>leader</th><th>SSIM</th><th>geo</th><th>parts</th></tr>"
     return f"<table style='font-size:0.85em;width:100%'>{head}{''.join(rows)}</table>"
 
@@ -138,13 +168,16 @@ def reconstruction_scene(result):
         pts.extend(person[ok])
         cols.extend([list(person_color(i)) + [255]] * int(ok.sum()))
     if pts:
-        scene.add_geometry(trimesh.PointCloud(np.asarray(pts), colors=np.asarray(cols, np.uint8)), node_name="keypoints")
+        scene.add_geometry(
+            trimesh.PointCloud(np.asarray(pts), colors=np.asarray(cols, np.uint8)), node_name="keypoints"
+        )
     segs, _ = skeleton_segments(result.points_3d)
     if len(segs):
         scene.add_geometry(trimesh.load_path(segs.astype(np.float64)), node_name="bones")
     cams = [np.zeros(3)] + [f.T_leader_follower[:3, 3] for f in result.followers if f.T_leader_follower is not None]
-    scene.add_geometry(trimesh.PointCloud(np.asarray(cams), colors=np.tile([255, 255, 255, 255], (len(cams), 1))),
-                       node_name="cameras")
+    scene.add_geometry(
+        trimesh.PointCloud(np.asarray(cams), colors=np.tile([255, 255, 255, 255], (len(cams), 1))), node_name="cameras"
+    )
     return scene
 
 
@@ -191,15 +224,23 @@ def load_sample_scene(folder: Path, noise_px: float = 1.0, seed: int = 0) -> dic
 
     T_w = {v: np.asarray(meta[v]["camera"]["T_world_cam"], float) for v in views}
     inv = np.linalg.inv
-    cal = StereoCalibration(np.asarray(meta["leader_left"]["camera"]["K"]), np.asarray(meta["leader_right"]["camera"]["K"]),
-                            inv(T_w["leader_left"]) @ T_w["leader_right"], [np.asarray(meta[v]["camera"]["K"]) for v in fol])
+    cal = StereoCalibration(
+        np.asarray(meta["leader_left"]["camera"]["K"]),
+        np.asarray(meta["leader_right"]["camera"]["K"]),
+        inv(T_w["leader_left"]) @ T_w["leader_right"],
+        [np.asarray(meta[v]["camera"]["K"]) for v in fol],
+    )
     return {
         "name": folder.name,
         "leader_left": read_image(folder / "leader_left" / "degraded.png"),
         "leader_right": read_image(folder / "leader_right" / "degraded.png"),
         "followers": [read_image(folder / v / "degraded.png") for v in fol],
         "calibration": cal,
-        "keypoints": {"leader_left": kp("leader_left"), "leader_right": kp("leader_right"), "followers": [kp(v) for v in fol]},
+        "keypoints": {
+            "leader_left": kp("leader_left"),
+            "leader_right": kp("leader_right"),
+            "followers": [kp(v) for v in fol],
+        },
         "gt_T_leader_follower": [inv(T_w["leader_left"]) @ T_w[v] for v in fol],
     }
 
@@ -222,9 +263,13 @@ class PoseView:
         self._lock = threading.Lock()
         gui, scene = client.gui, client.scene
         self.root = scene.add_frame("/pose", wxyz=_wxyz(R_VIEW), show_axes=False)
-        scenes = sorted(p.name for p in self.sample_dir.glob("scene_*") if p.is_dir()) if self.sample_dir.is_dir() else []
+        scenes = (
+            sorted(p.name for p in self.sample_dir.glob("scene_*") if p.is_dir()) if self.sample_dir.is_dir() else []
+        )
         with gui.add_folder("Relative pose", expand_by_default=True):
-            self.gui_scene = gui.add_dropdown("Scene", options=scenes or ["(none)"], initial_value=(scenes or ["(none)"])[0])
+            self.gui_scene = gui.add_dropdown(
+                "Scene", options=scenes or ["(none)"], initial_value=(scenes or ["(none)"])[0]
+            )
             self.gui_noise = gui.add_slider("Key-point noise (px)", min=0.0, max=5.0, step=0.5, initial_value=1.0)
             self.gui_detect = gui.add_checkbox("BlazePose detection", initial_value=False)
             self.gui_refine = gui.add_checkbox("Refine key-points", initial_value=True)
@@ -278,10 +323,21 @@ class PoseView:
                 except MediapipeMissing as exc:
                     self.gui_status.content = f"**{exc}** — using ground-truth key-points"
             est = RelativePoseEstimator(det, refine=bool(self.gui_refine.value))
-            res = est.estimate(data["leader_left"], data["calibration"], data["followers"],
-                               leader_right=data["leader_right"], keypoints=kps)
-            self.show(res, data["leader_left"], data["followers"], data["calibration"], data["leader_right"],
-                      gt=data["gt_T_leader_follower"] if self.gui_gt.value else None)
+            res = est.estimate(
+                data["leader_left"],
+                data["calibration"],
+                data["followers"],
+                leader_right=data["leader_right"],
+                keypoints=kps,
+            )
+            self.show(
+                res,
+                data["leader_left"],
+                data["followers"],
+                data["calibration"],
+                data["leader_right"],
+                gt=data["gt_T_leader_follower"] if self.gui_gt.value else None,
+            )
         except NoPersonError as exc:
             self.gui_status.content = f"**failed:** {exc}"
         except Exception as exc:  # keep the GUI alive
@@ -296,8 +352,15 @@ class PoseView:
         self.client.send_file_download(f"reconstruction.{fmt}", export_bytes(self.result, fmt))
 
     # -- drawing -----------------------------------------------------------------------------------
-    def show(self, result, leader_left: np.ndarray, followers: list[np.ndarray], calibration,
-             leader_right: np.ndarray | None = None, gt: list[np.ndarray] | None = None) -> None:
+    def show(
+        self,
+        result,
+        leader_left: np.ndarray,
+        followers: list[np.ndarray],
+        calibration,
+        leader_right: np.ndarray | None = None,
+        gt: list[np.ndarray] | None = None,
+    ) -> None:
         """Draw one estimate (leader-left frame) and update the panels."""
         from app.systems.relative_pose.geometry import rotation_error_deg
 
@@ -310,17 +373,28 @@ class PoseView:
                 leader_left = annotate_view(leader_left, result.keypoints_left, ids["leader_left"])
                 if leader_right is not None and result.keypoints_right is not None:
                     leader_right = annotate_view(leader_right, result.keypoints_right, ids["leader_right"])
-                followers = [annotate_view(im, result.keypoints_followers[k], ids["followers"][k])
-                             if k < len(result.keypoints_followers) else im for k, im in enumerate(followers)]
+                followers = [
+                    annotate_view(im, result.keypoints_followers[k], ids["followers"][k])
+                    if k < len(result.keypoints_followers)
+                    else im
+                    for k, im in enumerate(followers)
+                ]
             self._frustum("/pose/leader_left", np.eye(4), calibration.K_left, leader_left, (255, 255, 255))
             if leader_right is not None:
-                self._frustum("/pose/leader_right", calibration.T_left_right, calibration.K_right, leader_right, (200, 200, 200))
+                self._frustum(
+                    "/pose/leader_right", calibration.T_left_right, calibration.K_right, leader_right, (200, 200, 200)
+                )
             lines = []
             for f, img in zip(result.followers, followers):
                 if f.T_leader_follower is None:
                     continue
-                self._frustum(f"/pose/follower_{f.index}", f.T_leader_follower, calibration.K_follower(f.index), img,
-                              (255, 160, 0))
+                self._frustum(
+                    f"/pose/follower_{f.index}",
+                    f.T_leader_follower,
+                    calibration.K_follower(f.index),
+                    img,
+                    (255, 160, 0),
+                )
                 self.history.setdefault(f.index, []).append(f.T_leader_follower[:3, 3].copy())
             for k, traj in self.history.items():
                 if len(traj) > 1:
@@ -328,22 +402,35 @@ class PoseView:
                     scene.add_line_segments(f"/pose/trajectory_{k}", segs, (255, 160, 0), thickness=0.01)
             if gt:
                 for k, T in enumerate(gt):
-                    scene.add_camera_frustum(f"/pose/gt_follower_{k}", fov=_fov(calibration.K_follower(k), h), aspect=w / h,
-                                             scale=0.25, color=(0, 200, 0), wxyz=_wxyz(T[:3, :3]), position=T[:3, 3])
+                    scene.add_camera_frustum(
+                        f"/pose/gt_follower_{k}",
+                        fov=_fov(calibration.K_follower(k), h),
+                        aspect=w / h,
+                        scale=0.25,
+                        color=(0, 200, 0),
+                        wxyz=_wxyz(T[:3, :3]),
+                        position=T[:3, 3],
+                    )
             pts = result.points_3d
             for i, person in enumerate(pts):
                 ok = np.all(np.isfinite(person), axis=1)
                 if ok.any():
-                    scene.add_point_cloud(f"/pose/person_{i}/joints", person[ok].astype(np.float32),
-                                          colors=person_color(i), point_size=0.04)
+                    scene.add_point_cloud(
+                        f"/pose/person_{i}/joints",
+                        person[ok].astype(np.float32),
+                        colors=person_color(i),
+                        point_size=0.04,
+                    )
             segs, cols = skeleton_segments(pts)
             if len(segs):
                 scene.add_line_segments("/pose/bones", segs, cols, thickness=0.02)
             self.gui_reid.content = reid_table_html(result)
             self.gui_corr.content = correspondences_markdown(result)
-            lines.append(f"**{int(np.isfinite(pts[..., 0]).sum())}** 3D key-points, "
-                         f"{sum(f.ok for f in result.followers)}/{len(result.followers)} followers localised · "
-                         f"{result.stage_ms.get('total', 0):.0f} ms")
+            lines.append(
+                f"**{int(np.isfinite(pts[..., 0]).sum())}** 3D key-points, "
+                f"{sum(f.ok for f in result.followers)}/{len(result.followers)} followers localised · "
+                f"{result.stage_ms.get('total', 0):.0f} ms"
+            )
             if gt:
                 for f in result.followers:
                     if f.T_leader_follower is not None and f.index < len(gt):
@@ -359,8 +446,17 @@ class PoseView:
 
         h, w = img.shape[:2]
         thumb = cv2.resize(img, (min(w, 256), int(round(min(w, 256) * h / w))), interpolation=cv2.INTER_AREA)
-        self.client.scene.add_camera_frustum(name, fov=_fov(K, h), aspect=w / h, scale=0.3, color=color, image=thumb,
-                                             format="jpeg", wxyz=_wxyz(T[:3, :3]), position=T[:3, 3])
+        self.client.scene.add_camera_frustum(
+            name,
+            fov=_fov(K, h),
+            aspect=w / h,
+            scale=0.3,
+            color=color,
+            image=thumb,
+            format="jpeg",
+            wxyz=_wxyz(T[:3, :3]),
+            position=T[:3, 3],
+        )
 
 
 def build(client, services=None) -> PoseView:

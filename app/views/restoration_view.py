@@ -32,15 +32,18 @@ def enhancers(registry) -> tuple[list[str], list[str]]:
     """(learned, classical) enhancement model ids that are registered, learned first."""
     ids = registry.ids()
     learned = [m for m in LEARNED_ENHANCERS if m in ids]
-    learned += sorted(m for m in ids if registry.card(m).task == "enhance" and m not in learned
-                      and m not in CLASSICAL_ENHANCERS)
+    learned += sorted(
+        m for m in ids if registry.card(m).task == "enhance" and m not in learned and m not in CLASSICAL_ENHANCERS
+    )
     classical = [m for m in CLASSICAL_ENHANCERS if m in ids]
     return learned, classical
 
 
 def sesr_models(registry) -> list[str]:
-    return sorted((m for m in registry.ids() if registry.card(m).task == "sesr"),
-                  key=lambda m: int(getattr(registry.card(m), "scale", 0) or 0))
+    return sorted(
+        (m for m in registry.ids() if registry.card(m).task == "sesr"),
+        key=lambda m: int(getattr(registry.card(m), "scale", 0) or 0),
+    )
 
 
 def _run(pipelines, model_id: str, frame: np.ndarray, idx: int = 0) -> tuple[dict, float]:
@@ -59,8 +62,7 @@ def compare_enhancers(pipelines, frame: np.ndarray, a: str, b: str, idx: int = 0
         img = as_rgb(out["enhanced"])
         rows[mid] = {"ms": round(ms, 1), "uiqm": round(float(uiqm(img)["uiqm"]), 3)}
         outs.append(label(img, mid))
-    return {"image": side_by_side(outs[0], outs[1]), "models": rows,
-            "input_uiqm": round(float(uiqm(frame)["uiqm"]), 3)}
+    return {"image": side_by_side(outs[0], outs[1]), "models": rows, "input_uiqm": round(float(uiqm(frame)["uiqm"]), 3)}
 
 
 #: paired-folder layouts: a frame in `<dir>/<a>/name` has its reference in `<dir>/<b>/name` (EUVP, UFO-120)
@@ -81,8 +83,14 @@ def reference_for(path: str | Path | None) -> Path | None:
     return None
 
 
-def compare_all(pipelines, frame: np.ndarray, reference: np.ndarray | None = None, sesr: bool = False,
-                idx: int = 0, thumb: int = 160) -> dict:
+def compare_all(
+    pipelines,
+    frame: np.ndarray,
+    reference: np.ndarray | None = None,
+    sesr: bool = False,
+    idx: int = 0,
+    thumb: int = 160,
+) -> dict:
     """The input, every classical and every learned enhancer (+ Deep SESR's LR-enhanced output when
     `sesr`) on `frame`: rows ``{id: {kind, ms, uiqm[, psnr, ssim]}}`` (UIQM of the output, Appendix
     Eq. UIQM; PSNR/SSIM on RGB against `reference`, resized to the frame, as in
@@ -115,11 +123,19 @@ def compare_all(pipelines, frame: np.ndarray, reference: np.ndarray | None = Non
             r.update(psnr=round(min(100.0, psnr(img, ref)), 2), ssim=round(float(ssim(img, ref)), 3))
         rows[rid] = r
         tw = max(1, round(w * thumb / max(h, 1)))
-        tiles.append(label(cv2.resize(img, (tw, thumb), interpolation=cv2.INTER_AREA), rid.replace(":enhanced_lr", " LR"),
-                           scale=0.4))
+        tiles.append(
+            label(
+                cv2.resize(img, (tw, thumb), interpolation=cv2.INTER_AREA),
+                rid.replace(":enhanced_lr", " LR"),
+                scale=0.4,
+            )
+        )
     cols = ["uiqm"] + (["psnr", "ssim"] if ref is not None else [])
     best = {c: max(v[c] for k, v in rows.items() if k != "input") if len(rows) > 1 else None for c in cols}
-    lines = ["| method | kind | " + " | ".join(c.upper() for c in cols) + " | ms |", "|---|---|" + "---|" * (len(cols) + 1)]
+    lines = [
+        "| method | kind | " + " | ".join(c.upper() for c in cols) + " | ms |",
+        "|---|---|" + "---|" * (len(cols) + 1),
+    ]
     for rid, v in rows.items():
         cells = [(f"**{v[c]}**" if rid != "input" and v[c] == best[c] else f"{v[c]}") for c in cols]
         lines.append(f"| {rid} | {v['kind']} | " + " | ".join(cells) + f" | {v['ms']:.0f} |")
@@ -129,8 +145,12 @@ def compare_all(pipelines, frame: np.ndarray, reference: np.ndarray | None = Non
         chunk = tiles[i : i + per_row]
         chunk += [np.zeros_like(tiles[0])] * (per_row - len(chunk))
         sheet_rows.append(np.concatenate([np.pad(t, ((2, 2), (2, 2), (0, 0))) for t in chunk], axis=1))
-    return {"rows": rows, "table": "\n".join(lines), "image": np.concatenate(sheet_rows, axis=0),
-            "reference": ref is not None}
+    return {
+        "rows": rows,
+        "table": "\n".join(lines),
+        "image": np.concatenate(sheet_rows, axis=0),
+        "reference": ref is not None,
+    }
 
 
 def saliency_heat(sal: np.ndarray) -> np.ndarray:
@@ -144,8 +164,12 @@ def sesr_outputs(pipelines, frame: np.ndarray, model_id: str, idx: int = 0) -> d
     """Deep SESR on `frame`: `enhanced_lr` (input size), `sesr` (scale × input size), `saliency`
     (heat map at input size) and the run time."""
     out, ms = _run(pipelines, model_id, frame, idx)
-    return {"enhanced_lr": as_rgb(out["enhanced_lr"]), "sesr": as_rgb(out["sesr"]),
-            "saliency": saliency_heat(out["saliency"]), "ms": round(ms, 1)}
+    return {
+        "enhanced_lr": as_rgb(out["enhanced_lr"]),
+        "sesr": as_rgb(out["sesr"]),
+        "saliency": saliency_heat(out["saliency"]),
+        "ms": round(ms, 1),
+    }
 
 
 class RestorationPanel:
@@ -160,9 +184,12 @@ class RestorationPanel:
         learned, classical = enhancers(self.svc.registry)
         with gui.add_folder("Restoration (FUnIE-GAN vs classical, SESR)", expand_by_default=False):
             both = learned + classical
-            self.gui_a = gui.add_dropdown("enhancer A", both or ["(none)"], initial_value=(learned or both or ["(none)"])[0])
-            self.gui_b = gui.add_dropdown("enhancer B", both or ["(none)"],
-                                          initial_value=(classical or both or ["(none)"])[0])
+            self.gui_a = gui.add_dropdown(
+                "enhancer A", both or ["(none)"], initial_value=(learned or both or ["(none)"])[0]
+            )
+            self.gui_b = gui.add_dropdown(
+                "enhancer B", both or ["(none)"], initial_value=(classical or both or ["(none)"])[0]
+            )
             self.gui_cmp = gui.add_button("Compare on current frame", disabled=not both)
             self.gui_cmp_info = gui.add_markdown("")
             with self._dock():
@@ -173,8 +200,11 @@ class RestorationPanel:
             with self._dock():
                 self.gui_all_img = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="all enhancers", visible=False)
             sesr = sesr_models(self.svc.registry)
-            self.gui_sesr_model = gui.add_dropdown("SESR model", sesr or ["(no Deep SESR installed)"],
-                                                   initial_value=(sesr or ["(no Deep SESR installed)"])[0])
+            self.gui_sesr_model = gui.add_dropdown(
+                "SESR model",
+                sesr or ["(no Deep SESR installed)"],
+                initial_value=(sesr or ["(no Deep SESR installed)"])[0],
+            )
             self.gui_sesr = gui.add_button("SESR current frame", disabled=not sesr)
             self.gui_sesr_info = gui.add_markdown("" if sesr else "_No Deep SESR model is registered._")
             with self._dock():
@@ -209,17 +239,21 @@ class RestorationPanel:
 
     def compare(self) -> dict | None:
         with self._lock:
-            got = self._run_on_current(self.gui_cmp_info, lambda frame, idx: compare_enhancers(
-                self.svc.pipelines, frame, self.gui_a.value, self.gui_b.value, idx))
+            got = self._run_on_current(
+                self.gui_cmp_info,
+                lambda frame, idx: compare_enhancers(
+                    self.svc.pipelines, frame, self.gui_a.value, self.gui_b.value, idx
+                ),
+            )
             if got is None:
                 return None
             idx, r = got
             self.gui_cmp_img.image = r["image"]
             self.gui_cmp_img.visible = True
             self._reveal()
-            self.gui_cmp_info.content = (f"frame {idx} · input UIQM {r['input_uiqm']:.2f} · "
-                                         + " · ".join(f"**{m}** UIQM {v['uiqm']:.2f} ({v['ms']:.0f} ms)"
-                                                      for m, v in r["models"].items()))
+            self.gui_cmp_info.content = f"frame {idx} · input UIQM {r['input_uiqm']:.2f} · " + " · ".join(
+                f"**{m}** UIQM {v['uiqm']:.2f} ({v['ms']:.0f} ms)" for m, v in r["models"].items()
+            )
             self.last["compare"] = r
         return r
 
@@ -239,8 +273,12 @@ class RestorationPanel:
 
     def compare_all(self) -> dict | None:
         with self._lock:
-            got = self._run_on_current(self.gui_all_info, lambda frame, idx: compare_all(
-                self.svc.pipelines, frame, self._reference(), bool(self.gui_all_sesr.value), idx))
+            got = self._run_on_current(
+                self.gui_all_info,
+                lambda frame, idx: compare_all(
+                    self.svc.pipelines, frame, self._reference(), bool(self.gui_all_sesr.value), idx
+                ),
+            )
             if got is None:
                 return None
             idx, r = got
@@ -254,8 +292,10 @@ class RestorationPanel:
 
     def sesr(self) -> dict | None:
         with self._lock:
-            got = self._run_on_current(self.gui_sesr_info, lambda frame, idx: sesr_outputs(
-                self.svc.pipelines, frame, self.gui_sesr_model.value, idx))
+            got = self._run_on_current(
+                self.gui_sesr_info,
+                lambda frame, idx: sesr_outputs(self.svc.pipelines, frame, self.gui_sesr_model.value, idx),
+            )
             if got is None:
                 return None
             idx, r = got

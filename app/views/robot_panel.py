@@ -14,8 +14,14 @@ import threading
 from typing import Any
 
 _TASK_VERBS = {
-    "HOVER": "hover in place", "FOLLOW": "follow the diver", "LEFT": "swim left", "RIGHT": "swim right",
-    "UP": "ascend", "DOWN": "descend", "SNAP": "take snapshots", "EXEC": "execute program",
+    "HOVER": "hover in place",
+    "FOLLOW": "follow the diver",
+    "LEFT": "swim left",
+    "RIGHT": "swim right",
+    "UP": "ascend",
+    "DOWN": "descend",
+    "SNAP": "take snapshots",
+    "EXEC": "execute program",
 }
 
 
@@ -44,8 +50,11 @@ def describe_instruction(ins: dict[str, Any] | None) -> str:
     if not ins:
         return "_No instruction decoded yet._"
     mode = ins.get("mode")
-    head = {"STOP": "**STOP** the current program, then:", "CONTD": "**CONTINUE** the current program and:",
-            "MENU": "**MENU**:"}.get(str(mode), f"**{mode}**")
+    head = {
+        "STOP": "**STOP** the current program, then:",
+        "CONTD": "**CONTINUE** the current program and:",
+        "MENU": "**MENU**:",
+    }.get(str(mode), f"**{mode}**")
     lines = [head] + [f"{i + 1}. {describe_action(a)}" for i, a in enumerate(ins.get("actions", []))]
     span = f"frames {ins.get('start_frame')}–{ins.get('end_frame')}"
     if ins.get("start_s") is not None and ins.get("end_s") is not None:

@@ -37,9 +37,17 @@ def build(client, gui) -> None:
     state: dict = {"sample": None}
 
     def water() -> dict:
-        return {"jerlov": gui_type.value, "surface_z": float(gui_depth.value), "attenuation_scale": float(gui_turb.value),
-                "veil": float(gui_veil.value), "forward_scatter": float(gui_fs.value), "snow": float(gui_snow.value),
-                "spot_power": float(gui_spot.value), "low_light": float(gui_low.value), "jpeg_quality": 0}
+        return {
+            "jerlov": gui_type.value,
+            "surface_z": float(gui_depth.value),
+            "attenuation_scale": float(gui_turb.value),
+            "veil": float(gui_veil.value),
+            "forward_scatter": float(gui_fs.value),
+            "snow": float(gui_snow.value),
+            "spot_power": float(gui_spot.value),
+            "low_light": float(gui_low.value),
+            "jpeg_quality": 0,
+        }
 
     def draw_layer() -> None:
         s = state["sample"]
@@ -56,9 +64,11 @@ def build(client, gui) -> None:
             state["sample"] = s
             draw_layer()
             o = s.meta["optics"]
-            gui_status.content = (f"Jerlov {s.water.jerlov} · camera depth {o['camera_depth_m']:.1f} m · "
-                                  f"β_D(1 m) {o['beta_D_1m']} · β_B {o['beta_B_5m']} · "
-                                  f"{len(s.boxes)} boxes · {int(s.keypoints_visible.sum())} visible joints")
+            gui_status.content = (
+                f"Jerlov {s.water.jerlov} · camera depth {o['camera_depth_m']:.1f} m · "
+                f"β_D(1 m) {o['beta_D_1m']} · β_B {o['beta_B_5m']} · "
+                f"{len(s.boxes)} boxes · {int(s.keypoints_visible.sum())} visible joints"
+            )
         except Exception as exc:  # keep the tab alive
             log.exception("synthetic preview failed")
             gui_status.content = f"render failed: {exc}"

@@ -26,8 +26,14 @@ def color_for(label: str) -> tuple[int, int, int]:
     return int(r), int(g), int(b)
 
 
-def render_lanes(lanes: Sequence[Lane], n_frames: int, playhead: int | None = None, width: int = 640,
-                 lane_h: int = 22, label_w: int = 110) -> np.ndarray:
+def render_lanes(
+    lanes: Sequence[Lane],
+    n_frames: int,
+    playhead: int | None = None,
+    width: int = 640,
+    lane_h: int = 22,
+    label_w: int = 110,
+) -> np.ndarray:
     """Draw lanes as an RGB image: name column, coloured segments / sparklines, playhead line."""
     n = max(1, n_frames)
     H = max(1, len(lanes)) * lane_h + 14
@@ -40,14 +46,18 @@ def render_lanes(lanes: Sequence[Lane], n_frames: int, playhead: int | None = No
     for row, lane in enumerate(lanes):
         y0 = row * lane_h
         cv2.rectangle(img, (label_w, y0 + 2), (label_w + plot_w, y0 + lane_h - 2), (40, 44, 50), -1)
-        cv2.putText(img, lane.name[:16], (4, y0 + lane_h - 7), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (220, 220, 220), 1,
-                    cv2.LINE_AA)
+        cv2.putText(
+            img, lane.name[:16], (4, y0 + lane_h - 7), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (220, 220, 220), 1, cv2.LINE_AA
+        )
         if lane.values:
             vals = np.array(list(lane.values.values()), np.float64)
             lo, hi = float(np.nanmin(vals)), float(np.nanmax(vals))
             span = hi - lo or 1.0
-            pts = [(x_of(i), y0 + lane_h - 4 - int((v - lo) / span * (lane_h - 8)))
-                   for i, v in sorted(lane.values.items()) if np.isfinite(v)]
+            pts = [
+                (x_of(i), y0 + lane_h - 4 - int((v - lo) / span * (lane_h - 8)))
+                for i, v in sorted(lane.values.items())
+                if np.isfinite(v)
+            ]
             if len(pts) > 1:
                 cv2.polylines(img, [np.array(pts, np.int32)], False, (90, 200, 255), 1, cv2.LINE_AA)
         for seg in lane.segments:
@@ -55,8 +65,9 @@ def render_lanes(lanes: Sequence[Lane], n_frames: int, playhead: int | None = No
             c = color_for(seg.label)
             cv2.rectangle(img, (xa, y0 + 4), (xb, y0 + lane_h - 4), c, -1)
             if xb - xa > 8 * len(seg.label) * 0.6:
-                cv2.putText(img, seg.label, (xa + 2, y0 + lane_h - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.34, (0, 0, 0), 1,
-                            cv2.LINE_AA)
+                cv2.putText(
+                    img, seg.label, (xa + 2, y0 + lane_h - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.34, (0, 0, 0), 1, cv2.LINE_AA
+                )
     # frame axis
     for k in range(0, 5):
         i = round(k * (n - 1) / 4)
@@ -77,7 +88,9 @@ class Timeline:
         self._events: dict[str, int] = {}
         self._last_drawn = -1
         with gui.add_folder("Timeline", expand_by_default=True):
-            self.gui_source = gui.add_markdown("_No per-frame results for this media yet (run a job or record a stream)._")
+            self.gui_source = gui.add_markdown(
+                "_No per-frame results for this media yet (run a job or record a stream)._"
+            )
             self.gui_image = gui.add_image(render_lanes([], 1), label=None, visible=False)
             self.gui_jump = gui.add_dropdown("Jump to event", ["(none)"], initial_value="(none)", visible=False)
 
@@ -94,8 +107,11 @@ class Timeline:
         self.gui_jump.options = ["(none)"] + [t for t, _ in ev]
         self.gui_jump.visible = bool(ev)
         self.gui_image.visible = bool(self.lanes)
-        self.gui_source.content = (f"Results: {source} · {len(records)} frames · {len(self.lanes)} lanes"
-                                   if records else "_No per-frame results for this media yet (run a job or record a stream)._")
+        self.gui_source.content = (
+            f"Results: {source} · {len(records)} frames · {len(self.lanes)} lanes"
+            if records
+            else "_No per-frame results for this media yet (run a job or record a stream)._"
+        )
         self._last_drawn = -1
         self.set_playhead(0)
         return ev

@@ -73,12 +73,12 @@ class RoiZoom:
             self.gui_image.visible = True
             if self.results is not None:
                 self.results.show()
-            self.gui_info.content = (f"frame {idx} · RoI x={x} y={y} {w}×{h} → **{model_id}** "
-                                     f"{out.shape[1]}×{out.shape[0]} in {ms:.0f} ms")
+            self.gui_info.content = (
+                f"frame {idx} · RoI x={x} y={y} {w}×{h} → **{model_id}** {out.shape[1]}×{out.shape[0]} in {ms:.0f} ms"
+            )
             self.player.roi_box = box
             self.player.state.dirty = True
-            self.last = {"frame": idx, "box": box, "model": model_id, "scale": scale, "ms": ms,
-                         "shape": out.shape}
+            self.last = {"frame": idx, "box": box, "model": model_id, "scale": scale, "ms": ms, "shape": out.shape}
         return self.last
 
     def _prepare(self, model_id: str) -> None:
@@ -91,8 +91,10 @@ class RoiZoom:
 
         def tick() -> None:
             while not done.wait(0.25):
-                self.gui_info.content = (f"⏳ zooming… **preparing model** `{model_id}` (measuring backends…) "
-                                         f"{time.perf_counter() - t0:.1f} s")
+                self.gui_info.content = (
+                    f"⏳ zooming… **preparing model** `{model_id}` (measuring backends…) "
+                    f"{time.perf_counter() - t0:.1f} s"
+                )
 
         threading.Thread(target=tick, daemon=True).start()
         try:

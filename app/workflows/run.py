@@ -22,8 +22,14 @@ def _progress(total: int, desc: str):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     # progress on stderr: stdout carries the JSON summary alone
-    return Progress(TextColumn(desc), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), transient=False,
-                    console=Console(stderr=True))
+    return Progress(
+        TextColumn(desc),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        transient=False,
+        console=Console(stderr=True),
+    )
 
 
 def _write_image_result(res, stem: str, out_dir: Path, only: set[str] | None) -> dict[str, Any]:
@@ -40,9 +46,19 @@ def _write_image_result(res, stem: str, out_dir: Path, only: set[str] | None) ->
     return record
 
 
-def run_on_path(pipelines: Pipelines, pid: str, src: Path, out_dir: Path, params: dict[str, Any], *,
-                frames: bool = False, step: int = 1, max_frames: int | None = None,
-                only_outputs: set[str] | None = None, overlay: bool = False) -> dict[str, Any]:
+def run_on_path(
+    pipelines: Pipelines,
+    pid: str,
+    src: Path,
+    out_dir: Path,
+    params: dict[str, Any],
+    *,
+    frames: bool = False,
+    step: int = 1,
+    max_frames: int | None = None,
+    only_outputs: set[str] | None = None,
+    overlay: bool = False,
+) -> dict[str, Any]:
     """Run pipeline `pid` over `src`; `overlay` burns a HUD (frame, time, scores, latency) and any
     boxes into the written videos."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -66,8 +82,12 @@ def run_on_path(pipelines: Pipelines, pid: str, src: Path, out_dir: Path, params
         if info.kind == "image":
             res = run.process(Frame(media.read(0), 0, 0.0, str(src)))
             rec = _write_image_result(res, src.stem, out_dir, only_outputs)
-            return {"input": str(src), "kind": "image", "outputs": sorted(rec["images"]) + sorted(rec["outputs"]),
-                    "out_dir": str(out_dir)}
+            return {
+                "input": str(src),
+                "kind": "image",
+                "outputs": sorted(rec["images"]) + sorted(rec["outputs"]),
+                "out_dir": str(out_dir),
+            }
         stop = len(media) if max_frames is None else min(len(media), max_frames * step)
         n = len(range(0, stop, step))
         writers: dict[str, VideoWriter] = {}
@@ -90,8 +110,14 @@ def run_on_path(pipelines: Pipelines, pid: str, src: Path, out_dir: Path, params
                         writers[name].write(img8)
                         if frames:
                             write_image(out_dir / src.stem / f"{frame.index:06d}" / f"{name}.png", img8)
-                    index.append({"frame_index": frame.index, "timestamp": frame.timestamp, "outputs": data,
-                                  "timings_ms": {k: round(v, 3) for k, v in res.timings_ms.items()}})
+                    index.append(
+                        {
+                            "frame_index": frame.index,
+                            "timestamp": frame.timestamp,
+                            "outputs": data,
+                            "timings_ms": {k: round(v, 3) for k, v in res.timings_ms.items()},
+                        }
+                    )
                     bar.advance(task)
         except BaseException as exc:
             for w in writers.values():
@@ -99,8 +125,15 @@ def run_on_path(pipelines: Pipelines, pid: str, src: Path, out_dir: Path, params
             raise
         for w in writers.values():
             w.__exit__(None, None, None)
-        summary = {"input": str(src), "kind": info.kind, "fps": info.fps, "frames": len(index), "step": step,
-                   "videos": {k: f"{src.stem}.{k}.mp4" for k in writers}, "out_dir": str(out_dir)}
+        summary = {
+            "input": str(src),
+            "kind": info.kind,
+            "fps": info.fps,
+            "frames": len(index),
+            "step": step,
+            "videos": {k: f"{src.stem}.{k}.mp4" for k in writers},
+            "out_dir": str(out_dir),
+        }
         atomic_write_json(out_dir / f"{src.stem}.json", {**summary, "results": index})
         return summary
 

@@ -21,14 +21,48 @@ import numpy as np
 
 from synth.scene.mesh import Mesh, box, capsule, concat, cylinder, ellipsoid, rot_y, rotation, sphere
 
-__all__ = ["OPENPOSE_18", "OPENPOSE_PAIRS", "DiverStyle", "DiverState", "diver_skeleton", "diver_mesh",
-           "Trajectory"]
+__all__ = ["OPENPOSE_18", "OPENPOSE_PAIRS", "DiverStyle", "DiverState", "diver_skeleton", "diver_mesh", "Trajectory"]
 
-OPENPOSE_18 = ["nose", "neck", "r_shoulder", "r_elbow", "r_wrist", "l_shoulder", "l_elbow", "l_wrist",
-               "r_hip", "r_knee", "r_ankle", "l_hip", "l_knee", "l_ankle", "r_eye", "l_eye", "r_ear", "l_ear"]
+OPENPOSE_18 = [
+    "nose",
+    "neck",
+    "r_shoulder",
+    "r_elbow",
+    "r_wrist",
+    "l_shoulder",
+    "l_elbow",
+    "l_wrist",
+    "r_hip",
+    "r_knee",
+    "r_ankle",
+    "l_hip",
+    "l_knee",
+    "l_ankle",
+    "r_eye",
+    "l_eye",
+    "r_ear",
+    "l_ear",
+]
 #: limb pairs drawn by OpenPose (indices into :data:`OPENPOSE_18`)
-OPENPOSE_PAIRS = [(1, 2), (1, 5), (2, 3), (3, 4), (5, 6), (6, 7), (1, 8), (8, 9), (9, 10), (1, 11),
-                  (11, 12), (12, 13), (1, 0), (0, 14), (14, 16), (0, 15), (15, 17)]
+OPENPOSE_PAIRS = [
+    (1, 2),
+    (1, 5),
+    (2, 3),
+    (3, 4),
+    (5, 6),
+    (6, 7),
+    (1, 8),
+    (8, 9),
+    (9, 10),
+    (1, 11),
+    (11, 12),
+    (12, 13),
+    (1, 0),
+    (0, 14),
+    (14, 16),
+    (0, 15),
+    (15, 17),
+]
 
 SUIT_COLORS = [(0.03, 0.03, 0.04), (0.02, 0.04, 0.10), (0.08, 0.08, 0.08), (0.15, 0.02, 0.02)]
 FIN_COLORS = [(0.95, 0.80, 0.05), (0.05, 0.15, 0.60), (0.03, 0.03, 0.03), (0.90, 0.30, 0.05), (0.85, 0.85, 0.85)]
@@ -49,13 +83,15 @@ class DiverStyle:
 
     @classmethod
     def random(cls, rng: np.random.Generator, kick_hz: float | None = None) -> DiverStyle:
-        return cls(scale=float(rng.uniform(0.9, 1.1)),
-                   suit=tuple(SUIT_COLORS[rng.integers(len(SUIT_COLORS))]),
-                   fins=tuple(FIN_COLORS[rng.integers(len(FIN_COLORS))]),
-                   tank=tuple(TANK_COLORS[rng.integers(len(TANK_COLORS))]),
-                   kick_hz=float(rng.uniform(1.0, 2.0) if kick_hz is None else kick_hz),
-                   kick_amp=float(rng.uniform(0.3, 0.5)),
-                   arms=str(rng.choice(["forward", "sides", "folded"])))
+        return cls(
+            scale=float(rng.uniform(0.9, 1.1)),
+            suit=tuple(SUIT_COLORS[rng.integers(len(SUIT_COLORS))]),
+            fins=tuple(FIN_COLORS[rng.integers(len(FIN_COLORS))]),
+            tank=tuple(TANK_COLORS[rng.integers(len(TANK_COLORS))]),
+            kick_hz=float(rng.uniform(1.0, 2.0) if kick_hz is None else kick_hz),
+            kick_amp=float(rng.uniform(0.3, 0.5)),
+            arms=str(rng.choice(["forward", "sides", "folded"])),
+        )
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -160,8 +196,18 @@ def diver_mesh(state: DiverState) -> tuple[Mesh, np.ndarray]:
         cylinder(np.array([0.62, 0, 0.2]) * s, np.array([0.68, 0, 0.2]) * s, 0.03 * s, (0.6, 0.6, 0.6), 6),
         box((0.45 * s, 0.3 * s, 0.05 * s), np.array([0.3, 0, 0.12]) * s, None, suit * 0.6 + 0.02),  # BCD
     ]
-    limbs = [(2, 3, 0.055), (3, 4, 0.045), (5, 6, 0.055), (6, 7, 0.045), (1, 2, 0.06), (1, 5, 0.06),
-             (8, 9, 0.08), (9, 10, 0.06), (11, 12, 0.08), (12, 13, 0.06)]
+    limbs = [
+        (2, 3, 0.055),
+        (3, 4, 0.045),
+        (5, 6, 0.055),
+        (6, 7, 0.045),
+        (1, 2, 0.06),
+        (1, 5, 0.06),
+        (8, 9, 0.08),
+        (9, 10, 0.06),
+        (11, 12, 0.08),
+        (12, 13, 0.06),
+    ]
     for a, b, r in limbs:
         parts.append(capsule(J[a], J[b], r * s, suit))
     for w in (4, 7):

@@ -51,14 +51,12 @@ class Mesh:
         return int(len(self.faces))
 
     def with_instance(self, inst: int) -> Mesh:
-        return Mesh(self.vertices, self.faces, self.normals, self.colors,
-                    np.full(len(self.faces), inst, np.int32))
+        return Mesh(self.vertices, self.faces, self.normals, self.colors, np.full(len(self.faces), inst, np.int32))
 
     def to_trimesh(self) -> trimesh.Trimesh:
         """A ``trimesh.Trimesh`` with vertex colours (for export / inspection)."""
         rgb = (np.clip(self.colors, 0, 1) ** (1 / 2.2) * 255).astype(np.uint8)
-        return trimesh.Trimesh(self.vertices, self.faces, vertex_normals=self.normals,
-                               vertex_colors=rgb, process=False)
+        return trimesh.Trimesh(self.vertices, self.faces, vertex_normals=self.normals, vertex_colors=rgb, process=False)
 
     @classmethod
     def empty(cls) -> Mesh:
@@ -210,15 +208,23 @@ def box(extents, center=(0, 0, 0), R=None, color=(0.5, 0.5, 0.5)) -> Mesh:
     return _colored(transform(_unit_box(), R, center, extents), color)
 
 
-def blob(rng: np.random.Generator, radii, center=(0, 0, 0), R=None, color=(0.5, 0.5, 0.5),
-         roughness: float = 0.25, sub: int = 2, bumps: int = 6) -> Mesh:
+def blob(
+    rng: np.random.Generator,
+    radii,
+    center=(0, 0, 0),
+    R=None,
+    color=(0.5, 0.5, 0.5),
+    roughness: float = 0.25,
+    sub: int = 2,
+    bumps: int = 6,
+) -> Mesh:
     """A lumpy ellipsoid (rock, brain coral, sponge): radial displacement by random low-order waves."""
     base = _unit_icosphere(sub)
     u = base.vertices.astype(np.float64)
     d = np.zeros(len(u))
     for _ in range(bumps):
         k = rng.normal(size=3) * rng.uniform(1.0, 4.0)
-        d += np.sin(u @ k + rng.uniform(0, 2 * np.pi)) / bumps ** 0.5
+        d += np.sin(u @ k + rng.uniform(0, 2 * np.pi)) / bumps**0.5
     v = u * (1.0 + roughness * d)[:, None]
     v = v * np.asarray(radii, float)
     R = np.eye(3) if R is None else R

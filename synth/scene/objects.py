@@ -27,8 +27,7 @@ from synth.scene.mesh import (
     vertex_normals,
 )
 
-__all__ = ["Seabed", "rock", "reef_cluster", "seagrass_cluster", "wreck", "robot", "fish",
-           "palette_jitter"]
+__all__ = ["Seabed", "rock", "reef_cluster", "seagrass_cluster", "wreck", "robot", "fish", "palette_jitter"]
 
 
 def palette_jitter(rng: np.random.Generator, base, amount: float = 0.15) -> np.ndarray:
@@ -70,10 +69,14 @@ class Seabed:
         rng = np.random.default_rng(self.rng_seed)
         n = 24
         cx, cy = self.center
-        self.mounds = np.column_stack([
-            cx + rng.uniform(-40, 40, n), cy + rng.uniform(-40, 40, n),
-            rng.uniform(2.0, 9.0, n), rng.normal(0, 1, n) * self.relief,
-        ])
+        self.mounds = np.column_stack(
+            [
+                cx + rng.uniform(-40, 40, n),
+                cy + rng.uniform(-40, 40, n),
+                rng.uniform(2.0, 9.0, n),
+                rng.normal(0, 1, n) * self.relief,
+            ]
+        )
         self._waves = rng.normal(size=(4, 2)) * 0.6
         self._wph = rng.uniform(0, 2 * np.pi, 4)
         self._patch_k = rng.normal(size=(5, 2)) * 0.35
@@ -122,17 +125,31 @@ class Seabed:
 # ----------------------------------------------------------------------------------------------
 
 ROCK_COLORS = [(0.30, 0.28, 0.26), (0.42, 0.38, 0.32), (0.22, 0.22, 0.24), (0.48, 0.44, 0.40)]
-CORAL_COLORS = [(0.85, 0.35, 0.45), (0.90, 0.55, 0.20), (0.55, 0.25, 0.60), (0.85, 0.80, 0.35),
-                (0.75, 0.60, 0.45), (0.90, 0.30, 0.20), (0.40, 0.55, 0.75), (0.95, 0.70, 0.60)]
+CORAL_COLORS = [
+    (0.85, 0.35, 0.45),
+    (0.90, 0.55, 0.20),
+    (0.55, 0.25, 0.60),
+    (0.85, 0.80, 0.35),
+    (0.75, 0.60, 0.45),
+    (0.90, 0.30, 0.20),
+    (0.40, 0.55, 0.75),
+    (0.95, 0.70, 0.60),
+]
 PLANT_COLORS = [(0.18, 0.45, 0.12), (0.30, 0.55, 0.15), (0.35, 0.40, 0.10), (0.15, 0.35, 0.18)]
 
 
 def rock(rng: np.random.Generator, pos, size: float) -> Mesh:
     radii = size * rng.uniform(0.6, 1.2, 3) * np.array([1, 1, 0.7])
     c = np.array([pos[0], pos[1], pos[2] + radii[2] * rng.uniform(0.1, 0.5)])
-    m = blob(rng, radii, c, rot_z(rng.uniform(0, 2 * np.pi)),
-             palette_jitter(rng, ROCK_COLORS[rng.integers(len(ROCK_COLORS))]), roughness=0.25,
-             sub=2 if size > 0.6 else 1)
+    m = blob(
+        rng,
+        radii,
+        c,
+        rot_z(rng.uniform(0, 2 * np.pi)),
+        palette_jitter(rng, ROCK_COLORS[rng.integers(len(ROCK_COLORS))]),
+        roughness=0.25,
+        sub=2 if size > 0.6 else 1,
+    )
     return _shade_vertices(m, rng, 0.25, 4.0)
 
 
@@ -176,8 +193,15 @@ def reef_cluster(rng: np.random.Generator, pos, size: float) -> Mesh:
             parts.append(cylinder(p, p + np.r_[0, 0, s * 0.4], s * 0.15, col, 6))
             for k in range(8):
                 a = 2 * np.pi * k / 8
-                parts.append(cylinder(p + np.r_[0, 0, s * 0.4], p + np.r_[np.cos(a) * s * 0.35, np.sin(a) * s * 0.35, s * 0.7],
-                                      s * 0.03, col, 4))
+                parts.append(
+                    cylinder(
+                        p + np.r_[0, 0, s * 0.4],
+                        p + np.r_[np.cos(a) * s * 0.35, np.sin(a) * s * 0.35, s * 0.7],
+                        s * 0.03,
+                        col,
+                        4,
+                    )
+                )
     return _shade_vertices(concat(parts), rng, 0.2, 6.0)
 
 
@@ -236,7 +260,9 @@ def wreck(rng: np.random.Generator, pos, size: float) -> Mesh:
         for k in range(6):
             x = -L / 2 + (k + 0.5) * L / 6
             parts.append(box((0.05 * size, W * 1.06, H * 0.9), p + R @ [x, 0, H * 0.2], R, col * 0.7))
-        parts.append(cylinder(p + R @ [L * 0.2, 0, H * 0.6], p + R @ [L * 0.25, 0.3 * size, H * 2.5], 0.05 * size, col * 0.7))
+        parts.append(
+            cylinder(p + R @ [L * 0.2, 0, H * 0.6], p + R @ [L * 0.25, 0.3 * size, H * 2.5], 0.05 * size, col * 0.7)
+        )
     elif kind == "columns":
         col = palette_jitter(rng, STONE[rng.integers(len(STONE))], 0.1)
         for _ in range(rng.integers(2, 6)):
@@ -251,8 +277,14 @@ def wreck(rng: np.random.Generator, pos, size: float) -> Mesh:
                 parts.append(box((r * 2.6, r * 2.6, r * 0.6), o + [0, 0, h], rot_z(rng.uniform(0, 1)), col))
         for _ in range(rng.integers(1, 4)):
             o = p + np.r_[rng.normal(0, size * 0.8, 2), size * 0.1]
-            parts.append(box(size * rng.uniform(0.2, 0.6, 3), o,
-                             rotation(rng.uniform(0, 3), rng.normal(0, 0.2), rng.normal(0, 0.2)), col * 0.9))
+            parts.append(
+                box(
+                    size * rng.uniform(0.2, 0.6, 3),
+                    o,
+                    rotation(rng.uniform(0, 3), rng.normal(0, 0.2), rng.normal(0, 0.2)),
+                    col * 0.9,
+                )
+            )
     else:
         col = palette_jitter(rng, (0.55, 0.32, 0.20), 0.15)
         for _ in range(rng.integers(2, 6)):
@@ -306,8 +338,11 @@ def robot(rng: np.random.Generator, pos, size: float, yaw: float | None = None, 
         foot = p - [0, 0, size * 0.6]
         for a in range(3):
             ang = yaw + a * 2 * np.pi / 3
-            parts.append(cylinder(p, foot + [np.cos(ang) * size * 0.5, np.sin(ang) * size * 0.5, 0], size * 0.025,
-                                  (0.6, 0.6, 0.62), 5))
+            parts.append(
+                cylinder(
+                    p, foot + [np.cos(ang) * size * 0.5, np.sin(ang) * size * 0.5, 0], size * 0.025, (0.6, 0.6, 0.62), 5
+                )
+            )
         parts.append(cylinder(p, p + [0, 0, size * 0.6], size * 0.12, col, 12))
         parts.append(box((size * 0.3, size * 0.3, size * 0.15), p + [0, 0, size * 0.65], R, dark))
     return concat(parts)
@@ -317,12 +352,19 @@ def robot(rng: np.random.Generator, pos, size: float, yaw: float | None = None, 
 # fish
 # ----------------------------------------------------------------------------------------------
 
-FISH_COLORS = [(0.75, 0.77, 0.80), (0.95, 0.80, 0.10), (0.95, 0.45, 0.10), (0.35, 0.40, 0.55),
-               (0.85, 0.30, 0.35), (0.55, 0.60, 0.35)]
+FISH_COLORS = [
+    (0.75, 0.77, 0.80),
+    (0.95, 0.80, 0.10),
+    (0.95, 0.45, 0.10),
+    (0.35, 0.40, 0.55),
+    (0.85, 0.30, 0.35),
+    (0.55, 0.60, 0.35),
+]
 
 
-def fish(rng: np.random.Generator, length: float, color=None, stripes: bool | None = None,
-         tail_angle: float = 0.0) -> Mesh:
+def fish(
+    rng: np.random.Generator, length: float, color=None, stripes: bool | None = None, tail_angle: float = 0.0
+) -> Mesh:
     """A fish in its body frame (x forward, z up, centred): ellipsoid body, forked tail (yawed by
     ``tail_angle`` for swimming), dorsal fin. Place it with :func:`~synth.scene.mesh.transform`."""
     col = palette_jitter(rng, FISH_COLORS[rng.integers(len(FISH_COLORS))] if color is None else color, 0.1)
@@ -342,8 +384,13 @@ def fish(rng: np.random.Generator, length: float, color=None, stripes: bool | No
     dv = np.array([[L * 0.15, 0, L * 0.14], [-L * 0.15, 0, L * 0.26], [-L * 0.2, 0, L * 0.13]])
     fv = np.vstack([tv, dv]).astype(np.float32)
     ff = np.vstack([tf, [[4, 5, 6]]]).astype(np.int32)
-    fins = Mesh(fv, ff, np.tile([[0, 1, 0]], (len(fv), 1)).astype(np.float32),
-                np.tile(col * 0.8, (len(fv), 1)).astype(np.float32), np.ones(len(ff), np.int32))
+    fins = Mesh(
+        fv,
+        ff,
+        np.tile([[0, 1, 0]], (len(fv), 1)).astype(np.float32),
+        np.tile(col * 0.8, (len(fv), 1)).astype(np.float32),
+        np.ones(len(ff), np.int32),
+    )
     return concat([body, fins])
 
 

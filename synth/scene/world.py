@@ -16,8 +16,24 @@ from synth.scene import objects as ob
 from synth.scene.diver import DiverState, DiverStyle, Trajectory, diver_mesh
 from synth.scene.mesh import Mesh, concat, rotation, transform
 
-__all__ = ["BW", "HD", "PF", "WR", "RO", "RI", "FV", "SR", "SALIENT", "Instance", "SceneSpec", "DiverActor",
-           "FishSchool", "World", "build_world", "SPECS"]
+__all__ = [
+    "BW",
+    "HD",
+    "PF",
+    "WR",
+    "RO",
+    "RI",
+    "FV",
+    "SR",
+    "SALIENT",
+    "Instance",
+    "SceneSpec",
+    "DiverActor",
+    "FishSchool",
+    "World",
+    "build_world",
+    "SPECS",
+]
 
 BW, HD, PF, WR, RO, RI, FV, SR = range(8)
 #: SUIM saliency setting (dissertation Ch. 8): HD, RO, FV and WR pixels are salient
@@ -60,8 +76,15 @@ SPECS: dict[str, SceneSpec] = {
     "divers": SceneSpec(divers=(1, 3), fish_schools=(0, 2), robots=(0, 1), reefs=(0, 3), rocks=(1, 5)),
     "suim": SceneSpec(divers=(0, 2), fish_schools=(1, 3), robots=(0, 1), reefs=(1, 4), seagrass=(0, 3), wrecks=(0, 1)),
     "saliency": SceneSpec(divers=(0, 2), fish_schools=(1, 3), robots=(0, 2), reefs=(0, 3), wrecks=(0, 1)),
-    "group": SceneSpec(divers=(2, 4), fish_schools=(0, 2), robots=(0, 0), reefs=(1, 3), rocks=(1, 4),
-                       diver_range=(3.5, 7.0), diver_motion="arbitrary"),
+    "group": SceneSpec(
+        divers=(2, 4),
+        fish_schools=(0, 2),
+        robots=(0, 0),
+        reefs=(1, 3),
+        rocks=(1, 4),
+        diver_range=(3.5, 7.0),
+        diver_motion="arbitrary",
+    ),
 }
 
 
@@ -75,15 +98,28 @@ class DiverActor:
         return m.with_instance(self.inst), joints
 
     def describe(self) -> dict:
-        return {"instance": self.inst, "style": self.style.to_dict(), "trajectory": self.traj.to_dict(),
-                "phase0": self.phase0}
+        return {
+            "instance": self.inst,
+            "style": self.style.to_dict(),
+            "trajectory": self.traj.to_dict(),
+            "phase0": self.phase0,
+        }
 
 
 class FishSchool:
     """Fish swimming together along a heading; tails beat at ``tail_hz``."""
 
-    def __init__(self, insts: list[int], seeds: list[int], center, yaw: float, speed: float, offsets: np.ndarray,
-                 lengths: np.ndarray, tail_hz: float) -> None:
+    def __init__(
+        self,
+        insts: list[int],
+        seeds: list[int],
+        center,
+        yaw: float,
+        speed: float,
+        offsets: np.ndarray,
+        lengths: np.ndarray,
+        tail_hz: float,
+    ) -> None:
         self.insts, self.seeds = insts, seeds
         self.center, self.yaw, self.speed = np.asarray(center, float), yaw, speed
         self.offsets, self.lengths, self.tail_hz = offsets, lengths, tail_hz
@@ -100,8 +136,14 @@ class FishSchool:
         return concat(parts)
 
     def describe(self) -> dict:
-        return {"instances": self.insts, "center": self.center.tolist(), "yaw": self.yaw, "speed": self.speed,
-                "tail_hz": self.tail_hz, "lengths": self.lengths.tolist()}
+        return {
+            "instances": self.insts,
+            "center": self.center.tolist(),
+            "yaw": self.yaw,
+            "speed": self.speed,
+            "tail_hz": self.tail_hz,
+            "lengths": self.lengths.tolist(),
+        }
 
 
 @dataclass
@@ -135,26 +177,36 @@ class World:
         return amp, rip, cls
 
     def describe(self) -> dict:
-        return {"seed": self.seed, "spec": self.spec.to_dict(), "anchor": list(self.anchor),
-                "instances": [{"id": i.id, "class": i.cls, "kind": i.kind} for i in self.instances.values()],
-                "divers": [d.describe() for d in self.divers], "fish_schools": [s.describe() for s in self.schools],
-                "static_objects": self.static_objects}
+        return {
+            "seed": self.seed,
+            "spec": self.spec.to_dict(),
+            "anchor": list(self.anchor),
+            "instances": [{"id": i.id, "class": i.cls, "kind": i.kind} for i in self.instances.values()],
+            "divers": [d.describe() for d in self.divers],
+            "fish_schools": [s.describe() for s in self.schools],
+            "static_objects": self.static_objects,
+        }
 
 
 def _rint(rng, r) -> int:
     return int(rng.integers(r[0], r[1] + 1))
 
 
-def build_world(seed: int, spec: SceneSpec | None = None, anchor_yaw: float | None = None,
-                cam_height: float | None = None) -> World:
+def build_world(
+    seed: int, spec: SceneSpec | None = None, anchor_yaw: float | None = None, cam_height: float | None = None
+) -> World:
     """Build a world for ``seed``. The anchor view stands at the origin, ``cam_height`` above
     the seabed, looking along ``anchor_yaw``; objects are placed inside its field of view."""
     spec = spec or SceneSpec()
     rng = np.random.default_rng(np.random.SeedSequence([seed, 101]))
     yaw = float(rng.uniform(0, 2 * np.pi)) if anchor_yaw is None else anchor_yaw
     relief = float(rng.uniform(0.1, 0.9))
-    seabed = ob.Seabed(int(rng.integers(2**31)), relief=relief,
-                       slope=tuple(rng.normal(0, 0.04, 2)), sand=tuple(ob.palette_jitter(rng, (0.6, 0.53, 0.4), 0.15)))
+    seabed = ob.Seabed(
+        int(rng.integers(2**31)),
+        relief=relief,
+        slope=tuple(rng.normal(0, 0.04, 2)),
+        sand=tuple(ob.palette_jitter(rng, (0.6, 0.53, 0.4), 0.15)),
+    )
     h = float(rng.uniform(0.8, 2.8)) if cam_height is None else cam_height
     eye = np.array([0.0, 0.0, float(seabed.height(0.0, 0.0)) + h])
     instances: dict[int, Instance] = {1: Instance(1, SR, "seabed", tex_amp=0.35, ripple=float(rng.uniform(0.3, 1.0)))}
@@ -178,8 +230,15 @@ def build_world(seed: int, spec: SceneSpec | None = None, anchor_yaw: float | No
     def add_static(m: Mesh, cls: int, kind: str, pos, size, **kw) -> None:
         i = new_inst(cls, kind, **kw)
         parts.append(m.with_instance(i))
-        static_objects.append({"instance": i, "kind": kind, "class": cls, "position": np.round(pos, 3).tolist(),
-                               "size": round(float(size), 3)})
+        static_objects.append(
+            {
+                "instance": i,
+                "kind": kind,
+                "class": cls,
+                "position": np.round(pos, 3).tolist(),
+                "size": round(float(size), 3),
+            }
+        )
 
     for _ in range(_rint(rng, spec.rocks)):
         p, s = ground_spot(1.5, 18), float(rng.uniform(0.2, 1.0))
@@ -205,12 +264,17 @@ def build_world(seed: int, spec: SceneSpec | None = None, anchor_yaw: float | No
     for _k in range(_rint(rng, spec.divers)):
         g = ground_spot(*spec.diver_range)
         motion = spec.diver_motion if spec.diver_motion != "any" else str(rng.choice(motions))
-        dyaw = {"straight-on": yaw, "toward": yaw + np.pi, "sideways": yaw + np.pi / 2 * (1 if rng.random() < 0.5 else -1),
-                "arbitrary": float(rng.uniform(0, 2 * np.pi))}[motion] + float(rng.normal(0, 0.12))
+        dyaw = {
+            "straight-on": yaw,
+            "toward": yaw + np.pi,
+            "sideways": yaw + np.pi / 2 * (1 if rng.random() < 0.5 else -1),
+            "arbitrary": float(rng.uniform(0, 2 * np.pi)),
+        }[motion] + float(rng.normal(0, 0.12))
         pitch = float(rng.normal(0, 0.15)) if motion == "arbitrary" else float(rng.normal(0, 0.05))
         start = g + [0, 0, float(rng.uniform(0.7, 2.2))]
-        traj = Trajectory(tuple(start.tolist()), dyaw, pitch, float(rng.normal(0, 0.1)),
-                          float(rng.uniform(0.25, 0.6)), 0.05, motion)
+        traj = Trajectory(
+            tuple(start.tolist()), dyaw, pitch, float(rng.normal(0, 0.1)), float(rng.uniform(0.25, 0.6)), 0.05, motion
+        )
         style = DiverStyle.random(rng, spec.kick_hz)
         inst = new_inst(HD, "diver", tex_amp=0.1, dynamic=True)
         divers.append(DiverActor(inst, style, traj, float(rng.uniform(0, 2 * np.pi))))
@@ -225,8 +289,27 @@ def build_world(seed: int, spec: SceneSpec | None = None, anchor_yaw: float | No
         lens = L * rng.uniform(0.85, 1.15, n)
         insts = [new_inst(FV, "fish", tex_amp=0.1, dynamic=True) for _ in range(n)]
         seeds = [int(s) for s in rng.integers(0, 2**31, n)]
-        schools.append(FishSchool(insts, seeds, c, float(rng.uniform(0, 2 * np.pi)), float(rng.uniform(0.2, 0.8)),
-                                  offs, lens, float(rng.uniform(2.0, 4.0))))
+        schools.append(
+            FishSchool(
+                insts,
+                seeds,
+                c,
+                float(rng.uniform(0, 2 * np.pi)),
+                float(rng.uniform(0.2, 0.8)),
+                offs,
+                lens,
+                float(rng.uniform(2.0, 4.0)),
+            )
+        )
 
-    return World(seed, spec, seabed, concat(parts), instances, divers, schools,
-                 (float(eye[0]), float(eye[1]), float(eye[2]), yaw), static_objects)
+    return World(
+        seed,
+        spec,
+        seabed,
+        concat(parts),
+        instances,
+        divers,
+        schools,
+        (float(eye[0]), float(eye[1]), float(eye[2]), yaw),
+        static_objects,
+    )

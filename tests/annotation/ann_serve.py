@@ -30,8 +30,16 @@ class Server:
 
     def start(self, timeout: float = 60.0) -> Server:
         exe = Path(sys.executable).with_name("seascope")
-        cmd = [str(exe) if exe.exists() else sys.executable, *([] if exe.exists() else ["-m", "app.cli"]),
-               "serve", "--no-dashboard", "--api-port", str(self.port), "--data-dir", str(self.data)]
+        cmd = [
+            str(exe) if exe.exists() else sys.executable,
+            *([] if exe.exists() else ["-m", "app.cli"]),
+            "serve",
+            "--no-dashboard",
+            "--api-port",
+            str(self.port),
+            "--data-dir",
+            str(self.data),
+        ]
         self.data.mkdir(parents=True, exist_ok=True)
         self.log = open(self.data / "serve.log", "a")
         self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=self.log, stderr=subprocess.STDOUT, env=self.env)

@@ -16,8 +16,14 @@ from ann_serve import ROOT, Server
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 ARTIFACTS = ROOT / "test-artifacts"
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--no-first-run"]
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
 
 pytestmark = pytest.mark.browser
 
@@ -171,13 +177,23 @@ def test_editor_paint_undo_polygon_superpixel_save_reload(env, browser):
     assert int((m == 1).sum()) == poly and int((m == 3).sum()) == wr
     stroke = np.array(metrics["stroke"])  # brush / eraser pointer handlers only
     frame = np.array(metrics["frame"])
-    report = {"frame": "1920x1080",
-              "stroke_handler_ms": {"median": float(np.median(stroke)), "p95": float(np.percentile(stroke, 95)),
-                                    "max": float(stroke.max()), "n": int(stroke.size)},
-              "event_to_next_frame_ms": {"median": float(np.median(frame)), "p95": float(np.percentile(frame, 95))},
-              "tool_ops_ms": {"median": float(np.median(metrics["op"])), "max": float(np.max(metrics["op"])),
-                              "n": len(metrics["op"])},
-              "save_ms": metrics["save"], "load_ms": metrics["load"]}
+    report = {
+        "frame": "1920x1080",
+        "stroke_handler_ms": {
+            "median": float(np.median(stroke)),
+            "p95": float(np.percentile(stroke, 95)),
+            "max": float(stroke.max()),
+            "n": int(stroke.size),
+        },
+        "event_to_next_frame_ms": {"median": float(np.median(frame)), "p95": float(np.percentile(frame, 95))},
+        "tool_ops_ms": {
+            "median": float(np.median(metrics["op"])),
+            "max": float(np.max(metrics["op"])),
+            "n": len(metrics["op"]),
+        },
+        "save_ms": metrics["save"],
+        "load_ms": metrics["load"],
+    }
     (ARTIFACTS / "annotate-latency.json").write_text(json.dumps(report, indent=2))
     print(json.dumps(report))
     assert report["stroke_handler_ms"]["p95"] < 16
@@ -210,9 +226,11 @@ def test_saliency_prelabel_accept_and_edit(env, browser):
     h = page.evaluate("window.__ann.hash()")
     raw_px = page.evaluate("Array.from(window.__ann.state.pix.slice(0, 400))")
     page.select_option("#view", "gw-clahe")
-    page.wait_for_function("window.__ann.state.view === 'gw-clahe' && window.__ann.state.pix && "
-                           f"Array.from(window.__ann.state.pix.slice(0, 400)).join() !== '{','.join(map(str, raw_px))}'",
-                           timeout=60_000)
+    page.wait_for_function(
+        "window.__ann.state.view === 'gw-clahe' && window.__ann.state.pix && "
+        f"Array.from(window.__ann.state.pix.slice(0, 400)).join() !== '{','.join(map(str, raw_px))}'",
+        timeout=60_000,
+    )
     page.focus("#viewport")
     page.keyboard.press("o")  # outline-only overlay
     assert page.evaluate("window.__ann.state.outline") and page.evaluate("window.__ann.hash()") == h
@@ -292,7 +310,7 @@ def test_rect_fill_holes_grow_shrink_wand_fill(env, browser):
     page.keyboard.press("w")
     page.mouse.click(*_xy(page, 240.5, 120.5))
     disc = _count(page, 6)
-    assert abs(disc - np.pi * 40 ** 2) < 0.1 * np.pi * 40 ** 2
+    assert abs(disc - np.pi * 40**2) < 0.1 * np.pi * 40**2
     # mask flood fill (F): the background region around → RO (value 4, key 5)
     page.keyboard.press("5")
     page.keyboard.press("f")
@@ -312,8 +330,14 @@ def test_suim_prelabel_is_a_proposal_until_accepted(env, browser):
     labels[10:120, 10:150] = 1  # HD
     labels[130:230, 170:310] = 4  # RO
     labels[150:240, 0:100] = 5  # RI
-    assert c.put(f"/v1/items/{item['id']}/annotations", content=cv2.imencode(".png", labels)[1].tobytes(),
-                 headers={"If-Match": '"v0"', "Content-Type": "image/png"}).status_code == 200
+    assert (
+        c.put(
+            f"/v1/items/{item['id']}/annotations",
+            content=cv2.imencode(".png", labels)[1].tobytes(),
+            headers={"If-Match": '"v0"', "Content-Type": "image/png"},
+        ).status_code
+        == 200
+    )
     default = c.get("/v1/datasets/tasks").json()["prelabel_defaults"]["suim"]
 
     def n_versions():

@@ -36,8 +36,10 @@ def test_sigkill_server_during_saves_keeps_last_acknowledged_version(tmp_path):
         c = httpx.Client(base_url=srv.base, timeout=10)
         ds = c.post("/v1/datasets", json={"name": "crash", "task": "suim"}).json()
         img = np.random.default_rng(0).integers(0, 255, (h, w, 3), dtype=np.uint8)
-        it = c.post(f"/v1/datasets/{ds['id']}/items",
-                    files={"file": ("f.png", cv2.imencode(".png", img)[1].tobytes(), "image/png")}).json()
+        it = c.post(
+            f"/v1/datasets/{ds['id']}/items",
+            files={"file": ("f.png", cv2.imencode(".png", img)[1].tobytes(), "image/png")},
+        ).json()
         acked: dict[int, str] = {}
         stop = threading.Event()
         errors: list = []
@@ -47,8 +49,11 @@ def test_sigkill_server_during_saves_keeps_last_acknowledged_version(tmp_path):
             while not stop.is_set():
                 m = _mask(k, w, h)
                 try:
-                    r = c.put(f"/v1/items/{it['id']}/annotations", content=_png(m),
-                              headers={"If-Match": f'"v{base}"', "Content-Type": "image/png"})
+                    r = c.put(
+                        f"/v1/items/{it['id']}/annotations",
+                        content=_png(m),
+                        headers={"If-Match": f'"v{base}"', "Content-Type": "image/png"},
+                    )
                 except httpx.HTTPError as exc:
                     errors.append(exc)
                     return
@@ -79,8 +84,9 @@ def test_sigkill_server_during_saves_keeps_last_acknowledged_version(tmp_path):
         assert head in (last, last + 1)  # +1: committed, but the reply was lost in the kill
         assert [v["number"] for v in vs["data"]] == list(range(1, head + 1))
         for n in (last, head):
-            m = cv2.imdecode(np.frombuffer(c.get(f"/v1/items/{it['id']}/annotations/{n}").content, np.uint8),
-                             cv2.IMREAD_UNCHANGED)
+            m = cv2.imdecode(
+                np.frombuffer(c.get(f"/v1/items/{it['id']}/annotations/{n}").content, np.uint8), cv2.IMREAD_UNCHANGED
+            )
             assert m is not None and m.shape == (h, w)
             if n == last:
                 assert hashlib.sha256(m.tobytes()).hexdigest() == acked[last]
@@ -90,8 +96,11 @@ def test_sigkill_server_during_saves_keeps_last_acknowledged_version(tmp_path):
         leftovers = [p for p in (data / "annotations").rglob("*") if p.name.endswith(".tmp")]
         assert leftovers == []
         # the store keeps working after the crash
-        r = c.put(f"/v1/items/{it['id']}/annotations", content=_png(_mask(999, w, h)),
-                  headers={"If-Match": f'"v{head}"', "Content-Type": "image/png"})
+        r = c.put(
+            f"/v1/items/{it['id']}/annotations",
+            content=_png(_mask(999, w, h)),
+            headers={"If-Match": f'"v{head}"', "Content-Type": "image/png"},
+        )
         assert r.status_code == 200 and r.json()["version"]["number"] == head + 1
     finally:
         srv2.stop()
@@ -132,8 +141,12 @@ def test_sigkill_writer_process_on_each_database(tmp_path, backend):
     svc = AnnotationService(db, tmp_path / "data")
     ds = svc.create_dataset("kill", "suim")
     it = svc.add_item(ds.id, np.zeros((h, w, 3), np.uint8))
-    proc = subprocess.Popen([sys.executable, "-c", WRITER, url, str(tmp_path / "data"), it.id, str(w), str(h)],
-                            stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parents[2])
+    proc = subprocess.Popen(
+        [sys.executable, "-c", WRITER, url, str(tmp_path / "data"), it.id, str(w), str(h)],
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=Path(__file__).resolve().parents[2],
+    )
     acked = []
     try:
         for line in proc.stdout:

@@ -127,8 +127,9 @@ def test_cli_import_export(tmp_path, monkeypatch):
         r = CliRunner().invoke(cli, ["datasets", "export", ds_id, "--format", "suim", str(tmp_path / "out")])
         assert r.exit_code == 0, r.output
         for k in range(2):
-            assert np.array_equal(cv2.imread(str(tmp_path / "out" / "masks" / f"a{k}.bmp")),
-                                  cv2.imread(str(src / "masks" / f"a{k}.bmp")))
+            assert np.array_equal(
+                cv2.imread(str(tmp_path / "out" / "masks" / f"a{k}.bmp")), cv2.imread(str(src / "masks" / f"a{k}.bmp"))
+            )
         r = CliRunner().invoke(cli, ["datasets", "list", "--json"])
         assert json.loads(r.output)[0]["items"] == 2
         r = CliRunner().invoke(cli, ["datasets", "import", str(src), "--format", "nope", "--name", "x"])

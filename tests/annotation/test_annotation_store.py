@@ -182,8 +182,9 @@ def test_prelabel_from_a_segmentation_model(tmp_path):
             scores[: h // 4, :, 4] = 0.9  # top half: class "FV" (card order below)
             return {"mask": scores}
 
-    card = SimpleNamespace(outputs=[SimpleNamespace(name="mask", kind="mask", classes=["BW", "HD", "WR", "RI", "FV"])],
-                           params={})
+    card = SimpleNamespace(
+        outputs=[SimpleNamespace(name="mask", kind="mask", classes=["BW", "HD", "WR", "RI", "FV"])], params={}
+    )
     registry = SimpleNamespace(get=lambda _id: FakeSeg(), card=lambda _id: card)
     db = Database(f"sqlite:///{tmp_path / 'p.db'}")
     svc = AnnotationService(db, tmp_path, registry=registry)

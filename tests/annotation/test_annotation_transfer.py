@@ -86,8 +86,15 @@ def test_zip_export_import_round_trip(svc, tmp_path):
     z = transfer.export_zip(svc, ds.id, "png", tmp_path / "tmp")
     assert z.filename == "zipped-png.zip" and z.path.parent == z.folder
     names = zipfile.ZipFile(z.path).namelist()
-    assert sorted(names) == ["images/f0.png", "images/f1.png", "labelmap.json", "manifest.csv", "manifest.json",
-                             "masks/f0.png", "masks/f1.png"]
+    assert sorted(names) == [
+        "images/f0.png",
+        "images/f1.png",
+        "labelmap.json",
+        "manifest.csv",
+        "manifest.json",
+        "masks/f0.png",
+        "masks/f1.png",
+    ]
     new_id = transfer.import_zip(svc, z.path, "png", "back", None, max_members=100, max_bytes=10 << 20)
     back = {it.name: svc.mask(it.id) for it in svc.items(new_id)}
     assert sorted(back) == ["f0", "f1"]
@@ -126,9 +133,17 @@ def test_one_409_handler_for_every_stale_save(tmp_path, monkeypatch):
         ids = []
         for k in range(3):
             ok, buf = cv2.imencode(".png", _image(seed=k))
-            ids.append(c.post(f"/v1/datasets/{ds['id']}/items", files={"file": (f"{k}.png", buf.tobytes())}).json()["id"])
-        assert c.put(f"/v1/items/{ids[0]}/annotations", content=encode_png(_mask()),
-                     headers={"If-Match": '"v0"', "content-type": "image/png"}).status_code == 200
+            ids.append(
+                c.post(f"/v1/datasets/{ds['id']}/items", files={"file": (f"{k}.png", buf.tobytes())}).json()["id"]
+            )
+        assert (
+            c.put(
+                f"/v1/items/{ids[0]}/annotations",
+                content=encode_png(_mask()),
+                headers={"If-Match": '"v0"', "content-type": "image/png"},
+            ).status_code
+            == 200
+        )
         ann = c.app.state.services.annotations
         real = ann.save_mask
 
@@ -137,8 +152,11 @@ def test_one_409_handler_for_every_stale_save(tmp_path, monkeypatch):
             return real(item_id, mask, expected, *a, **kw)
 
         monkeypatch.setattr(ann, "save_mask", racing)
-        stale = c.put(f"/v1/items/{ids[1]}/annotations", content=encode_png(_mask()),
-                      headers={"If-Match": '"v0"', "content-type": "image/png"})
+        stale = c.put(
+            f"/v1/items/{ids[1]}/annotations",
+            content=encode_png(_mask()),
+            headers={"If-Match": '"v0"', "content-type": "image/png"},
+        )
         prop = c.post(f"/v1/items/{ids[0]}/propagate", json={"save": True, "to_item": ids[2]})
         interp = c.post(f"/v1/datasets/{ds['id']}/interpolate", json={"from_item": ids[0], "to_item": ids[2]})
     for r, item, version in ((stale, ids[1], 1), (prop, ids[2], 1), (interp, ids[1], 2)):

@@ -51,16 +51,20 @@ def test_merge_proposal_keeps_what_is_not_accepted():
 def test_prelabel_on_labelled_suim_item_is_untouched_until_accepted(client):
     tasks = client.get("/v1/datasets/tasks").json()
     assert tasks["prelabel_defaults"]["suim"] in {m["id"] for m in tasks["prelabel_models"] if m["task"] == "segment"}
-    assert tasks["prelabel_defaults"]["saliency"] in {m["id"] for m in tasks["prelabel_models"]
-                                                      if m["task"] == "saliency"}
+    assert tasks["prelabel_defaults"]["saliency"] in {
+        m["id"] for m in tasks["prelabel_models"] if m["task"] == "saliency"
+    }
     ds = client.post("/v1/datasets", json={"name": "labelled", "task": "suim"}).json()
     it = client.post(f"/v1/datasets/{ds['id']}/items", files={"file": ("f.png", _png(_scene()), "image/png")}).json()
     labels = np.zeros((64, 96), np.uint8)
-    labels[5:30, 5:40] = 1   # HD diver
+    labels[5:30, 5:40] = 1  # HD diver
     labels[35:60, 50:90] = 4  # RO robot
     labels[40:64, 0:30] = 5  # RI reef
-    r = client.put(f"/v1/items/{it['id']}/annotations", content=_png(labels),
-                   headers={"If-Match": '"v0"', "Content-Type": "image/png"})
+    r = client.put(
+        f"/v1/items/{it['id']}/annotations",
+        content=_png(labels),
+        headers={"If-Match": '"v0"', "Content-Type": "image/png"},
+    )
     assert r.status_code == 200, r.text
 
     def versions():
@@ -77,8 +81,9 @@ def test_prelabel_on_labelled_suim_item_is_untouched_until_accepted(client):
     proposal = _decode(p)
     assert proposal.shape == labels.shape and set(np.unique(proposal)) <= set(range(8))
     pixels = {int(k): v for k, v in json.loads(p.headers["x-proposal-pixels"]).items()}
-    assert sum(pixels.values()) == labels.size and pixels == {int(v): int((proposal == v).sum())
-                                                              for v in np.unique(proposal)}
+    assert sum(pixels.values()) == labels.size and pixels == {
+        int(v): int((proposal == v).sum()) for v in np.unique(proposal)
+    }
     assert versions() == before and np.array_equal(head(), labels)  # nothing saved, nothing replaced
 
     # accept without If-Match → 428, nothing written; with a stale base → 409, nothing written
@@ -89,8 +94,9 @@ def test_prelabel_on_labelled_suim_item_is_untouched_until_accepted(client):
     # accept one class inside a region: one new version, the rest of the labels kept
     cls = int(max(pixels, key=pixels.get))
     region = [0, 0, 48, 64]
-    a = client.post(f"/v1/items/{it['id']}/prelabel/accept", json={"classes": [cls], "region": region},
-                    headers={"If-Match": '"v1"'})
+    a = client.post(
+        f"/v1/items/{it['id']}/prelabel/accept", json={"classes": [cls], "region": region}, headers={"If-Match": '"v1"'}
+    )
     assert a.status_code == 200, a.text
     assert a.json()["version"]["number"] == 2 and a.headers["etag"] == '"v2"'
     assert len(versions()) == len(before) + 1 and a.json()["version"]["tool"].startswith("prelabel:")

@@ -15,8 +15,9 @@ def _app(tmp_path, **kw):
     from app.core.config import Settings
     from app.main import create_app
 
-    return create_app(Settings(data_dir=tmp_path / "data", dashboard=False, max_upload_mb=2.0,
-                               intra_op_threads=1, **kw))
+    return create_app(
+        Settings(data_dir=tmp_path / "data", dashboard=False, max_upload_mb=2.0, intra_op_threads=1, **kw)
+    )
 
 
 def _writes(app) -> list[tuple[str, str]]:
@@ -76,8 +77,13 @@ def open_client(tmp_path):
 def test_cross_site_writes_refused_without_a_token(open_client):
     c = open_client
     body = {"width": 640, "height": 480}
-    for headers in ({"Origin": "http://evil.example"}, {"Sec-Fetch-Site": "cross-site"}, {"Origin": "null"},
-                    {"Origin": "http://testserver.evil.example"}, {"Origin": "http://testserver:9999"}):
+    for headers in (
+        {"Origin": "http://evil.example"},
+        {"Sec-Fetch-Site": "cross-site"},
+        {"Origin": "null"},
+        {"Origin": "http://testserver.evil.example"},
+        {"Origin": "http://testserver:9999"},
+    ):
         r = c.post("/v1/follow/command", json=body, headers=headers)
         assert r.status_code == 403, (headers, r.text)
         assert r.headers["content-type"] == "application/problem+json" and "cross-site" in r.json()["detail"]
@@ -85,9 +91,14 @@ def test_cross_site_writes_refused_without_a_token(open_client):
     # a form POST from another site (the classic CSRF shape) is refused too
     r = c.post("/v1/annotators", data={"name": "mallory"}, headers={"Origin": "http://evil.example"})
     assert r.status_code == 403
-    for ok in ({}, {"Origin": "http://testserver"}, {"Origin": "http://allowed.example"},
-               {"Sec-Fetch-Site": "same-origin"}, {"Sec-Fetch-Site": "none"},
-               {"Origin": "http://testserver:8080"}):  # the dashboard's own port on the same host
+    for ok in (
+        {},
+        {"Origin": "http://testserver"},
+        {"Origin": "http://allowed.example"},
+        {"Sec-Fetch-Site": "same-origin"},
+        {"Sec-Fetch-Site": "none"},
+        {"Origin": "http://testserver:8080"},
+    ):  # the dashboard's own port on the same host
         r = c.post("/v1/follow/command", json=body, headers=ok)
         assert r.status_code == 200, (ok, r.text)
     # reads from anywhere stay possible (CORS decides what a page may read back)

@@ -15,8 +15,13 @@ def test_health_ready_openapi(client):
     r = client.get("/v1/ready")
     assert r.status_code == 200 and r.json()["checks"]["database"] == "ok"
     spec = client.get("/openapi.json").json()
-    for path in ("/v1/models", "/v1/infer/{model_or_pipeline}", "/v1/media", "/v1/jobs/{job_id}/results",
-                 "/v1/metrics/{name}"):
+    for path in (
+        "/v1/models",
+        "/v1/infer/{model_or_pipeline}",
+        "/v1/media",
+        "/v1/jobs/{job_id}/results",
+        "/v1/metrics/{name}",
+    ):
         assert path in spec["paths"], path
     assert client.get("/docs").status_code == 200
 
@@ -44,8 +49,9 @@ def test_infer_json_and_png(client):
     png = base64.b64decode(body["images"]["enhanced"].split(",", 1)[1])
     out = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
     assert out.shape == (72, 96, 3)
-    r = client.post("/v1/infer/gw-clahe?output=enhanced&format=png",
-                    files={"file": ("x.jpg", jpeg_bytes(img), "image/jpeg")})
+    r = client.post(
+        "/v1/infer/gw-clahe?output=enhanced&format=png", files={"file": ("x.jpg", jpeg_bytes(img), "image/jpeg")}
+    )
     assert r.status_code == 200 and r.headers["content-type"] == "image/png"
     assert cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR).shape == (72, 96, 3)
 
@@ -56,8 +62,10 @@ def test_infer_pipeline_reports_uiqm_before_after(client):
     out = r.json()["outputs"]
     assert set(r.json()["timings_ms"]) == {"uiqm-original", "enhance", "uiqm-enhanced"}
     assert out["uiqm_enhanced"] != out["uiqm_original"]
-    r2 = client.post('/v1/infer/enhance-uiqm?images=false&params={"enhancer":"ucm"}',
-                     files={"file": ("x.jpg", jpeg_bytes(img), "image/jpeg")})
+    r2 = client.post(
+        '/v1/infer/enhance-uiqm?images=false&params={"enhancer":"ucm"}',
+        files={"file": ("x.jpg", jpeg_bytes(img), "image/jpeg")},
+    )
     assert r2.status_code == 200 and r2.json()["outputs"]["uiqm_enhanced"] != out["uiqm_enhanced"]
 
 
@@ -67,8 +75,14 @@ def test_infer_params_and_roi(client):
     r = client.post("/v1/infer/gw-clahe?output=enhanced&format=png&roi=10,20,30,16", files=files)
     assert r.status_code == 200 and r.headers["x-roi"] == "10,20,30,16"
     assert cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR).shape == (16, 30, 3)
-    for bad in ('params={"nope":1}', 'params={"clip_limit":-3}', "params=notjson", "roi=1,2,0,5", "roi=a,b,c,d",
-                "roi=500,500,10,10"):
+    for bad in (
+        'params={"nope":1}',
+        'params={"clip_limit":-3}',
+        "params=notjson",
+        "roi=1,2,0,5",
+        "roi=a,b,c,d",
+        "roi=500,500,10,10",
+    ):
         r = client.post(f"/v1/infer/gw-clahe?{bad}", files={"file": ("x.jpg", jpeg_bytes(img), "image/jpeg")})
         assert r.status_code == 422, (bad, r.text)
         assert r.headers["content-type"] == "application/problem+json" and r.json()["detail"]
@@ -103,7 +117,10 @@ def test_metrics_endpoint(client):
     assert client.post("/v1/metrics/psnr", files={"pred": ("a.png", png(a))}).status_code == 422
     assert client.post("/v1/metrics/nope", files={"file": ("a.png", png(a))}).status_code == 404
     small = np.zeros((10, 10, 3), np.uint8)
-    assert client.post("/v1/metrics/psnr", files={"pred": ("a.png", png(a)), "ref": ("b.png", png(small))}).status_code == 422
+    assert (
+        client.post("/v1/metrics/psnr", files={"pred": ("a.png", png(a)), "ref": ("b.png", png(small))}).status_code
+        == 422
+    )
     assert json.loads(client.get("/v1/metrics").text)["psnr"] == ["pred", "ref"]
 
 

@@ -8,11 +8,16 @@ import datetime as dt
 from conftest import jpeg_bytes, underwater_image
 
 UPLOADS = {
-    ("post", "/v1/media"): "file", ("post", "/v1/infer/{model_or_pipeline}"): "file",
-    ("post", "/v1/metrics/{name}"): "pred", ("post", "/v1/datasets/import"): "file",
-    ("post", "/v1/datasets/{dataset_id}/items"): "file", ("post", "/v1/gestures/recognize"): "file",
-    ("post", "/v1/follow/detect"): "file", ("post", "/v1/follow/step"): "file",
-    ("post", "/v1/follow/sessions/{sid}/step"): "file", ("post", "/v1/pose/relative"): "leader_left",
+    ("post", "/v1/media"): "file",
+    ("post", "/v1/infer/{model_or_pipeline}"): "file",
+    ("post", "/v1/metrics/{name}"): "pred",
+    ("post", "/v1/datasets/import"): "file",
+    ("post", "/v1/datasets/{dataset_id}/items"): "file",
+    ("post", "/v1/gestures/recognize"): "file",
+    ("post", "/v1/follow/detect"): "file",
+    ("post", "/v1/follow/step"): "file",
+    ("post", "/v1/follow/sessions/{sid}/step"): "file",
+    ("post", "/v1/pose/relative"): "leader_left",
     ("post", "/v1/pose/sfm"): "images",
 }
 
@@ -60,7 +65,9 @@ def test_error_bodies_hide_server_paths(client, settings):
     item = client.post(f"/v1/datasets/{ds['id']}/items", files={"file": ("a.jpg", img, "image/jpeg")}).json()
     ann = client.app.state.services.annotations
     ann.image_path(ann.item(item["id"])).unlink()
-    for r in (client.get(f"/v1/items/{item['id']}/image?view=gw-clahe"),
-              client.get(f"/v1/items/{item['id']}/superpixels")):
+    for r in (
+        client.get(f"/v1/items/{item['id']}/image?view=gw-clahe"),
+        client.get(f"/v1/items/{item['id']}/superpixels"),
+    ):
         assert 400 <= r.status_code < 500, r.text
         assert data_dir not in r.text and str(settings.data_dir) not in r.text, r.text

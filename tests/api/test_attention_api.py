@@ -87,8 +87,9 @@ def test_quality_json(api):
     img = underwater_image(64, 48)
     r = api.post("/v1/infer/e-light", files=upload(img))
     assert r.status_code == 200
-    assert r.json()["outputs"]["quality"] == pytest.approx(cv2.imdecode(
-        np.frombuffer(jpeg_bytes(img), np.uint8), cv2.IMREAD_COLOR).mean() / 255, abs=1e-6)
+    assert r.json()["outputs"]["quality"] == pytest.approx(
+        cv2.imdecode(np.frombuffer(jpeg_bytes(img), np.uint8), cv2.IMREAD_COLOR).mean() / 255, abs=1e-6
+    )
 
 
 def test_roi_enhance_uses_the_learned_saliency_and_returns_rois(api):
@@ -126,16 +127,21 @@ def test_roi_sesr_and_on_demand_enhance(api):
     bright = np.full_like(img, 220)
     out = api.post("/v1/infer/on-demand-enhance?images=false", files=upload(bright)).json()["outputs"]
     assert out["enhancing"] == 0 and out["quality"] > 0.55
-    uiqm = api.post('/v1/infer/on-demand-enhance?images=false&params={"on-demand-enhance": {"quality": "uiqm"}}',
-                    files=upload(dark)).json()["outputs"]
+    uiqm = api.post(
+        '/v1/infer/on-demand-enhance?images=false&params={"on-demand-enhance": {"quality": "uiqm"}}', files=upload(dark)
+    ).json()["outputs"]
     assert uiqm["quality"] != pytest.approx(dark_out["quality"])  # UIQM's own scale
 
 
 def test_errors_are_problem_json(api):
     img = underwater_image(64, 48)
-    for url, status in [("/v1/infer/svam-net-large", 404), ("/v1/infer/svam-net?output=nope", 422),
-                        ("/v1/infer/e-light?output=quality&format=png", 422),
-                        ('/v1/infer/svam-net?params={"bogus": 1}', 422), ("/v1/infer/svam-net?format=png", 422)]:
+    for url, status in [
+        ("/v1/infer/svam-net-large", 404),
+        ("/v1/infer/svam-net?output=nope", 422),
+        ("/v1/infer/e-light?output=quality&format=png", 422),
+        ('/v1/infer/svam-net?params={"bogus": 1}', 422),
+        ("/v1/infer/svam-net?format=png", 422),
+    ]:
         r = api.post(url, files=upload(img))
         assert r.status_code == status, (url, r.text)
         assert r.headers["content-type"] == PROBLEM and r.json()["detail"], url

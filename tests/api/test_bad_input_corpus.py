@@ -42,8 +42,10 @@ def _reset_peak() -> bool:
 
 def _png_header_only(w: int, h: int) -> bytes:
     """A valid PNG whose header claims w×h but whose data is one tiny compressed row (a pixel bomb)."""
+
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
     ihdr = struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0)
     return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\0" * 64)) + chunk(b"IEND", b"")
 
@@ -77,8 +79,7 @@ def corpus_client(tmp_path_factory):
     from app.main import create_app
 
     data = tmp_path_factory.mktemp("corpus") / "data"
-    with TestClient(create_app(Settings(data_dir=data, dashboard=False, max_upload_mb=8.0,
-                                        intra_op_threads=1))) as c:
+    with TestClient(create_app(Settings(data_dir=data, dashboard=False, max_upload_mb=8.0, intra_op_threads=1))) as c:
         c.data_dir = data
         yield c
 

@@ -151,8 +151,9 @@ def gated(client):
     STAGE_TYPES["test-gate"] = GateStage
     GateStage.calls = []
     svc = client.app.state.services
-    svc.pipelines.add(PipelineSpec(id="gated", name="gated", stages=[StageSpec(model="test-gate"),
-                                                                       StageSpec(model="gw-clahe")]))
+    svc.pipelines.add(
+        PipelineSpec(id="gated", name="gated", stages=[StageSpec(model="test-gate"), StageSpec(model="gw-clahe")])
+    )
     yield svc
     for _ in range(100):
         GATE.release()
@@ -236,12 +237,48 @@ def test_jobs_survive_restart(settings, clip):
         svc = Services.create(settings, start_jobs=False)
         row = svc.media.ingest_file(clip)
         with svc.db.session() as s:
-            s.add(JobRow(id="crashed", media_id=row.id, pipeline="rghs", params={}, status="running",
-                         frames_total=24, frames_done=10, start_frame=0, stop_frame=24, step=1, attempts=1))
-            s.add(JobRow(id="waiting", media_id=row.id, pipeline="gw-clahe", params={}, status="queued",
-                         frames_total=24, start_frame=0, stop_frame=24, step=1))
-            s.add(JobRow(id="hopeless", media_id=row.id, pipeline="rghs", params={}, status="running",
-                         frames_total=24, start_frame=0, stop_frame=24, step=1, attempts=3))
+            s.add(
+                JobRow(
+                    id="crashed",
+                    media_id=row.id,
+                    pipeline="rghs",
+                    params={},
+                    status="running",
+                    frames_total=24,
+                    frames_done=10,
+                    start_frame=0,
+                    stop_frame=24,
+                    step=1,
+                    attempts=1,
+                )
+            )
+            s.add(
+                JobRow(
+                    id="waiting",
+                    media_id=row.id,
+                    pipeline="gw-clahe",
+                    params={},
+                    status="queued",
+                    frames_total=24,
+                    start_frame=0,
+                    stop_frame=24,
+                    step=1,
+                )
+            )
+            s.add(
+                JobRow(
+                    id="hopeless",
+                    media_id=row.id,
+                    pipeline="rghs",
+                    params={},
+                    status="running",
+                    frames_total=24,
+                    start_frame=0,
+                    stop_frame=24,
+                    step=1,
+                    attempts=3,
+                )
+            )
             for i in range(10):
                 s.add(ResultRow(job_id="crashed", frame_index=i, timestamp=i / 12, data={"outputs": {"marker": i}}))
         svc.close()

@@ -86,8 +86,9 @@ def test_swagger_ui_renders_with_the_network_blocked(live_server):
             r.abort()
 
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu",
-                                                              "--disable-background-networking"])
+        b = p.chromium.launch(
+            executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu", "--disable-background-networking"]
+        )
         try:
             page = b.new_page(viewport={"width": 1280, "height": 900})
             page.route("**/*", route)

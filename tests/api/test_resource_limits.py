@@ -48,8 +48,12 @@ def test_9000_square_png_is_413_before_decoding(tmp_path, huge_png):
         decode_image(huge_png)
     assert e.value.status == 413 and "9000x9000" in str(e.value)
     with _client(tmp_path) as c:
-        for path, field in (("/v1/infer/gw-clahe", "file"), ("/v1/media", "file"), ("/v1/metrics/uiqm", "file"),
-                            ("/v1/gestures/recognize?model=robochatgest-classical", "file")):
+        for path, field in (
+            ("/v1/infer/gw-clahe", "file"),
+            ("/v1/media", "file"),
+            ("/v1/metrics/uiqm", "file"),
+            ("/v1/gestures/recognize?model=robochatgest-classical", "file"),
+        ):
             r = c.post(path, files={field: ("huge.png", huge_png, "image/png")})
             assert r.status_code == 413, (path, r.status_code, r.text[:200])
             assert r.headers["content-type"] == "application/problem+json"
@@ -86,8 +90,9 @@ def _zip(members: dict[str, bytes]) -> bytes:
 
 
 def _import(c, data: bytes, fmt: str = "suim"):
-    return c.post("/v1/datasets/import", files={"file": ("d.zip", data, "application/zip")},
-                  data={"format": fmt, "name": "imp"})
+    return c.post(
+        "/v1/datasets/import", files={"file": ("d.zip", data, "application/zip")}, data={"format": fmt, "name": "imp"}
+    )
 
 
 def test_zip_bomb_refused_before_extraction(tmp_path):
@@ -149,8 +154,10 @@ def test_undecodable_images_in_an_import_are_a_clear_4xx(tmp_path):
     good = _png(underwater_image(32, 24))
     cases = {
         "bad mask": {"images/a.png": good, "masks/a.bmp": b"not a bitmap at all"},
-        "bad image": {"images/a.png": b"\x89PNG garbage",
-                      "masks/a.bmp": cv2.imencode(".bmp", np.zeros((24, 32, 3), np.uint8))[1].tobytes()},
+        "bad image": {
+            "images/a.png": b"\x89PNG garbage",
+            "masks/a.bmp": cv2.imencode(".bmp", np.zeros((24, 32, 3), np.uint8))[1].tobytes(),
+        },
     }
     with _client(tmp_path) as c:
         for name, members in cases.items():
@@ -162,6 +169,9 @@ def test_undecodable_images_in_an_import_are_a_clear_4xx(tmp_path):
         huge = _png(np.zeros((9000, 9000), np.uint8))
         r = _import(c, _zip({"images/a.png": huge}), fmt="png")
         assert r.status_code == 413 and "MP" in r.json()["detail"]
-        r = c.post("/v1/datasets/import", files={"file": ("d.zip", b"PK\x03\x04broken", "application/zip")},
-                   data={"format": "suim", "name": "x"})
+        r = c.post(
+            "/v1/datasets/import",
+            files={"file": ("d.zip", b"PK\x03\x04broken", "application/zip")},
+            data={"format": "suim", "name": "x"},
+        )
         assert r.status_code == 415

@@ -32,7 +32,11 @@ def _running_app():
 
 
 @schema.parametrize()
-@settings(max_examples=4, deadline=None, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large])
+@settings(
+    max_examples=4,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large],
+)
 def test_no_5xx_and_responses_match_the_spec(case):
     case.call_and_validate(checks=[not_a_server_error, response_schema_conformance])

@@ -15,8 +15,20 @@ def _post(client, url):
     return client.post("/v1/streams", json={"url": url, "pipeline": "gw-clahe"})
 
 
-@pytest.mark.parametrize("url", ["/etc/passwd", "file:///etc/hostname", "/etc", "relative/clip.mp4",
-                                 "gopher://x", "/dev/sda", "v4l2:///dev/mem", "javascript:alert(1)", ""])
+@pytest.mark.parametrize(
+    "url",
+    [
+        "/etc/passwd",
+        "file:///etc/hostname",
+        "/etc",
+        "relative/clip.mp4",
+        "gopher://x",
+        "/dev/sda",
+        "v4l2:///dev/mem",
+        "javascript:alert(1)",
+        "",
+    ],
+)
 def test_disallowed_sources_are_422_problems_with_a_reason(client, url):
     r = _post(client, url)
     assert r.status_code == 422, r.text
@@ -45,10 +57,18 @@ def test_files_under_the_data_dir_and_media_roots_are_allowed(tmp_path, clip):
         check_source(str(clip.parent / "missing.mp4"), roots)
 
 
-@pytest.mark.parametrize("url, expected", [
-    ("rtsp://cam/stream", "rtsp://cam/stream"), ("udp://0.0.0.0:5600", "udp://0.0.0.0:5600"),
-    ("http://10.0.0.2:8080/mjpeg", "http://10.0.0.2:8080/mjpeg"), ("/dev/video2", "/dev/video2"),
-    ("v4l2:///dev/video0", "v4l2:///dev/video0"), ("1", "/dev/video1"), ("srt://h:9000", "srt://h:9000")])
+@pytest.mark.parametrize(
+    "url, expected",
+    [
+        ("rtsp://cam/stream", "rtsp://cam/stream"),
+        ("udp://0.0.0.0:5600", "udp://0.0.0.0:5600"),
+        ("http://10.0.0.2:8080/mjpeg", "http://10.0.0.2:8080/mjpeg"),
+        ("/dev/video2", "/dev/video2"),
+        ("v4l2:///dev/video0", "v4l2:///dev/video0"),
+        ("1", "/dev/video1"),
+        ("srt://h:9000", "srt://h:9000"),
+    ],
+)
 def test_network_urls_devices_and_camera_indices_pass(url, expected):
     assert check_source(url, []) == expected
 

@@ -115,7 +115,9 @@ class BandMeter:
 
 def test_recording_and_replay_align_by_timestamp(fast_reconnect, client):
     STAGE_TYPES["band-meter"] = BandMeter
-    client.app.state.services.pipelines.add(PipelineSpec(id="band", name="band", stages=[StageSpec(model="band-meter")]))
+    client.app.state.services.pipelines.add(
+        PipelineSpec(id="band", name="band", stages=[StageSpec(model="band-meter")])
+    )
     srv = MjpegServer(fps=15).start()
     try:
         sid = client.post("/v1/streams", json={"url": srv.url, "pipeline": "band"}).json()["id"]

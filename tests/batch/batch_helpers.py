@@ -56,7 +56,10 @@ def assert_video_matches(ref_dir: Path, batch_dir: Path, stem: str, outputs: lis
 
 def assert_folder_matches(ref_dir: Path, batch_dir: Path, stems: list[str], outputs: list[str]) -> None:
     for stem in stems:
-        ra, rb = json.loads((ref_dir / f"{stem}.json").read_text()), json.loads((batch_dir / f"{stem}.json").read_text())
+        ra, rb = (
+            json.loads((ref_dir / f"{stem}.json").read_text()),
+            json.loads((batch_dir / f"{stem}.json").read_text()),
+        )
         assert ra["outputs"] == rb["outputs"] and ra["images"] == rb["images"], stem
         for name in outputs:
             assert np.array_equal(png(ref_dir / f"{stem}.{name}.png"), png(batch_dir / f"{stem}.{name}.png")), stem

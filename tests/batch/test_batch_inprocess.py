@@ -35,8 +35,15 @@ def media(tmp_path) -> dict[str, Path]:
 def test_same_files_as_seascope_run_with_scores(media, tmp_path):
     """enhance-uiqm: pixel-identical images and MP4s, equal UIQM scores per frame, one index row per frame."""
     out = tmp_path / "out"
-    s = run_batch("enhance-uiqm", [str(media["clip"]), str(media["folder"])], out, InProcessExecutor(),
-                  keep_frames=True, progress=False, chunk=3)
+    s = run_batch(
+        "enhance-uiqm",
+        [str(media["clip"]), str(media["folder"])],
+        out,
+        InProcessExecutor(),
+        keep_frames=True,
+        progress=False,
+        chunk=3,
+    )
     assert s["failed"] == [] and s["frames_computed"] == 13
     ref_v = reference_run("enhance-uiqm", media["clip"], tmp_path / "ref_v")
     ref_f = reference_run("enhance-uiqm", media["folder"], tmp_path / "ref_f")
@@ -139,13 +146,14 @@ def test_same_names_get_distinct_labels(tmp_path):
 def test_without_ray_cli_runs_in_process_and_ray_flag_names_the_extra(media, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now raises ImportError
     runner = CliRunner()
-    r = runner.invoke(cli, ["batch", "gw-clahe", str(media["folder"]), "--out", str(tmp_path / "o1"),
-                            "--ray", "auto", "-q"])
+    r = runner.invoke(
+        cli, ["batch", "gw-clahe", str(media["folder"]), "--out", str(tmp_path / "o1"), "--ray", "auto", "-q"]
+    )
     assert r.exit_code == 2 and "seascope[ray]" in r.output
     r = runner.invoke(cli, ["batch", "gw-clahe", str(media["folder"]), "--out", str(tmp_path / "o2"), "-q"])
     assert r.exit_code == 0, r.output
     assert "running in-process" in r.output
-    summary = json.loads(r.stdout[r.stdout.index("{"):])
+    summary = json.loads(r.stdout[r.stdout.index("{") :])
     assert summary["executor"] == "in-process" and summary["inputs"]["stills"]["status"] == "done"
     r = runner.invoke(cli, ["batch", "gw-clahe", str(media["bad"]), "--out", str(tmp_path / "o3"), "-q"])
     assert r.exit_code == 3 and "broken.mp4" in r.output
@@ -167,10 +175,21 @@ def test_jobs_panel_lists_each_input_with_its_failure_reason():
 
     from app.views.jobs_panel import describe_inputs
 
-    j = SimpleNamespace(options={"inputs": [
-        {"label": "dive_a", "status": "done", "frames_done": 8, "frames_total": 8},
-        {"label": "dive_b", "status": "failed", "frames_done": 0, "frames_total": 0, "error": "dive_b.mp4: truncated"},
-        {"label": "dive_c", "status": "pending", "frames_done": 2, "frames_total": 9}]})
+    j = SimpleNamespace(
+        options={
+            "inputs": [
+                {"label": "dive_a", "status": "done", "frames_done": 8, "frames_total": 8},
+                {
+                    "label": "dive_b",
+                    "status": "failed",
+                    "frames_done": 0,
+                    "frames_total": 0,
+                    "error": "dive_b.mp4: truncated",
+                },
+                {"label": "dive_c", "status": "pending", "frames_done": 2, "frames_total": 9},
+            ]
+        }
+    )
     lines = describe_inputs(j).strip().splitlines()
     assert lines == ["- ✅ `dive_a` 8/8", "- ❌ `dive_b` 0/0 — dive_b.mp4: truncated", "- ⏳ `dive_c` 2/9"]
     assert describe_inputs(SimpleNamespace(options={"overlay": False})) == ""

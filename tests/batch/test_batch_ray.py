@@ -60,13 +60,24 @@ def test_two_workers_match_seascope_run_and_resume(cluster, tmp_path):
     if real is not None:
         inputs.append(real)
     out = tmp_path / "out"
-    s = run_batch("gw-clahe", [str(p) for p in inputs], out, RayExecutor(workers=2), every=15, chunk=4,
-                  keep_frames=True, progress=False)
+    s = run_batch(
+        "gw-clahe",
+        [str(p) for p in inputs],
+        out,
+        RayExecutor(workers=2),
+        every=15,
+        chunk=4,
+        keep_frames=True,
+        progress=False,
+    )
     assert s["executor"] == "ray" and s["failed"] == ["corrupt"]
     assert "corrupt.mp4" in s["inputs"]["corrupt"]["error"]
     assert all(v["status"] == "done" for k, v in s["inputs"].items() if k != "corrupt")
-    workers = {r["worker"] for label in ("rov_sample", "clip")
-               for r in map(json.loads, (out / ".seascope-batch" / "rows" / f"{label}.jsonl").read_text().splitlines())}
+    workers = {
+        r["worker"]
+        for label in ("rov_sample", "clip")
+        for r in map(json.loads, (out / ".seascope-batch" / "rows" / f"{label}.jsonl").read_text().splitlines())
+    }
     assert len(workers) == 2 and os.getpid() not in workers  # two actors did the work
     ref_s = reference_run("gw-clahe", sample, tmp_path / "ref_s", step=15)
     ref_c = reference_run("gw-clahe", clip, tmp_path / "ref_c", step=15)
@@ -82,8 +93,16 @@ def test_two_workers_match_seascope_run_and_resume(cluster, tmp_path):
     assert len(ok) == len({(r["input"], r["frame_index"]) for r in ok}) == n
 
     mtime = (out / "rov_sample" / "rov_sample.enhanced.mp4").stat().st_mtime_ns
-    again = run_batch("gw-clahe", [str(p) for p in inputs], out, RayExecutor(workers=2), every=15, chunk=4,
-                      keep_frames=True, progress=False)
+    again = run_batch(
+        "gw-clahe",
+        [str(p) for p in inputs],
+        out,
+        RayExecutor(workers=2),
+        every=15,
+        chunk=4,
+        keep_frames=True,
+        progress=False,
+    )
     assert again["frames_computed"] == 0 and again["inputs_skipped"] == len(inputs) - 1
     assert (out / "rov_sample" / "rov_sample.enhanced.mp4").stat().st_mtime_ns == mtime
 
@@ -110,8 +129,16 @@ def test_killed_worker_is_retried_nothing_lost_or_duplicated(cluster, tmp_path):
                     return
             time.sleep(0.02)
 
-    s = run_batch("gw-clahe", [str(clip)], out, RayExecutor(workers=2), chunk=4, keep_frames=True,
-                  progress=False, on_row=kill_a_busy_worker)
+    s = run_batch(
+        "gw-clahe",
+        [str(clip)],
+        out,
+        RayExecutor(workers=2),
+        chunk=4,
+        keep_frames=True,
+        progress=False,
+        on_row=kill_a_busy_worker,
+    )
     assert victims and s["failed"] == [] and s["inputs"]["dive"]["frames_done"] == 36
     for v in victims:
         with pytest.raises(ProcessLookupError):
@@ -119,8 +146,11 @@ def test_killed_worker_is_retried_nothing_lost_or_duplicated(cluster, tmp_path):
                 os.kill(v["pid"], 0)
                 time.sleep(0.1)
     runs = [json.loads(line) for line in log.read_text().splitlines()]
-    rerun = [v for v in victims if any(e["unit"] == v["unit"] and e["worker"] != v["pid"] and e["event"] == "done"
-                                       for e in runs)]
+    rerun = [
+        v
+        for v in victims
+        if any(e["unit"] == v["unit"] and e["worker"] != v["pid"] and e["event"] == "done" for e in runs)
+    ]
     assert rerun, (victims, runs)  # a killed worker's unit ran again on another actor
     rows = [json.loads(line) for line in (out / ".seascope-batch" / "rows" / "dive.jsonl").read_text().splitlines()]
     assert sorted(r["frame_index"] for r in rows) == list(range(36))  # each frame once: nothing lost, no duplicate
@@ -142,8 +172,9 @@ def test_jobs_api_ray_executor_per_input_progress_and_failures(cluster, client, 
 
     with client.app.state.services.db.session() as s:  # b's stored file goes bad on disk
         Path(s.get(MediaRow, b["id"]).path).write_bytes(b"\x00\x00\x00\x18ftypmp42" + os.urandom(2000))
-    r = client.post("/v1/jobs", json={"media_id": a["id"], "media_ids": [b["id"]], "pipeline": "gw-clahe",
-                                      "executor": "ray"})
+    r = client.post(
+        "/v1/jobs", json={"media_id": a["id"], "media_ids": [b["id"]], "pipeline": "gw-clahe", "executor": "ray"}
+    )
     assert r.status_code == 202, r.text
     jid = r.json()["id"]
     assert r.json()["executor"] == "ray" and r.json()["frames_total"] == 14

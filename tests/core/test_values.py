@@ -57,8 +57,9 @@ def test_nms_keeps_best_of_overlapping_in_score_order():
 
 
 def test_boxes_nms_is_per_class_and_returns_new_boxes():
-    b = Boxes.from_xywh([[0, 0, 10, 10], [1, 1, 10, 10], [0, 0, 10, 10]], [0.6, 0.9, 0.8], [0, 0, 1],
-                        ["diver", "diver", "robot"])
+    b = Boxes.from_xywh(
+        [[0, 0, 10, 10], [1, 1, 10, 10], [0, 0, 10, 10]], [0.6, 0.9, 0.8], [0, 0, 1], ["diver", "diver", "robot"]
+    )
     kept = b.with_nms(0.45)
     assert len(b) == 3 and len(kept) == 2  # the original is untouched
     assert kept.labels.tolist() == ["diver", "robot"] and kept.confidence.tolist() == [0.9, 0.8]
@@ -80,8 +81,10 @@ def test_boxes_slicing_and_validation():
 
 
 def test_boxes_json_format_is_unchanged():
-    items = [{"label": "diver", "score": 0.9312, "box": [10.5, 20.0, 30.2, 40.0]},
-             {"label": "robot", "score": 0.5, "box": [0.0, 1.0, 2.0, 3.0]}]
+    items = [
+        {"label": "diver", "score": 0.9312, "box": [10.5, 20.0, 30.2, 40.0]},
+        {"label": "robot", "score": 0.5, "box": [0.0, 1.0, 2.0, 3.0]},
+    ]
     b = Boxes.from_json(items, class_names=("diver", "robot"))
     assert b.class_id.tolist() == [0, 1]
     out = b.to_json(box_decimals=1, score_decimals=4)
@@ -108,8 +111,10 @@ def test_detection_metrics_accept_boxes():
 
     gt = Boxes.from_xywh([[0, 0, 10, 10]], class_id=[0])
     det = Boxes.from_xywh([[0, 0, 10, 10], [50, 50, 5, 5]], [0.9, 0.8], [0, 0])
-    as_dicts = mean_average_precision([{"boxes": det.xywh, "scores": det.confidence, "labels": det.class_id}],
-                                      [{"boxes": gt.xywh, "labels": gt.class_id}])
+    as_dicts = mean_average_precision(
+        [{"boxes": det.xywh, "scores": det.confidence, "labels": det.class_id}],
+        [{"boxes": gt.xywh, "labels": gt.class_id}],
+    )
     assert mean_average_precision([det], [gt]) == as_dicts == pytest.approx(1.0)
 
 
@@ -168,8 +173,10 @@ def test_annotate_value_dispatches_on_type():
 def test_servo_target_picks_from_boxes_or_json():
     from app.systems.diver_following.servo import pick_target
 
-    items = [{"label": "robot", "score": 0.99, "box": [0.0, 0.0, 5.0, 5.0]},
-             {"label": "diver", "score": 0.7, "box": [10.0, 20.0, 30.0, 40.0]},
-             {"label": "diver", "score": 0.9, "box": [1.0, 2.0, 3.0, 4.0]}]
+    items = [
+        {"label": "robot", "score": 0.99, "box": [0.0, 0.0, 5.0, 5.0]},
+        {"label": "diver", "score": 0.7, "box": [10.0, 20.0, 30.0, 40.0]},
+        {"label": "diver", "score": 0.9, "box": [1.0, 2.0, 3.0, 4.0]},
+    ]
     assert pick_target(items, "diver") == items[2] == pick_target(Boxes.from_json(items), "diver")
     assert pick_target(Boxes.empty(), "diver") is None and pick_target(items, "")["label"] == "robot"

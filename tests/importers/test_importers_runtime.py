@@ -62,9 +62,14 @@ def random_weights(plan: keras_graph.Plan, seed: int = 0) -> dict[str, dict[str,
 def tiny_graph() -> dict:
     """Conv 5×5/2 'same' (pads 1/2) → LeakyReLU → BN → Conv 3×3/2 'same' (0/1, ReLU) → Up2 → concat with
     the first block → ZeroPadding → Conv 4×4/1 'same' (1/2, tanh), Keras-2.2 JSON layout."""
+
     def layer(cls, name, inputs, **cfg):
-        return {"class_name": cls, "name": name, "config": {"name": name, **cfg},
-                "inbound_nodes": [[[i, 0, 0, {}] for i in inputs]] if inputs else []}
+        return {
+            "class_name": cls,
+            "name": name,
+            "config": {"name": name, **cfg},
+            "inbound_nodes": [[[i, 0, 0, {}] for i in inputs]] if inputs else [],
+        }
 
     conv = dict(padding="same", activation="linear", use_bias=True, data_format="channels_last", dilation_rate=[1, 1])
     layers = [
@@ -72,18 +77,39 @@ def tiny_graph() -> dict:
         layer("Conv2D", "conv2d_1", ["input_1"], filters=4, kernel_size=[5, 5], strides=[2, 2], **conv),
         layer("LeakyReLU", "leaky_re_lu_1", ["conv2d_1"], alpha=0.2),
         layer("BatchNormalization", "batch_normalization_1", ["leaky_re_lu_1"], axis=-1, momentum=0.8, epsilon=0.001),
-        layer("Conv2D", "conv2d_2", ["batch_normalization_1"], filters=6, kernel_size=[3, 3], strides=[2, 2],
-              **{**conv, "activation": "relu"}),
+        layer(
+            "Conv2D",
+            "conv2d_2",
+            ["batch_normalization_1"],
+            filters=6,
+            kernel_size=[3, 3],
+            strides=[2, 2],
+            **{**conv, "activation": "relu"},
+        ),
         layer("Dropout", "dropout_1", ["conv2d_2"], rate=0.5),
         layer("UpSampling2D", "up_sampling2d_1", ["dropout_1"], size=[2, 2]),
         layer("Concatenate", "concatenate_1", ["up_sampling2d_1", "batch_normalization_1"], axis=-1),
         layer("ZeroPadding2D", "zero_padding2d_1", ["concatenate_1"], padding=[[1, 0], [0, 2]]),
-        layer("Conv2D", "conv2d_3", ["zero_padding2d_1"], filters=3, kernel_size=[4, 4], strides=[1, 1],
-              **{**conv, "activation": "tanh"}),
+        layer(
+            "Conv2D",
+            "conv2d_3",
+            ["zero_padding2d_1"],
+            filters=3,
+            kernel_size=[4, 4],
+            strides=[1, 1],
+            **{**conv, "activation": "tanh"},
+        ),
     ]
-    return {"class_name": "Model", "keras_version": "2.2.4",
-            "config": {"name": "tiny", "layers": layers, "input_layers": [["input_1", 0, 0]],
-                       "output_layers": [["conv2d_3", 0, 0]]}}
+    return {
+        "class_name": "Model",
+        "keras_version": "2.2.4",
+        "config": {
+            "name": "tiny",
+            "layers": layers,
+            "input_layers": [["input_1", 0, 0]],
+            "output_layers": [["conv2d_3", 0, 0]],
+        },
+    }
 
 
 def np_conv_same(x: np.ndarray, k: np.ndarray, b: np.ndarray, s: int) -> np.ndarray:
@@ -129,8 +155,11 @@ def test_tiny_keras_h5_matches_numpy_reference(tmp_path: Path, full_model: bool)
     h5 = read_h5(write_keras_h5(tmp_path / "tiny.h5", w, cfg if full_model else None))
     assert h5.full_model is full_model
     conv = keras_graph.convert(h5.model_config or cfg, h5)
-    pads = {n.output[0]: next(list(a.ints) for a in n.attribute if a.name == "pads")
-            for n in conv.model.graph.node if n.op_type == "Conv"}
+    pads = {
+        n.output[0]: next(list(a.ints) for a in n.attribute if a.name == "pads")
+        for n in conv.model.graph.node
+        if n.op_type == "Conv"
+    }
     assert pads["conv2d_1"] == [1, 1, 2, 2]  # 5×5 stride 2 on even input: 1 top/left, 2 bottom/right
     assert pads["conv2d_2.preact"] == [0, 0, 1, 1]  # 3×3 stride 2: 0 / 1
     assert conv.parameters == sum(a.size for ws in w.values() for a in ws.values())
@@ -188,8 +217,23 @@ def test_keras_errors_name_the_layer(tmp_path: Path) -> None:
 def test_builtin_graphs_equal_the_released_json() -> None:
     if not REF.is_dir():
         pytest.skip(f"{REF} not present")
-    keys = ("filters", "kernel_size", "strides", "padding", "activation", "use_bias", "epsilon", "alpha", "size",
-            "axis", "batch_input_shape", "dilation_rate", "center", "scale", "data_format")
+    keys = (
+        "filters",
+        "kernel_size",
+        "strides",
+        "padding",
+        "activation",
+        "use_bias",
+        "epsilon",
+        "alpha",
+        "size",
+        "axis",
+        "batch_input_shape",
+        "dilation_rate",
+        "center",
+        "scale",
+        "data_format",
+    )
     for arch, fname in official.REFERENCE_JSON.items():
         ref = keras_graph.parse((REF / fname).read_text())
         ours = keras_graph.parse(official.GRAPHS[arch]())
@@ -246,8 +290,20 @@ def test_cli_imports_official_funie_h5_into_the_registry(tmp_path: Path) -> None
     # an installed id is not silently replaced; --force replaces it atomically
     again = runner.invoke(cli, ["import-weights", str(h5), "--arch", "funie-gan-paired", "--models-dir", str(models)])
     assert again.exit_code == 2 and "--force" in again.output
-    forced = runner.invoke(cli, ["import-weights", str(h5), "--arch", "funie-gan-paired", "--models-dir", str(models),
-                                 "--force", "--id", "funie-gan-official"])
+    forced = runner.invoke(
+        cli,
+        [
+            "import-weights",
+            str(h5),
+            "--arch",
+            "funie-gan-paired",
+            "--models-dir",
+            str(models),
+            "--force",
+            "--id",
+            "funie-gan-official",
+        ],
+    )
     assert forced.exit_code == 0, forced.output
     assert sorted(p.name for p in models.iterdir()) == ["funie-gan-official"]
 
@@ -272,7 +328,9 @@ def test_cli_errors_exit_2(tmp_path: Path) -> None:
     res = runner.invoke(cli, ["import-weights", str(h5), "--arch", "funie-gan-paired", "--models-dir", models])
     assert res.exit_code == 2 and "conv2d" in res.output and "missing" in res.output
     if DISC_PTH.is_file():
-        res = runner.invoke(cli, ["import-weights", str(DISC_PTH), "--arch", "funie-gan-paired", "--models-dir", models])
+        res = runner.invoke(
+            cli, ["import-weights", str(DISC_PTH), "--arch", "funie-gan-paired", "--models-dir", models]
+        )
         assert res.exit_code == 2 and "funie-gan-pytorch" in res.output
     assert not (tmp_path / "models").exists() or not any((tmp_path / "models").iterdir())
 
@@ -312,9 +370,14 @@ def test_pth_reader_matches_torch_zip_and_legacy(tmp_path: Path) -> None:
     torch = pytest.importorskip("torch")
     g = torch.Generator().manual_seed(0)
     base = torch.randn(6, 4, generator=g)
-    sd = {"a.weight": torch.randn(3, 2, 4, 4, generator=g), "a.t": base.t(),  # non-contiguous view
-          "a.slice": base[2:5, 1], "n": torch.tensor(951102), "h": torch.randn(5, generator=g).half(),
-          "i": torch.arange(7, dtype=torch.int32)}
+    sd = {
+        "a.weight": torch.randn(3, 2, 4, 4, generator=g),
+        "a.t": base.t(),  # non-contiguous view
+        "a.slice": base[2:5, 1],
+        "n": torch.tensor(951102),
+        "h": torch.randn(5, generator=g).half(),
+        "i": torch.arange(7, dtype=torch.int32),
+    }
     for legacy in (False, True):
         p = tmp_path / f"sd_{legacy}.pth"
         torch.save(sd, p, _use_new_zipfile_serialization=not legacy)
@@ -352,8 +415,11 @@ def _torch_generator():
     class Up(nn.Module):
         def __init__(self, cin, cout):
             super().__init__()
-            self.model = nn.Sequential(nn.ConvTranspose2d(cin, cout, 4, 2, 1, bias=False),
-                                       nn.BatchNorm2d(cout, momentum=0.8), nn.ReLU(inplace=True))
+            self.model = nn.Sequential(
+                nn.ConvTranspose2d(cin, cout, 4, 2, 1, bias=False),
+                nn.BatchNorm2d(cout, momentum=0.8),
+                nn.ReLU(inplace=True),
+            )
 
         def forward(self, x, skip):
             return torch.cat((self.model(x), skip), 1)
@@ -365,8 +431,9 @@ def _torch_generator():
                 setattr(self, f"down{i}", Down(cin, cout, bn))
             for i, (cin, cout) in enumerate(pytorch_funie.GEN_UP, 1):
                 setattr(self, f"up{i}", Up(cin, cout))
-            self.final = nn.Sequential(nn.Upsample(scale_factor=2), nn.ZeroPad2d((1, 0, 1, 0)),
-                                       nn.Conv2d(64, 3, 4, padding=1), nn.Tanh())
+            self.final = nn.Sequential(
+                nn.Upsample(scale_factor=2), nn.ZeroPad2d((1, 0, 1, 0)), nn.Conv2d(64, 3, 4, padding=1), nn.Tanh()
+            )
 
         def forward(self, x):
             d1 = self.down1(x)
@@ -425,7 +492,10 @@ def test_deep_sesr_card_and_sibling_json(tmp_path: Path) -> None:
     rc = Registry(user_dir=tmp_path / "models", builtin=False).card("deep-sesr-2x-official")
     assert rc.task == "sesr" and rc.parameters == 2_457_479 and rc.scale == 2
     assert [(o.name, o.kind, o.onnx_output) for o in rc.outputs] == [
-        ("enhanced_lr", "image", 0), ("sesr", "image", 1), ("saliency", "score_map", 2)]
+        ("enhanced_lr", "image", 0),
+        ("sesr", "image", 1),
+        ("saliency", "score_map", 2),
+    ]
     assert tuple(rc.outputs[2].value_range) == (0.0, 1.0) and rc.inputs[0].network_size == (320, 240)
     import onnx
 

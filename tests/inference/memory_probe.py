@@ -26,9 +26,15 @@ def main() -> None:
 
     target, w, h, n = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
     if target.endswith(".onnx"):
-        card = ModelCard(id="probe-sr", name="probe", task="superres", kind="onnx", scale=2,
-                         inputs=[{"value_range": (0, 1), "resize": "none"}],
-                         outputs=[{"name": "sr", "kind": "image", "value_range": (0, 1)}])
+        card = ModelCard(
+            id="probe-sr",
+            name="probe",
+            task="superres",
+            kind="onnx",
+            scale=2,
+            inputs=[{"value_range": (0, 1), "resize": "none"}],
+            outputs=[{"name": "sr", "kind": "image", "value_range": (0, 1)}],
+        )
         model = OnnxModel(card, target, 2)
     else:
         reg = Registry(2, builtin=False)

@@ -33,12 +33,20 @@ def main() -> None:
     selector = Selector(data_dir=Path(tempfile.mkdtemp(prefix="seascope-sel-")) / "engine")
     sel = selector.select(card, SHIPPED_MODELS_DIR / mid / card.weights.file, 2)
     gc.collect()
-    print(json.dumps({
-        "peak_mb": peak_rss_mb(),
-        "sessions_created": len(alive), "sessions_alive": sum(r() is not None for r in alive),
-        "size": list(model_size(card)), "choice": sel.spec,
-        "rows": [{k: r.get(k) for k in ("backend", "precision", "ok", "ms", "skipped", "error")} for r in sel.table],
-    }))
+    print(
+        json.dumps(
+            {
+                "peak_mb": peak_rss_mb(),
+                "sessions_created": len(alive),
+                "sessions_alive": sum(r() is not None for r in alive),
+                "size": list(model_size(card)),
+                "choice": sel.spec,
+                "rows": [
+                    {k: r.get(k) for k in ("backend", "precision", "ok", "ms", "skipped", "error")} for r in sel.table
+                ],
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

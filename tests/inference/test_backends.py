@@ -30,15 +30,25 @@ def conv_net(path, seed: int = 0, size: int = SIZE):
     rng = np.random.default_rng(seed)
     w1 = rng.normal(0, 0.3, (8, 3, 3, 3)).astype(np.float32)
     w2 = rng.normal(0, 0.3, (3, 8, 3, 3)).astype(np.float32)
-    inits = [numpy_helper.from_array(w1, "w1"), numpy_helper.from_array(np.zeros(8, np.float32), "b1"),
-             numpy_helper.from_array(w2, "w2"), numpy_helper.from_array(np.zeros(3, np.float32), "b2")]
-    nodes = [helper.make_node("Conv", ["image", "w1", "b1"], ["c1"], kernel_shape=[3, 3], pads=[1, 1, 1, 1]),
-             helper.make_node("Relu", ["c1"], ["r1"]),
-             helper.make_node("Conv", ["r1", "w2", "b2"], ["c2"], kernel_shape=[3, 3], pads=[1, 1, 1, 1]),
-             helper.make_node("Sigmoid", ["c2"], ["out"])]
-    graph = helper.make_graph(nodes, "tiny_conv",
-                              [helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, 3, size, size])],
-                              [helper.make_tensor_value_info("out", TensorProto.FLOAT, [1, 3, size, size])], inits)
+    inits = [
+        numpy_helper.from_array(w1, "w1"),
+        numpy_helper.from_array(np.zeros(8, np.float32), "b1"),
+        numpy_helper.from_array(w2, "w2"),
+        numpy_helper.from_array(np.zeros(3, np.float32), "b2"),
+    ]
+    nodes = [
+        helper.make_node("Conv", ["image", "w1", "b1"], ["c1"], kernel_shape=[3, 3], pads=[1, 1, 1, 1]),
+        helper.make_node("Relu", ["c1"], ["r1"]),
+        helper.make_node("Conv", ["r1", "w2", "b2"], ["c2"], kernel_shape=[3, 3], pads=[1, 1, 1, 1]),
+        helper.make_node("Sigmoid", ["c2"], ["out"]),
+    ]
+    graph = helper.make_graph(
+        nodes,
+        "tiny_conv",
+        [helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, 3, size, size])],
+        [helper.make_tensor_value_info("out", TensorProto.FLOAT, [1, 3, size, size])],
+        inits,
+    )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
     onnx.checker.check_model(model)
@@ -48,9 +58,15 @@ def conv_net(path, seed: int = 0, size: int = SIZE):
 
 
 def card(model_id: str = "tiny", **extra) -> ModelCard:
-    return ModelCard(id=model_id, name="tiny conv", task="enhance", kind="onnx",
-                     inputs=[{"value_range": (0, 1), "network_size": (SIZE, SIZE), "resize": "tile"}],
-                     outputs=[{"name": "enhanced", "kind": "image", "value_range": (0, 1)}], **extra)
+    return ModelCard(
+        id=model_id,
+        name="tiny conv",
+        task="enhance",
+        kind="onnx",
+        inputs=[{"value_range": (0, 1), "network_size": (SIZE, SIZE), "resize": "tile"}],
+        outputs=[{"name": "enhanced", "kind": "image", "value_range": (0, 1)}],
+        **extra,
+    )
 
 
 def selector(tmp_path, **kw) -> sl.Selector:
@@ -171,10 +187,12 @@ def test_noisy_int8_is_rejected_and_small_noise_accepted(tmp_path, model_path):
 
 
 def test_choose_prefers_fastest_passing_row():
-    rows = [{"backend": "onnxruntime", "precision": "fp32", "ms": 10.0, "ok": True},
-            {"backend": "openvino", "precision": "int8", "ms": 2.0, "ok": False},
-            {"backend": "openvino", "precision": "bf16", "ms": 4.0, "ok": True},
-            {"backend": "x", "precision": "int8", "ms": 3.9, "ok": True}]
+    rows = [
+        {"backend": "onnxruntime", "precision": "fp32", "ms": 10.0, "ok": True},
+        {"backend": "openvino", "precision": "int8", "ms": 2.0, "ok": False},
+        {"backend": "openvino", "precision": "bf16", "ms": 4.0, "ok": True},
+        {"backend": "x", "precision": "int8", "ms": 3.9, "ok": True},
+    ]
     assert sl.Selector.choose(rows)["precision"] == "bf16"  # int8 within 5 %: higher precision wins
     rows[3]["ms"] = 3.0
     assert sl.Selector.choose(rows)["backend"] == "x"
@@ -182,8 +200,13 @@ def test_choose_prefers_fastest_passing_row():
 
 
 def test_fidelity_maps_and_masks():
-    c = ModelCard(id="m", name="m", task="saliency", kind="onnx",
-                  outputs=[{"name": "sal", "kind": "score_map"}, {"name": "seg", "kind": "mask", "post": "argmax"}])
+    c = ModelCard(
+        id="m",
+        name="m",
+        task="saliency",
+        kind="onnx",
+        outputs=[{"name": "sal", "kind": "score_map"}, {"name": "seg", "kind": "mask", "post": "argmax"}],
+    )
     rng = np.random.default_rng(0)
     sal = rng.random((1, 1, 8, 8)).astype(np.float32)
     seg = rng.normal(size=(1, 4, 8, 8)).astype(np.float32)

@@ -41,19 +41,29 @@ def test_the_registry_loads_every_shipped_card():
     assert {p.parent.name for p in CARDS} <= set(reg.ids())
 
 
-@pytest.mark.parametrize("schema,payload", [
-    (ModelCard, {"id": "x", "name": "x", "task": "enhance", "outputs": [], "scael": 2}),
-    (OutputSpec, {"name": "y", "kind": "image", "onnx_ouput": 1}),
-    (TensorSpec, {"network_sise": [32, 32]}),
-])
+@pytest.mark.parametrize(
+    "schema,payload",
+    [
+        (ModelCard, {"id": "x", "name": "x", "task": "enhance", "outputs": [], "scael": 2}),
+        (OutputSpec, {"name": "y", "kind": "image", "onnx_ouput": 1}),
+        (TensorSpec, {"network_sise": [32, 32]}),
+    ],
+)
 def test_unknown_keys_are_refused(schema, payload):
     with pytest.raises(ValidationError, match="Extra inputs are not permitted"):
         schema.model_validate(payload)
 
 
 def test_behaviour_keys_are_typed():
-    card = ModelCard(id="x", name="x", task="superres", outputs=[OutputSpec(name="sr", kind="image", onnx_output=1)],
-                     scale=4, tile_overlap=8, operating_threshold={"youden_j_real_dev_euvp": 0.3})
+    card = ModelCard(
+        id="x",
+        name="x",
+        task="superres",
+        outputs=[OutputSpec(name="sr", kind="image", onnx_output=1)],
+        scale=4,
+        tile_overlap=8,
+        operating_threshold={"youden_j_real_dev_euvp": 0.3},
+    )
     assert card.scale == 4 and card.outputs[0].onnx_index(0) == 1
     assert OutputSpec(name="m", kind="mask").onnx_index(2) == 2
     with pytest.raises(ValidationError):

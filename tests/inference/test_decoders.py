@@ -37,8 +37,14 @@ def _folder(tmp_path, decoder: str):
     folder = tmp_path / "models" / "bright"
     invert_upsample_model(folder / "model.onnx", size=32, scale=2)
     card = json.loads(write_card(folder, "bright-boxes", "model.onnx", size=32, resize="resize").read_text())
-    card.update({"task": "detect", "decoder": decoder, "params": {"threshold": 0.5},
-                 "outputs": [{"name": "boxes", "kind": "boxes", "dtype": "json"}]})
+    card.update(
+        {
+            "task": "detect",
+            "decoder": decoder,
+            "params": {"threshold": 0.5},
+            "outputs": [{"name": "boxes", "kind": "boxes", "dtype": "json"}],
+        }
+    )
     card.pop("scale"), card.pop("tile_overlap")
     (folder / "card.json").write_text(json.dumps(card))
     return tmp_path / "models"

@@ -114,8 +114,13 @@ def test_uint8_apply_matches_the_float_model_to_one_level():
     img = (rng.random((H, W, 3)) * 255).astype(np.uint8)
     up = [[cv2.resize(A[c, i], (W, H), interpolation=cv2.INTER_LINEAR) for i in range(3)] for c in range(3)]
     x = img.astype(np.float64) / 255.0
-    want = np.stack([cv2.resize(b[c], (W, H), interpolation=cv2.INTER_LINEAR)
-                     + sum(up[c][i] * x[..., i] for i in range(3)) for c in range(3)], -1)
+    want = np.stack(
+        [
+            cv2.resize(b[c], (W, H), interpolation=cv2.INTER_LINEAR) + sum(up[c][i] * x[..., i] for i in range(3))
+            for c in range(3)
+        ],
+        -1,
+    )
     got = apply_affine_u8(AffineField(A, b), img)
     ref = np.clip(np.rint(want * 255.0), 0, 255)
     assert got.dtype == np.uint8 and got.shape == (H, W, 3)

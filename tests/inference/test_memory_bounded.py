@@ -29,17 +29,25 @@ def sr_net(path: Path, scale: int = 2) -> Path:
 
     rng = np.random.default_rng(0)
     c = 3 * scale * scale
-    inits = [numpy_helper.from_array(rng.normal(0, 0.3, (32, 3, 1, 1)).astype(np.float32), "w1"),
-             numpy_helper.from_array(np.zeros(32, np.float32), "b1"),
-             numpy_helper.from_array(rng.normal(0, 0.05, (c, 32, 1, 1)).astype(np.float32), "w2"),
-             numpy_helper.from_array(np.full(c, 0.5, np.float32), "b2")]
-    nodes = [helper.make_node("Conv", ["image", "w1", "b1"], ["c1"], kernel_shape=[1, 1]),
-             helper.make_node("Relu", ["c1"], ["r1"]),
-             helper.make_node("Conv", ["r1", "w2", "b2"], ["c2"], kernel_shape=[1, 1]),
-             helper.make_node("DepthToSpace", ["c2"], ["sr"], blocksize=scale, mode="DCR")]
+    inits = [
+        numpy_helper.from_array(rng.normal(0, 0.3, (32, 3, 1, 1)).astype(np.float32), "w1"),
+        numpy_helper.from_array(np.zeros(32, np.float32), "b1"),
+        numpy_helper.from_array(rng.normal(0, 0.05, (c, 32, 1, 1)).astype(np.float32), "w2"),
+        numpy_helper.from_array(np.full(c, 0.5, np.float32), "b2"),
+    ]
+    nodes = [
+        helper.make_node("Conv", ["image", "w1", "b1"], ["c1"], kernel_shape=[1, 1]),
+        helper.make_node("Relu", ["c1"], ["r1"]),
+        helper.make_node("Conv", ["r1", "w2", "b2"], ["c2"], kernel_shape=[1, 1]),
+        helper.make_node("DepthToSpace", ["c2"], ["sr"], blocksize=scale, mode="DCR"),
+    ]
     graph = helper.make_graph(
-        nodes, "sr", [helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, 3, "h", "w"])],
-        [helper.make_tensor_value_info("sr", TensorProto.FLOAT, [1, 3, "H", "W"])], inits)
+        nodes,
+        "sr",
+        [helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, 3, "h", "w"])],
+        [helper.make_tensor_value_info("sr", TensorProto.FLOAT, [1, 3, "H", "W"])],
+        inits,
+    )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
     onnx.save(model, str(path))
@@ -47,8 +55,13 @@ def sr_net(path: Path, scale: int = 2) -> Path:
 
 
 def probe(target: str, w: int, h: int, n: int, timeout: float = 600) -> dict:
-    out = subprocess.run([sys.executable, str(PROBE), target, str(w), str(h), str(n)], cwd=ROOT,
-                         capture_output=True, text=True, timeout=timeout)
+    out = subprocess.run(
+        [sys.executable, str(PROBE), target, str(w), str(h), str(n)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -70,15 +83,25 @@ def test_shipped_sr_model_memory_is_bounded():
 
 
 #: the shipped SR / SESR models, largest scale of each family first (issue 19 acceptance)
-SR_MODELS = ("srdrm-4x", "srdrm-8x", "srdrm-gan-4x", "deep-sesr-4x", "srdrm-2x", "srdrm-gan-2x", "deep-sesr-2x",
-             "deep-sesr-3x")
+SR_MODELS = (
+    "srdrm-4x",
+    "srdrm-8x",
+    "srdrm-gan-4x",
+    "deep-sesr-4x",
+    "srdrm-2x",
+    "srdrm-gan-2x",
+    "deep-sesr-2x",
+    "deep-sesr-3x",
+)
 #: requests per model on the 1080p frame (the issue says twenty; 1 + 2 show any growth)
 REQUESTS_1080P = int(os.environ.get("SEASCOPE_MEMORY_REQUESTS", "3"))
 
 
-@pytest.mark.skipif(os.environ.get("SEASCOPE_MEMORY_1080P", "") in ("", "0"),
-                    reason="minutes per model on 2 cores: SEASCOPE_MEMORY_1080P=1 runs it (the suite enforces the "
-                           "bound with the any-size SR graph on 1080p above and srdrm-2x on 640x480)")
+@pytest.mark.skipif(
+    os.environ.get("SEASCOPE_MEMORY_1080P", "") in ("", "0"),
+    reason="minutes per model on 2 cores: SEASCOPE_MEMORY_1080P=1 runs it (the suite enforces the "
+    "bound with the any-size SR graph on 1080p above and srdrm-2x on 640x480)",
+)
 @pytest.mark.parametrize("model", SR_MODELS)
 def test_shipped_sr_models_on_a_1080p_frame_are_bounded_and_flat(model):
     """Issue 19 acceptance, on the shipped weights: a 1920×1080 frame raises RSS by ≤ 1.5 GB at peak
@@ -101,14 +124,24 @@ def test_tiled_sr_matches_a_whole_frame_run(tmp_path):
     from app.inference.card import ModelCard
     from app.inference.onnx_model import OnnxModel, bounded_tile
 
-    card = ModelCard(id="sr4", name="sr4", task="superres", kind="onnx", scale=4,
-                     inputs=[{"value_range": (0, 1), "resize": "none"}],
-                     outputs=[{"name": "sr", "kind": "image", "value_range": (0, 1)}])
+    card = ModelCard(
+        id="sr4",
+        name="sr4",
+        task="superres",
+        kind="onnx",
+        scale=4,
+        inputs=[{"value_range": (0, 1), "resize": "none"}],
+        outputs=[{"name": "sr", "kind": "image", "value_range": (0, 1)}],
+    )
     assert bounded_tile(card) == 192
     from app.inference.selection import Selector
 
-    m = OnnxModel(card, sr_net(tmp_path / "sr4.onnx", 4), 1,
-                  selector=Selector(data_dir=tmp_path / "e", backend="onnxruntime:fp32"))
+    m = OnnxModel(
+        card,
+        sr_net(tmp_path / "sr4.onnx", 4),
+        1,
+        selector=Selector(data_dir=tmp_path / "e", backend="onnxruntime:fp32"),
+    )
     img = (np.random.default_rng(1).random((250, 410, 3)) * 255).astype(np.uint8)
     tiled = m.predict(img)["sr"]
     whole = pp.from_tensor(m.run_tensor(pp.to_tensor(img))[0][0], (0, 1))

@@ -10,8 +10,20 @@ from onnx_fixtures import invert_upsample_model, reference, write_card
 from app.inference.card import TASKS
 from app.inference.registry import ModelLoadError, Registry, UnknownModel
 
-REQUIRED = ("id", "name", "task", "version", "license", "outputs", "architecture", "parameters", "inputs",
-            "training", "metrics", "references")
+REQUIRED = (
+    "id",
+    "name",
+    "task",
+    "version",
+    "license",
+    "outputs",
+    "architecture",
+    "parameters",
+    "inputs",
+    "training",
+    "metrics",
+    "references",
+)
 
 
 def test_builtin_cards_complete():

@@ -28,8 +28,9 @@ PROBE = Path(__file__).with_name("selection_probe.py")
 
 @pytest.mark.skipif(not (SHIPPED_MODELS_DIR / "funie-gan").is_dir(), reason="funie-gan not shipped")
 def test_selection_of_a_shipped_model_is_bounded_and_frees_its_sessions():
-    out = subprocess.run([sys.executable, str(PROBE), "funie-gan"], cwd=ROOT, capture_output=True, text=True,
-                         timeout=600)
+    out = subprocess.run(
+        [sys.executable, str(PROBE), "funie-gan"], cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     res = json.loads(out.stdout.strip().splitlines()[-1])
     assert res["peak_mb"] <= 1500, res
@@ -42,12 +43,24 @@ def test_selection_of_a_shipped_model_is_bounded_and_frees_its_sessions():
 
 
 def test_any_size_models_are_measured_on_a_small_tile_not_a_frame():
-    sr8 = ModelCard(id="sr8", name="sr8", task="superres", kind="onnx", scale=8,
-                    inputs=[{"value_range": (0, 1), "resize": "none"}],
-                    outputs=[{"name": "sr", "kind": "image", "value_range": (0, 1)}])
+    sr8 = ModelCard(
+        id="sr8",
+        name="sr8",
+        task="superres",
+        kind="onnx",
+        scale=8,
+        inputs=[{"value_range": (0, 1), "resize": "none"}],
+        outputs=[{"name": "sr", "kind": "image", "value_range": (0, 1)}],
+    )
     assert sl.model_size(sr8) == (48, 48)  # a 384² output
-    scored = ModelCard(id="q", name="q", task="quality", kind="onnx", inputs=[{"resize": "none"}],
-                       outputs=[{"name": "score", "kind": "scalar"}])
+    scored = ModelCard(
+        id="q",
+        name="q",
+        task="quality",
+        kind="onnx",
+        inputs=[{"resize": "none"}],
+        outputs=[{"name": "score", "kind": "scalar"}],
+    )
     assert sl.model_size(scored) == sl.DEFAULT_SIZE
 
 
@@ -73,8 +86,15 @@ class SlowBackend:
 def test_first_request_does_not_wait_for_the_selection(tmp_path):
     path = conv_net(tmp_path / "m" / "tiny.onnx")
     gate = threading.Event()
-    selector = sl.Selector(data_dir=tmp_path / "engine", n_calib=2, n_eval=1, warmup=1, repeats=2,
-                           background=True, extra_backends=[SlowBackend(30.0, gate)])
+    selector = sl.Selector(
+        data_dir=tmp_path / "engine",
+        n_calib=2,
+        n_eval=1,
+        warmup=1,
+        repeats=2,
+        background=True,
+        extra_backends=[SlowBackend(30.0, gate)],
+    )
     model = OnnxModel(card(), path, 1, selector=selector)
     assert selector.selection_state("tiny") is None
     img = (np.random.default_rng(0).random((32, 32, 3)) * 255).astype(np.uint8)
@@ -128,8 +148,15 @@ def test_least_recently_used_sessions_are_closed_over_the_budget(tmp_path):
 
 def test_pending_selections_can_be_cancelled_while_one_measures(tmp_path):
     gate = threading.Event()
-    selector = sl.Selector(data_dir=tmp_path / "engine", n_calib=2, n_eval=1, warmup=1, repeats=2,
-                           background=True, extra_backends=[SlowBackend(30.0, gate)])
+    selector = sl.Selector(
+        data_dir=tmp_path / "engine",
+        n_calib=2,
+        n_eval=1,
+        warmup=1,
+        repeats=2,
+        background=True,
+        extra_backends=[SlowBackend(30.0, gate)],
+    )
     a = OnnxModel(card("a"), conv_net(tmp_path / "a.onnx", seed=1), 1, selector=selector)
     b = OnnxModel(card("b"), conv_net(tmp_path / "b.onnx", seed=2), 1, selector=selector)
     a.runner()

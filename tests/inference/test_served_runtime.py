@@ -20,7 +20,9 @@ def test_runtime_filled_once_loaded(client, model_id):
         pytest.skip(f"{model_id} is not shipped as ONNX here")
     assert before["runtime"] is None and before["loaded"] is False
     assert before["precision"] == {"card": before["weights"]["precision"], "served": None, "same": None}
-    r = client.post(f"/v1/infer/{model_id}?images=false", files={"file": ("a.jpg", jpeg_bytes(underwater_image(128, 96)))})
+    r = client.post(
+        f"/v1/infer/{model_id}?images=false", files={"file": ("a.jpg", jpeg_bytes(underwater_image(128, 96)))}
+    )
     assert r.status_code == 200, r.text
     after = client.get(f"/v1/models/{model_id}").json()
     rt = after["runtime"]
@@ -36,8 +38,9 @@ def test_runtime_filled_once_loaded(client, model_id):
 def test_cli_models_json_shows_served_next_to_card_precision(tmp_path):
     exe = Path(sys.executable).with_name("seascope")
     env = {**os.environ, "SEASCOPE_BACKEND": "onnxruntime:int8", "SEASCOPE_DATA_DIR": str(tmp_path)}
-    res = subprocess.run([str(exe), "models", "--json", "--task", "enhance"], capture_output=True, text=True,
-                         env=env, timeout=120)
+    res = subprocess.run(
+        [str(exe), "models", "--json", "--task", "enhance"], capture_output=True, text=True, env=env, timeout=120
+    )
     assert res.returncode == 0, res.stderr
     cards = {c["id"]: c for c in json.loads(res.stdout)}
     onnx = [c for c in cards.values() if c["kind"] == "onnx"]

@@ -26,8 +26,8 @@ def index_frame(i: int) -> np.ndarray:
     bw = W // (BITS + 1)
     for b in range(BITS):
         if (i >> b) & 1:
-            img[:, b * bw:(b + 1) * bw] = 255
-    img[:, BITS * bw:] = (200, 40, 40)  # red reference band: checks RGB order
+            img[:, b * bw : (b + 1) * bw] = 255
+    img[:, BITS * bw :] = (200, 40, 40)  # red reference band: checks RGB order
     return img
 
 
@@ -35,7 +35,7 @@ def decode_index(img: np.ndarray) -> int:
     bw = W // (BITS + 1)
     v = 0
     for b in range(BITS):
-        if img[8:-8, b * bw + 3:(b + 1) * bw - 3].mean() > 128:
+        if img[8:-8, b * bw + 3 : (b + 1) * bw - 3].mean() > 128:
             v |= 1 << b
     return v
 
@@ -47,17 +47,28 @@ N = 90  # frames per test clip (6 s at 15 fps); keyframe every 2 s -> real seeki
 def clips(tmp_path_factory):
     d = tmp_path_factory.mktemp("clips")
     out = {}
-    for name, codec in (("clip.mp4", "h264"), ("clip.mkv", "h264"), ("clip.avi", "mjpeg"),
-                        ("clip.mov", "h264"), ("mpeg4.mp4", "mpeg4")):
+    for name, codec in (
+        ("clip.mp4", "h264"),
+        ("clip.mkv", "h264"),
+        ("clip.avi", "mjpeg"),
+        ("clip.mov", "h264"),
+        ("mpeg4.mp4", "mpeg4"),
+    ):
         write_video(d / name, (index_frame(i) for i in range(N)), fps=15, codec=codec)
         out[name] = d / name
     return out
 
 
-@pytest.mark.parametrize("name,container,codec", [
-    ("clip.mp4", "mp4", "h264"), ("clip.mkv", "mkv", "h264"), ("clip.avi", "avi", "mjpeg"),
-    ("clip.mov", "mp4", "h264"), ("mpeg4.mp4", "mp4", "mpeg4"),
-])
+@pytest.mark.parametrize(
+    "name,container,codec",
+    [
+        ("clip.mp4", "mp4", "h264"),
+        ("clip.mkv", "mkv", "h264"),
+        ("clip.avi", "avi", "mjpeg"),
+        ("clip.mov", "mp4", "h264"),
+        ("mpeg4.mp4", "mp4", "mpeg4"),
+    ],
+)
 def test_metadata_exact(clips, name, container, codec):
     with open_media(clips[name]) as src:
         info = src.info

@@ -32,10 +32,15 @@ def test_sniff_big_endian_tiff():
     assert sniff(b"MM\x00*\x00\x00\x00\x08" + b"\x00" * 8) == "tiff"
 
 
-@pytest.mark.parametrize("suffix,codec,expected", [
-    (".mp4", "h264", "mp4"), (".mov", "h264", "mp4"), (".mkv", "h264", "mkv"),
-    (".avi", "mjpeg", "avi"),
-])
+@pytest.mark.parametrize(
+    "suffix,codec,expected",
+    [
+        (".mp4", "h264", "mp4"),
+        (".mov", "h264", "mp4"),
+        (".mkv", "h264", "mkv"),
+        (".avi", "mjpeg", "avi"),
+    ],
+)
 def test_sniff_videos(tmp_path, suffix, codec, expected):
     p = tmp_path / f"clip{suffix}"
     write_video(p, [np.full((32, 32, 3), 100, np.uint8)] * 3, fps=10, codec=codec)

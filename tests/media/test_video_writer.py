@@ -88,9 +88,14 @@ def test_explicit_size_resizes_frames(tmp_path):
         assert (src.info.width, src.info.height) == (64, 32) and len(src) == 2
 
 
-@pytest.mark.parametrize("suffix,codec,expected", [
-    (".avi", "mjpeg", "mjpeg"), (".mkv", "h264", None), (".mov", "mpeg4", "mpeg4"),
-])
+@pytest.mark.parametrize(
+    "suffix,codec,expected",
+    [
+        (".avi", "mjpeg", "mjpeg"),
+        (".mkv", "h264", None),
+        (".mov", "mpeg4", "mpeg4"),
+    ],
+)
 def test_containers_and_codecs(tmp_path, suffix, codec, expected):
     p = tmp_path / f"x{suffix}"
     write_video(p, (gradient(64, 48, i) for i in range(8)), fps=8, codec=codec)

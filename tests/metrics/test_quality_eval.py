@@ -59,8 +59,21 @@ def test_eval_quality_cli(tmp_path, monkeypatch):
 
     bad, good = _folders(tmp_path)
     monkeypatch.setattr(appcli, "_registry", lambda: Registry(builtin=False))
-    r = CliRunner().invoke(appcli.cli, ["eval", "quality", "--distorted", str(bad), "--good", str(good),
-                                        "--plot", str(tmp_path / "p.png"), "--json", str(tmp_path / "q.json")])
+    r = CliRunner().invoke(
+        appcli.cli,
+        [
+            "eval",
+            "quality",
+            "--distorted",
+            str(bad),
+            "--good",
+            str(good),
+            "--plot",
+            str(tmp_path / "p.png"),
+            "--json",
+            str(tmp_path / "q.json"),
+        ],
+    )
     assert r.exit_code == 0, r.output
     rep = json.loads((tmp_path / "q.json").read_text())
     assert [s["name"] for s in rep["scores"]] == ["uiqm", "uicm"]  # no e-light registered here

@@ -33,13 +33,25 @@ def _folder(tmp_path):
 
 def _registry():
     reg = Registry(builtin=False)
-    for mid, fn in (("perfect", lambda img: {"saliency": img[..., 0].copy()}),
-                    ("inverted", lambda img: {"saliency": (255 - img[..., 0]).astype(np.float32) / 255.0})):
-        card = ModelCard(id=mid, name=mid, task="saliency", kind="classical",
-                         outputs=[OutputSpec(name="saliency", kind="score_map", shape="(H, W)")])
+    for mid, fn in (
+        ("perfect", lambda img: {"saliency": img[..., 0].copy()}),
+        ("inverted", lambda img: {"saliency": (255 - img[..., 0]).astype(np.float32) / 255.0}),
+    ):
+        card = ModelCard(
+            id=mid,
+            name=mid,
+            task="saliency",
+            kind="classical",
+            outputs=[OutputSpec(name="saliency", kind="score_map", shape="(H, W)")],
+        )
         reg.register(card, (lambda c=card, f=fn: FunctionModel(c, f)))
-    card = ModelCard(id="no-sal", name="no-sal", task="enhance", kind="classical",
-                     outputs=[OutputSpec(name="enhanced", kind="image")])
+    card = ModelCard(
+        id="no-sal",
+        name="no-sal",
+        task="enhance",
+        kind="classical",
+        outputs=[OutputSpec(name="enhanced", kind="image")],
+    )
     reg.register(card, lambda: FunctionModel(card, lambda img: {"enhanced": img}))
     return reg
 
@@ -85,10 +97,27 @@ def test_eval_saliency_cli_with_models(tmp_path, monkeypatch):
     imgs, masks = _folder(tmp_path)
     monkeypatch.setattr(appcli, "_registry", _registry)
     out_json, out_png = tmp_path / "r.json", tmp_path / "pr.png"
-    r = CliRunner().invoke(appcli.cli, ["eval", "saliency", "--model", "perfect", "--model", "absent", "--images",
-                                        str(imgs), "--gt", str(masks), "--json", str(out_json), "--plot", str(out_png)])
+    r = CliRunner().invoke(
+        appcli.cli,
+        [
+            "eval",
+            "saliency",
+            "--model",
+            "perfect",
+            "--model",
+            "absent",
+            "--images",
+            str(imgs),
+            "--gt",
+            str(masks),
+            "--json",
+            str(out_json),
+            "--plot",
+            str(out_png),
+        ],
+    )
     assert r.exit_code == 0, r.output
-    res = json.loads(r.stdout[r.stdout.index("{"):])
+    res = json.loads(r.stdout[r.stdout.index("{") :])
     assert res["n"] == 3
     perfect = next(m for m in res["models"] if m["model"] == "perfect")
     assert perfect["fbeta_max"] == pytest.approx(1.0) and perfect["mae"] == pytest.approx(0.0)

@@ -20,7 +20,16 @@ from app.metrics.segmentation import (
 
 def test_suim_classes_order_and_colours():
     assert [c.code for c in SUIM_CLASSES] == ["BW", "HD", "PF", "WR", "RO", "RI", "FV", "SR"]
-    expected = [(0, 0, 0), (0, 0, 255), (0, 255, 0), (0, 255, 255), (255, 0, 0), (255, 0, 255), (255, 255, 0), (255, 255, 255)]
+    expected = [
+        (0, 0, 0),
+        (0, 0, 255),
+        (0, 255, 0),
+        (0, 255, 255),
+        (255, 0, 0),
+        (255, 0, 255),
+        (255, 255, 0),
+        (255, 255, 255),
+    ]
     assert [c.rgb for c in SUIM_CLASSES] == expected
     for idx, (code, name, rgb) in enumerate(SUIM_CLASSES):
         bits = tuple(int(v > 0) for v in rgb)

@@ -35,11 +35,19 @@ def _folder(tmp_path):
 
 def _registry():
     reg = Registry(builtin=False)
-    fns = {"perfect": lambda img, classes=8, threshold=0.5: {"mask": ((img >= 128) * 255).astype(np.uint8)},
-           "background": lambda img, classes=8, threshold=0.5: {"mask": np.zeros_like(img)}}
+    fns = {
+        "perfect": lambda img, classes=8, threshold=0.5: {"mask": ((img >= 128) * 255).astype(np.uint8)},
+        "background": lambda img, classes=8, threshold=0.5: {"mask": np.zeros_like(img)},
+    }
     for mid, fn in fns.items():
-        card = ModelCard(id=mid, name=mid, task="segment", kind="classical", params={"classes": 8, "threshold": 0.5},
-                         outputs=[OutputSpec(name="mask", kind="mask", shape="(H, W, 3)")])
+        card = ModelCard(
+            id=mid,
+            name=mid,
+            task="segment",
+            kind="classical",
+            params={"classes": 8, "threshold": 0.5},
+            outputs=[OutputSpec(name="mask", kind="mask", shape="(H, W, 3)")],
+        )
         reg.register(card, (lambda c=card, f=fn: FunctionModel(c, f)))
     return reg
 
@@ -79,15 +87,33 @@ def test_eval_suim_cli(tmp_path, monkeypatch):
     imgs, masks = _folder(tmp_path)
     monkeypatch.setattr(appcli, "_registry", _registry)
     out = tmp_path / "r.json"
-    r = CliRunner().invoke(appcli.cli, ["eval", "suim", "--model", "perfect", "--classes", "5", "--images", str(imgs),
-                                        "--masks", str(masks), "--json", str(out)])
+    r = CliRunner().invoke(
+        appcli.cli,
+        [
+            "eval",
+            "suim",
+            "--model",
+            "perfect",
+            "--classes",
+            "5",
+            "--images",
+            str(imgs),
+            "--masks",
+            str(masks),
+            "--json",
+            str(out),
+        ],
+    )
     assert r.exit_code == 0, r.output
     res = json.loads(out.read_text())
     assert res[0]["model"] == "perfect" and res[0]["classes"] == 5 and res[0]["miou"] == pytest.approx(1.0)
     assert [c["code"] for c in res[0]["per_class"]] == ["HD", "WR", "RO", "RI", "FV"]
-    r = CliRunner().invoke(appcli.cli, ["eval", "suim", "--model", "perfect", "--classes", "4", "--images", str(imgs),
-                                        "--masks", str(masks)])
+    r = CliRunner().invoke(
+        appcli.cli,
+        ["eval", "suim", "--model", "perfect", "--classes", "4", "--images", str(imgs), "--masks", str(masks)],
+    )
     assert r.exit_code == 2
-    r = CliRunner().invoke(appcli.cli, ["eval", "suim", "--model", "perfect", "--images", str(tmp_path / "nope"),
-                                        "--masks", str(masks)])
+    r = CliRunner().invoke(
+        appcli.cli, ["eval", "suim", "--model", "perfect", "--images", str(tmp_path / "nope"), "--masks", str(masks)]
+    )
     assert r.exit_code == 2

@@ -41,8 +41,9 @@ def test_boxes_are_connected_components_of_hd_and_ro():
     assert divers == [[5, 5, 15, 20], [50, 30, 20, 20]]
     assert robots == [[10, 40, 20, 15]]
     # the same boxes from the SUIM RGB mask (what `eval detect --gt <masks>` reads)
-    assert sorted(map(lambda b: (b["label"], b["box"]), boxes_from_suim_mask(suim_to_rgb(_labels()), 16))) == \
-        sorted(map(lambda b: (b["label"], b["box"]), boxes))
+    assert sorted(map(lambda b: (b["label"], b["box"]), boxes_from_suim_mask(suim_to_rgb(_labels()), 16))) == sorted(
+        map(lambda b: (b["label"], b["box"]), boxes)
+    )
 
 
 def test_validation_split_is_fixed_and_about_ten_percent():
@@ -54,12 +55,18 @@ def test_validation_split_is_fixed_and_about_ten_percent():
 
 
 def test_detection_operating_point_counts_one_to_one_matches():
-    gts = [[{"label": "diver", "box": [0, 0, 10, 10]}, {"label": "diver", "box": [50, 50, 10, 10]}],
-           [{"label": "robot", "box": [0, 0, 20, 20]}]]
-    dets = [[{"label": "diver", "box": [1, 1, 10, 10], "score": 0.9},  # IoU 0.68 → TP
-             {"label": "diver", "box": [0, 0, 10, 10], "score": 0.8},  # duplicate of a taken gt → FP
-             {"label": "diver", "box": [80, 80, 5, 5], "score": 0.3}],  # below the score threshold
-            [{"label": "robot", "box": [10, 10, 20, 20], "score": 0.7}]]  # IoU 100/700 = 0.14 → FP
+    gts = [
+        [{"label": "diver", "box": [0, 0, 10, 10]}, {"label": "diver", "box": [50, 50, 10, 10]}],
+        [{"label": "robot", "box": [0, 0, 20, 20]}],
+    ]
+    dets = [
+        [
+            {"label": "diver", "box": [1, 1, 10, 10], "score": 0.9},  # IoU 0.68 → TP
+            {"label": "diver", "box": [0, 0, 10, 10], "score": 0.8},  # duplicate of a taken gt → FP
+            {"label": "diver", "box": [80, 80, 5, 5], "score": 0.3},
+        ],  # below the score threshold
+        [{"label": "robot", "box": [10, 10, 20, 20], "score": 0.7}],
+    ]  # IoU 100/700 = 0.14 → FP
     assert operating_point(dets, gts, "diver", 0.3, 0.5) == (1, 2, 2)
     res = evaluate_detections(dets, gts, "m", ["a", "b"], iou_thr=0.3, score_thr=0.5)
     by = {s.label: s for s in res.labels}
@@ -78,9 +85,24 @@ def test_cli_eval_detect_reads_json_ground_truth_and_plots(tmp_path):
     (tmp_path / "gt").mkdir()
     for i in range(2):
         cv2.imwrite(str(tmp_path / "img" / f"f{i}.png"), underwater_image(160, 120, seed=i))
-        (tmp_path / "gt" / f"f{i}.json").write_text(json.dumps({"boxes": [{"label": "diver", "box": [10, 10, 40, 60]}]}))
-    res = CliRunner().invoke(cli, ["eval", "detect", "--model", "ddd", "--images", str(tmp_path / "img"),
-                                   "--gt", str(tmp_path / "gt"), "--plot", str(tmp_path / "pr.png")])
+        (tmp_path / "gt" / f"f{i}.json").write_text(
+            json.dumps({"boxes": [{"label": "diver", "box": [10, 10, 40, 60]}]})
+        )
+    res = CliRunner().invoke(
+        cli,
+        [
+            "eval",
+            "detect",
+            "--model",
+            "ddd",
+            "--images",
+            str(tmp_path / "img"),
+            "--gt",
+            str(tmp_path / "gt"),
+            "--plot",
+            str(tmp_path / "pr.png"),
+        ],
+    )
     assert res.exit_code == 0, res.output
     rows = json.loads(res.stdout)
     assert rows[0]["model"] == "ddd" and rows[0]["n"] == 2
@@ -93,8 +115,9 @@ def test_cli_eval_detect_missing_folder_is_a_clear_error(tmp_path):
 
     from app.cli import cli
 
-    res = CliRunner().invoke(cli, ["eval", "detect", "--model", "ddd", "--images", str(tmp_path / "nope"),
-                                   "--gt", str(tmp_path)])
+    res = CliRunner().invoke(
+        cli, ["eval", "detect", "--model", "ddd", "--images", str(tmp_path / "nope"), "--gt", str(tmp_path)]
+    )
     assert res.exit_code == 2
     assert "folder not found" in res.output
 
@@ -112,8 +135,9 @@ def test_pretrained_mobilenet_v2_is_read_correctly():
     assert load_tflite_mobilenet_v2(enc, path) == 51
     layers = read_tflite_convs(path)
     assert layers[0]["weight"].shape == (32, 3, 3, 3) and layers[1]["depthwise"]
-    img = cv2.cvtColor(cv2.resize(cv2.imread(str(img_path)), (224, 224), interpolation=cv2.INTER_AREA),
-                       cv2.COLOR_BGR2RGB)
+    img = cv2.cvtColor(
+        cv2.resize(cv2.imread(str(img_path)), (224, 224), interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB
+    )
     x = torch.from_numpy(img.astype(np.float32) / 255).permute(2, 0, 1)[None]
     import tflite
 
@@ -132,7 +156,8 @@ def test_pretrained_mobilenet_v2_is_read_correctly():
     last = layers[-1]
     with torch.no_grad():
         f = enc(x)[-1]
-        f = torch.nn.functional.relu6(torch.nn.functional.conv2d(f, torch.from_numpy(last["weight"]),
-                                                                 torch.from_numpy(last["bias"])))
+        f = torch.nn.functional.relu6(
+            torch.nn.functional.conv2d(f, torch.from_numpy(last["weight"]), torch.from_numpy(last["bias"]))
+        )
     logits = fc[0] @ f.mean((2, 3)).numpy()[0] + fc[1]
     assert 983 in np.argsort(-logits)[:5]

@@ -23,8 +23,10 @@ from app.systems.segmentation.derived import boxes_from_probs8, saliency_from_pr
 
 ROOT = Path(__file__).resolve().parents[2]
 BASE = "suim-mobilenetv2"
-DERIVED = {"suim-mobilenetv2-saliency": ("saliency", "suim_saliency"),
-           "suim-mobilenetv2-divers": ("detect", "suim_boxes")}
+DERIVED = {
+    "suim-mobilenetv2-saliency": ("saliency", "suim_saliency"),
+    "suim-mobilenetv2-divers": ("detect", "suim_boxes"),
+}
 SEQUENCE_BOXES = ROOT / "tests" / "data" / "diver_sequence_boxes.json"
 
 
@@ -67,8 +69,9 @@ def test_boxes_follow_the_ground_truth_component_rule():
     lab = _labels()
     got = boxes_from_probs8(_onehot(lab), (80, 60), min_area=16 / lab.size).to_json(box_decimals=1, score_decimals=4)
     want = boxes_from_labels(lab, min_area=16)  # the rule that makes the SUIM ground-truth boxes
-    assert sorted((b["label"], b["box"]) for b in got) == sorted((b["label"], [float(v) for v in b["box"]])
-                                                                  for b in want)
+    assert sorted((b["label"], b["box"]) for b in got) == sorted(
+        (b["label"], [float(v) for v in b["box"]]) for b in want
+    )
     assert all(b["score"] == pytest.approx(0.9) for b in got)
     # boxes scale to the input size; the score is the mean class probability over the component
     p = _onehot(lab)
@@ -155,9 +158,14 @@ def test_task_pipeline_runs_the_card_with_the_best_validation_score(pid):
     model, why = resolve(reg, tp)
     assert model == _best_from_card_files(tp.task, tp.output) and "best validation" in why
     # a card with a higher score takes over without a code change
-    top = ModelCard(id=f"better-{pid}", name="b", task=tp.task, kind="classical",
-                    metrics={"validation": {"score": 1.5, "split": "t"}}, outputs=[OutputSpec(name=tp.output,
-                                                                                              kind="image")])
+    top = ModelCard(
+        id=f"better-{pid}",
+        name="b",
+        task=tp.task,
+        kind="classical",
+        metrics={"validation": {"score": 1.5, "split": "t"}},
+        outputs=[OutputSpec(name=tp.output, kind="image")],
+    )
     reg.register(top, lambda: None)
     assert resolve(reg, tp)[0] == f"better-{pid}"
 

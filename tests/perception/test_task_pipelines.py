@@ -23,10 +23,17 @@ class _Seg:
 
 
 def _seg_card(mid: str, score: float | None) -> ModelCard:
-    metrics = {} if score is None else {"validation": {"split": "test split", "metric": "5-class mean F",
-                                                       "score": score}}
-    return ModelCard(id=mid, name=mid, task="segment", kind="classical", metrics=metrics,
-                     outputs=[OutputSpec(name="mask", kind="mask")])
+    metrics = (
+        {} if score is None else {"validation": {"split": "test split", "metric": "5-class mean F", "score": score}}
+    )
+    return ModelCard(
+        id=mid,
+        name=mid,
+        task="segment",
+        kind="classical",
+        metrics=metrics,
+        outputs=[OutputSpec(name="mask", kind="mask")],
+    )
 
 
 def _registry(scores: dict[str, float | None]) -> Registry:
@@ -61,8 +68,14 @@ def test_without_validation_scores_the_first_model_of_the_task_is_used_and_said(
 
 def test_registry_best_ignores_other_tasks_and_missing_outputs():
     reg = _registry({"seg-a": 0.5})
-    sal = ModelCard(id="sal", name="sal", task="saliency", kind="classical",
-                    metrics={"validation": {"score": 0.99}}, outputs=[OutputSpec(name="saliency", kind="score_map")])
+    sal = ModelCard(
+        id="sal",
+        name="sal",
+        task="saliency",
+        kind="classical",
+        metrics={"validation": {"score": 0.99}},
+        outputs=[OutputSpec(name="saliency", kind="score_map")],
+    )
     reg.register(sal, lambda: None)
     assert reg.best("segment").id == "seg-a"
     assert reg.best("segment", output="saliency") is None
@@ -92,8 +105,7 @@ def test_cli_pipelines_json_lists_id_name_stages(capsys):
         assert pid in by_id and by_id[pid]["name"] and by_id[pid]["stages"]
 
 
-@pytest.mark.parametrize("pid, files", [("suim", ["mask.png"]), ("saliency", ["saliency.png"]),
-                                        ("divers", [])])
+@pytest.mark.parametrize("pid, files", [("suim", ["mask.png"]), ("saliency", ["saliency.png"]), ("divers", [])])
 def test_cli_run_task_pipeline_writes_the_contract_files(tmp_path, pid, files):
     import cv2
     from typer.testing import CliRunner

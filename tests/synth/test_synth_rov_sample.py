@@ -14,8 +14,9 @@ SIZE = (160, 120)
 
 
 def frames(**water) -> list:
-    cfg = SequenceConfig(seconds=0.2, fps=10, size=SIZE, seed=PILOT_SEED, water={**PILOT_WATER, **water},
-                         aim_offset=PILOT_AIM_OFFSET)
+    cfg = SequenceConfig(
+        seconds=0.2, fps=10, size=SIZE, seed=PILOT_SEED, water={**PILOT_WATER, **water}, aim_offset=PILOT_AIM_OFFSET
+    )
     return [s for _, s in render_sequence(cfg)]
 
 

@@ -38,8 +38,9 @@ def test_sequence_is_deterministic_and_coherent():
 def test_synth_cli_enhance(tmp_path):
     from synth.cli import synth_cli
 
-    r = CliRunner().invoke(synth_cli, ["enhance", "--n", "2", "--out", str(tmp_path), "--size", "64x48",
-                                       "--water", "jerlov:II"])
+    r = CliRunner().invoke(
+        synth_cli, ["enhance", "--n", "2", "--out", str(tmp_path), "--size", "64x48", "--water", "jerlov:II"]
+    )
     assert r.exit_code == 0, r.output
     assert len(list((tmp_path / "trainA").glob("*.jpg"))) == 2
     assert '"jerlov": "II"' in (tmp_path / "manifest.json").read_text()

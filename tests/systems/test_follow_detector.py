@@ -31,8 +31,15 @@ class _Det:
 
 def _det_card(mid: str, score: float | None, params: dict | None = None) -> ModelCard:
     metrics = {} if score is None else {"validation": {"split": "test split", "metric": "diver F1", "score": score}}
-    return ModelCard(id=mid, name=mid, task="detect", kind="classical", metrics=metrics, params=params or {},
-                     outputs=[OutputSpec(name="boxes", kind="boxes", dtype="json")])
+    return ModelCard(
+        id=mid,
+        name=mid,
+        task="detect",
+        kind="classical",
+        metrics=metrics,
+        params=params or {},
+        outputs=[OutputSpec(name="boxes", kind="boxes", dtype="json")],
+    )
 
 
 def _fake_registry(scores: dict[str, float | None]) -> tuple[Registry, dict[str, _Det]]:
@@ -41,8 +48,12 @@ def _fake_registry(scores: dict[str, float | None]) -> tuple[Registry, dict[str,
     reg, dets = Registry(builtin=False), {}
     for i, (mid, score) in enumerate(scores.items()):
         x = 10.0 + 20 * i
-        dets[mid] = _Det([{"label": "robot", "score": 0.99, "box": [0.0, 0.0, 20.0, 20.0]},
-                          {"label": "diver", "score": 0.7, "box": [x, 30.0, 20.0, 40.0]}])
+        dets[mid] = _Det(
+            [
+                {"label": "robot", "score": 0.99, "box": [0.0, 0.0, 20.0, 20.0]},
+                {"label": "diver", "score": 0.7, "box": [x, 30.0, 20.0, 40.0]},
+            ]
+        )
         reg.register(_det_card(mid, score, {"score_threshold": 0.5}), lambda d=dets[mid]: d)
     return reg, dets
 
@@ -52,8 +63,10 @@ def _frame(w: int = 160, h: int = 120) -> Frame:
 
 
 def test_follow_runs_the_best_scored_detector_and_a_better_card_takes_over():
-    for scores, want in (({"det-a": 0.3, "det-b": 0.8, "det-c": None}, "det-b"),
-                         ({"det-a": 0.9, "det-b": 0.8}, "det-a")):
+    for scores, want in (
+        ({"det-a": 0.3, "det-b": 0.8, "det-c": None}, "det-b"),
+        ({"det-a": 0.9, "det-b": 0.8}, "det-a"),
+    ):
         reg, dets = _fake_registry(scores)
         pl = Pipelines(reg)
         assert pl.spec("divers").stages[0].model == want  # the same choice as the `divers` pipeline
@@ -75,8 +88,12 @@ def test_pinning_a_detector_and_bad_detectors():
         pl.build("follow", {"detect": {"detector": "yolo"}})
     with pytest.raises(ParamError, match="no parameter"):  # `mode` is DDD's; this card has none
         pl.build("follow", {"detect": {"mode": "multi"}})
-    reg.register(ModelCard(id="seg", name="seg", task="segment", kind="classical",
-                           outputs=[OutputSpec(name="mask", kind="mask")]), lambda: None)
+    reg.register(
+        ModelCard(
+            id="seg", name="seg", task="segment", kind="classical", outputs=[OutputSpec(name="mask", kind="mask")]
+        ),
+        lambda: None,
+    )
     with pytest.raises(ParamError, match="without a `boxes` output"):
         pl.build("follow", {"detect": {"detector": "seg"}})
     with pytest.raises(ParamError, match="no diver detector"):
@@ -93,7 +110,9 @@ def test_shipped_follow_uses_the_best_card_and_follow_ddd_pins_ddd():
     assert pl.build("follow").stages[0].params["detector"] == best.id
     assert pl.build("follow-ddd").stages[0].params["detector"] == "ddd"
     assert pl.build("follow", {"detect": {"detector": "ddd", "mode": "multi"}}).stages[0].model_params == {
-        "mode": "multi", "score_threshold": 0.5}
+        "mode": "multi",
+        "score_threshold": 0.5,
+    }
     assert pl.build("follow-mdpm").stages[0].params["detector"] == "mdpm"
 
 
@@ -167,5 +186,6 @@ def test_follow_view_names_the_detector():
     line = describe_detector(out["detector"])
     assert "`det-b`" in line and "best" in line
     assert "`det-a` — pinned" in describe_detector(
-        Pipelines(reg).build("follow", {"detect": {"detector": "det-a"}}).process(_frame()).outputs["detector"])
+        Pipelines(reg).build("follow", {"detect": {"detector": "det-a"}}).process(_frame()).outputs["detector"]
+    )
     assert describe_detector(None) == NO_DETECTOR_ID and "MDPM" in describe_detector(None, mdpm=True)

@@ -104,27 +104,43 @@ def _png(img):
 
 
 def test_rest_command_and_mdpm_session(client):
-    r = client.post("/v1/follow/command", json={"width": 640, "height": 480,
-                                                "target": {"box": [500, 200, 60, 80], "score": 0.9}})
+    r = client.post(
+        "/v1/follow/command", json={"width": 640, "height": 480, "target": {"box": [500, 200, 60, 80], "score": 0.9}}
+    )
     assert r.status_code == 200, r.text
     body = r.json()
     assert body["yaw"] > 0 and body["state"] == "tracking"
-    r2 = client.post("/v1/follow/command", json={"width": 640, "height": 480, "target": None,
-                                                 "controller": body["controller"], "params": {"lost_after": 1}})
+    r2 = client.post(
+        "/v1/follow/command",
+        json={
+            "width": 640,
+            "height": 480,
+            "target": None,
+            "controller": body["controller"],
+            "params": {"lost_after": 1},
+        },
+    )
     assert r2.json()["state"] == "lost" and r2.json()["search"] == "yaw-right"
-    assert client.post("/v1/follow/command", json={"width": 640, "height": 480,
-                                                   "params": {"nope": 1}}).status_code == 422
+    assert (
+        client.post("/v1/follow/command", json={"width": 640, "height": 480, "params": {"nope": 1}}).status_code == 422
+    )
     sid = client.post("/v1/follow/sessions", json={"detector": "mdpm", "detect": {"fps": 10}}).json()["id"]
     last = None
     for f in list(_frames(18)):
-        last = client.post(f"/v1/follow/sessions/{sid}/step?timestamp={f.timestamp}",
-                           files={"file": ("f.png", _png(f.image), "image/png")})
+        last = client.post(
+            f"/v1/follow/sessions/{sid}/step?timestamp={f.timestamp}",
+            files={"file": ("f.png", _png(f.image), "image/png")},
+        )
         assert last.status_code == 200, last.text
     out = last.json()["outputs"]
     assert out["detected"] and out["state"] == "tracking"
     assert client.delete(f"/v1/follow/sessions/{sid}").status_code == 204
-    assert client.post(f"/v1/follow/sessions/{sid}/step", files={"file": ("f.png", _png(f.image), "image/png")}
-                       ).status_code == 404
+    assert (
+        client.post(
+            f"/v1/follow/sessions/{sid}/step", files={"file": ("f.png", _png(f.image), "image/png")}
+        ).status_code
+        == 404
+    )
 
 
 def test_follow_mdpm_through_jobs_api(client, tmp_path):
@@ -138,8 +154,9 @@ def test_follow_mdpm_through_jobs_api(client, tmp_path):
             vw.write(f.image)
     with open(path, "rb") as fh:
         mid = client.post("/v1/media", files={"file": ("diver.mp4", fh, "application/octet-stream")}).json()["id"]
-    jid = client.post("/v1/jobs", json={"media_id": mid, "pipeline": "follow-mdpm",
-                                        "params": {"detect": {"delta": 40}}}).json()["id"]
+    jid = client.post(
+        "/v1/jobs", json={"media_id": mid, "pipeline": "follow-mdpm", "params": {"detect": {"delta": 40}}}
+    ).json()["id"]
     t0 = time.time()
     while time.time() - t0 < 30:
         j = client.get(f"/v1/jobs/{jid}").json()

@@ -30,7 +30,7 @@ def _closeups(margin: float = 0.10):
                 continue
             x0, y0, x1, y1 = d.box
             mx, my = margin * (x1 - x0), margin * (y1 - y0)
-            crop = img[int(max(0, y0 - my)):int(min(H, y1 + my)), int(max(0, x0 - mx)):int(min(W, x1 + mx))]
+            crop = img[int(max(0, y0 - my)) : int(min(H, y1 + my)), int(max(0, x0 - mx)) : int(min(W, x1 + mx))]
             out.append((f.name, np.ascontiguousarray(crop), ref))
     det.close()
     return out

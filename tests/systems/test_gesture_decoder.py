@@ -11,20 +11,42 @@ from app.systems.gestures.instructions import InstructionSetError, load_instruct
 from app.systems.gestures.tokens import TOKENS
 
 STUDY = {  # docs/gestures.md, dissertation §4 user study
-    "N1": ([("0", "0"), ("5", "5"), ("ok", "5"), ("ok", "0"), ("ok", "ok")], "STOP HOVER 5 0 GO",
-           "STOP", [{"task": "HOVER", "duration_s": 50}]),
-    "N2": ([("pic", "0"), ("pic", "pic"), ("ok", "2"), ("ok", "0"), ("ok", "ok")], "CONTD SNAP 2 0 GO",
-           "CONTD", [{"task": "SNAP", "duration_s": 20}]),
-    "N3": ([("pic", "0"), ("3", "pic"), ("left", "pic"), ("ok", "ok")], "CONTD PARAM#3 DECREASE GO",
-           "CONTD", [{"task": "PARAM", "param": 3, "name": "turn_rate", "op": "DECREASE", "steps": 1}]),
-    "N4": ([("0", "0"), ("pic", "2"), ("ok", "1"), ("ok", "ok")], "STOP EXEC 1 GO",
-           "STOP", [{"task": "EXEC", "program": 1, "program_name": "diver-following"}]),
-    "Sa": ([("0", "0"), ("pic", "2"), ("ok", "2"), ("pic", "ok"), ("pic", "pic"), ("ok", "ok")],
-           "STOP EXEC 2 AND SNAP GO", "STOP",
-           [{"task": "EXEC", "program": 2, "program_name": "survey-lawnmower"}, {"task": "SNAP", "duration_s": None}]),
-    "Sb": ([("pic", "0"), ("pic", "pic"), ("ok", "5"), ("ok", "0"), ("pic", "ok"), ("5", "1"), ("ok", "ok")],
-           "CONTD SNAP 5 0 AND FOLLOW GO", "CONTD",
-           [{"task": "SNAP", "duration_s": 50}, {"task": "FOLLOW", "duration_s": None}]),
+    "N1": (
+        [("0", "0"), ("5", "5"), ("ok", "5"), ("ok", "0"), ("ok", "ok")],
+        "STOP HOVER 5 0 GO",
+        "STOP",
+        [{"task": "HOVER", "duration_s": 50}],
+    ),
+    "N2": (
+        [("pic", "0"), ("pic", "pic"), ("ok", "2"), ("ok", "0"), ("ok", "ok")],
+        "CONTD SNAP 2 0 GO",
+        "CONTD",
+        [{"task": "SNAP", "duration_s": 20}],
+    ),
+    "N3": (
+        [("pic", "0"), ("3", "pic"), ("left", "pic"), ("ok", "ok")],
+        "CONTD PARAM#3 DECREASE GO",
+        "CONTD",
+        [{"task": "PARAM", "param": 3, "name": "turn_rate", "op": "DECREASE", "steps": 1}],
+    ),
+    "N4": (
+        [("0", "0"), ("pic", "2"), ("ok", "1"), ("ok", "ok")],
+        "STOP EXEC 1 GO",
+        "STOP",
+        [{"task": "EXEC", "program": 1, "program_name": "diver-following"}],
+    ),
+    "Sa": (
+        [("0", "0"), ("pic", "2"), ("ok", "2"), ("pic", "ok"), ("pic", "pic"), ("ok", "ok")],
+        "STOP EXEC 2 AND SNAP GO",
+        "STOP",
+        [{"task": "EXEC", "program": 2, "program_name": "survey-lawnmower"}, {"task": "SNAP", "duration_s": None}],
+    ),
+    "Sb": (
+        [("pic", "0"), ("pic", "pic"), ("ok", "5"), ("ok", "0"), ("pic", "ok"), ("5", "1"), ("ok", "ok")],
+        "CONTD SNAP 5 0 AND FOLLOW GO",
+        "CONTD",
+        [{"task": "SNAP", "duration_s": 50}, {"task": "FOLLOW", "duration_s": None}],
+    ),
 }
 
 
@@ -73,13 +95,25 @@ def test_holding_does_not_repeat_but_a_new_pair_does():
     assert [i["text"] for i in dec.feed(seq)] == ["STOP HOVER 5 0 GO"]
     # two equal digits: lower the hands (a stable empty observation) in between
     dec = GestureDecoder(consecutive=3)
-    seq = [("0", "0")] * 3 + [("5", "5")] * 3 + [("ok", "5")] * 3 + [(None, None)] * 3 + [("ok", "5")] * 3 \
+    seq = (
+        [("0", "0")] * 3
+        + [("5", "5")] * 3
+        + [("ok", "5")] * 3
+        + [(None, None)] * 3
+        + [("ok", "5")] * 3
         + [("ok", "ok")] * 3
+    )
     assert [i["actions"] for i in dec.feed(seq)] == [[{"task": "HOVER", "duration_s": 55}]]
     # a short dropout (< N) does not count as a repeat
     dec = GestureDecoder(consecutive=3)
-    seq = [("0", "0")] * 3 + [("5", "5")] * 3 + [("ok", "5")] * 3 + [(None, None)] * 2 + [("ok", "5")] * 3 \
+    seq = (
+        [("0", "0")] * 3
+        + [("5", "5")] * 3
+        + [("ok", "5")] * 3
+        + [(None, None)] * 2
+        + [("ok", "5")] * 3
         + [("ok", "ok")] * 3
+    )
     assert [i["text"] for i in dec.feed(seq)] == ["STOP HOVER 5 GO"]
 
 
@@ -94,8 +128,16 @@ def test_unmapped_and_out_of_grammar_pairs_are_ignored():
 
 def test_exec_needs_a_known_program_and_restart_on_start_token():
     dec = GestureDecoder(consecutive=2)
-    seq = [("0", "0"), ("pic", "2"), ("ok", "ok"), ("ok", "0"), ("ok", "ok"), ("pic", "0"), ("pic", "pic"),
-           ("ok", "ok")]
+    seq = [
+        ("0", "0"),
+        ("pic", "2"),
+        ("ok", "ok"),
+        ("ok", "0"),
+        ("ok", "ok"),
+        ("pic", "0"),
+        ("pic", "pic"),
+        ("ok", "ok"),
+    ]
     out = dec.feed(expand_pairs(seq, 2))
     # EXEC GO without a number, EXEC 0 (unknown program) are refused; CONTD restarts
     assert [i["text"] for i in out] == ["CONTD SNAP GO"]

@@ -35,8 +35,10 @@ def test_rest_recognize_classical_and_errors(client):
     assert set(body) >= {"left", "right", "hands"} and body["width"] == 96
     res = client.post("/v1/gestures/recognize?model=robochatgest-classical", files={"file": ("a.txt", b"hello")})
     assert res.status_code == 415
-    res = client.post("/v1/gestures/recognize?model=robochatgest-classical&params=%7B%22pairing%22%3A%22x%22%7D",
-                      files={"file": ("a.jpg", img)})
+    res = client.post(
+        "/v1/gestures/recognize?model=robochatgest-classical&params=%7B%22pairing%22%3A%22x%22%7D",
+        files={"file": ("a.jpg", img)},
+    )
     assert res.status_code == 422
 
 

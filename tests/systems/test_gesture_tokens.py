@@ -81,9 +81,17 @@ def test_timeline_lanes_from_pipeline_like_results():
         left = {"token": "ok", "confidence": 0.9} if i < 5 else None
         right = {"token": "ok" if i < 4 else "3", "confidence": 0.8}
         ins = {"text": "MENU 3", "start_frame": 0, "end_frame": 6, "mode": "MENU"} if i == 6 else None
-        frames.append({"frame_index": i, "timestamp": i / 10, "outputs": {
-            "tokens": {"left": left, "right": right, "hands": []},
-            "fsm_state": {"state": "IDLE" if i < 2 else "MENU"}, "instruction": ins}})
+        frames.append(
+            {
+                "frame_index": i,
+                "timestamp": i / 10,
+                "outputs": {
+                    "tokens": {"left": left, "right": right, "hands": []},
+                    "fsm_state": {"state": "IDLE" if i < 2 else "MENU"},
+                    "instruction": ins,
+                },
+            }
+        )
     lanes = timeline_lanes(frames)
     assert [(s["start"], s["end"], s["label"]) for s in lanes["left"]] == [(0, 4, "ok")]
     assert [(s["start"], s["end"], s["label"]) for s in lanes["right"]] == [(0, 3, "ok"), (4, 7, "3")]
@@ -92,18 +100,30 @@ def test_timeline_lanes_from_pipeline_like_results():
     assert [(s["start"], s["end"], s["label"]) for s in lanes["instructions"]] == [(0, 6, "MENU 3")]
     # decode-CLI frames work too
     cli = timeline_lanes([{"index": 0, "left": "0", "right": None}, {"index": 1, "left": "0", "right": "0"}])
-    assert cli["left"] == [{"start": 0, "end": 1, "label": "0"}] and cli["right"] == [{"start": 1, "end": 1, "label": "0"}]
+    assert cli["left"] == [{"start": 0, "end": 1, "label": "0"}] and cli["right"] == [
+        {"start": 1, "end": 1, "label": "0"}
+    ]
 
 
 def test_robot_panel_text():
-    ins = {"mode": "STOP", "actions": [{"task": "HOVER", "duration_s": 50}], "text": "STOP HOVER 5 0 GO",
-           "start_frame": 3, "end_frame": 70, "start_s": 0.2, "end_s": 4.7}
+    ins = {
+        "mode": "STOP",
+        "actions": [{"task": "HOVER", "duration_s": 50}],
+        "text": "STOP HOVER 5 0 GO",
+        "start_frame": 3,
+        "end_frame": 70,
+        "start_s": 0.2,
+        "end_s": 4.7,
+    }
     md = describe_instruction(ins)
     assert "STOP" in md and "hover in place for 50 s" in md and "STOP HOVER 5 0 GO" in md
-    assert describe_action({"task": "PARAM", "param": 3, "name": "turn_rate", "op": "DECREASE", "steps": 1}) \
+    assert (
+        describe_action({"task": "PARAM", "param": 3, "name": "turn_rate", "op": "DECREASE", "steps": 1})
         == "decrease parameter #3 (turn_rate) by 1 step"
+    )
     assert "program #1" in describe_action({"task": "EXEC", "program": 1, "program_name": "x"})
     assert "No instruction" in describe_instruction(None)
-    st = describe_state({"state": "HOVER", "partial": "STOP HOVER", "candidate": {"pair": ["ok", "5"], "count": 4,
-                                                                                    "needed": 10}})
+    st = describe_state(
+        {"state": "HOVER", "partial": "STOP HOVER", "candidate": {"pair": ["ok", "5"], "count": 4, "needed": 10}}
+    )
     assert "HOVER" in st and "4/10" in st

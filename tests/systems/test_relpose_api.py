@@ -45,12 +45,19 @@ def _files(img, n_followers=1):
 
 def test_relative_pose_with_caller_keypoints(client):
     kp, T_lf, img = _views()
-    body = {"calibration": json.dumps({"K": K.tolist(), "baseline": 0.25}),
-            "keypoints": json.dumps({"leader_left": kp["leader_left"].tolist(), "leader_right": kp["leader_right"].tolist(),
-                                     "followers": [kp["follower"].tolist()]}),
-            # random images carry no structure: SSIM association would be noise, so ReId is checked
-            # elsewhere; here δmin = -1 accepts every pair and geometry decides
-            "params": json.dumps({"refine": False, "delta_min": -1.0})}
+    body = {
+        "calibration": json.dumps({"K": K.tolist(), "baseline": 0.25}),
+        "keypoints": json.dumps(
+            {
+                "leader_left": kp["leader_left"].tolist(),
+                "leader_right": kp["leader_right"].tolist(),
+                "followers": [kp["follower"].tolist()],
+            }
+        ),
+        # random images carry no structure: SSIM association would be noise, so ReId is checked
+        # elsewhere; here δmin = -1 accepts every pair and geometry decides
+        "params": json.dumps({"refine": False, "delta_min": -1.0}),
+    }
     res = client.post("/v1/pose/relative", data=body, files=_files(img))
     assert res.status_code == 200, res.text
     out = res.json()
@@ -64,34 +71,61 @@ def test_relative_pose_with_caller_keypoints(client):
 
 def test_relative_pose_errors(client):
     kp, _, img = _views()
-    kps = json.dumps({"leader_left": kp["leader_left"].tolist(), "leader_right": kp["leader_right"].tolist(),
-                      "followers": [kp["follower"].tolist()]})
+    kps = json.dumps(
+        {
+            "leader_left": kp["leader_left"].tolist(),
+            "leader_right": kp["leader_right"].tolist(),
+            "followers": [kp["follower"].tolist()],
+        }
+    )
     cases = [
         ({"keypoints": kps}, "calibration"),
         ({"calibration": "{not json", "keypoints": kps}, "not valid JSON"),
         ({"calibration": json.dumps({"K": [[1, 2], [3, 4]], "baseline": 0.2}), "keypoints": kps}, "3×3"),
         ({"calibration": json.dumps({"K": K.tolist()}), "keypoints": kps}, "baseline"),
         ({"calibration": json.dumps({"K": K.tolist(), "baseline": -1}), "keypoints": kps}, "baseline must be > 0"),
-        ({"calibration": json.dumps({"K": K.tolist(), "baseline": 0.2}),
-          "keypoints": json.dumps({"leader_left": [], "leader_right": [], "followers": [[]]})}, "no person found"),
-        ({"calibration": json.dumps({"K": K.tolist(), "baseline": 0.2}),
-          "keypoints": json.dumps({"leader_left": [[[1, 2]]], "leader_right": [], "followers": [[]]})}, "N×18×2"),
-        ({"calibration": json.dumps({"K": K.tolist(), "baseline": 0.2}), "keypoints": kps,
-          "params": json.dumps({"bogus": 1})}, "unknown params"),
+        (
+            {
+                "calibration": json.dumps({"K": K.tolist(), "baseline": 0.2}),
+                "keypoints": json.dumps({"leader_left": [], "leader_right": [], "followers": [[]]}),
+            },
+            "no person found",
+        ),
+        (
+            {
+                "calibration": json.dumps({"K": K.tolist(), "baseline": 0.2}),
+                "keypoints": json.dumps({"leader_left": [[[1, 2]]], "leader_right": [], "followers": [[]]}),
+            },
+            "N×18×2",
+        ),
+        (
+            {
+                "calibration": json.dumps({"K": K.tolist(), "baseline": 0.2}),
+                "keypoints": kps,
+                "params": json.dumps({"bogus": 1}),
+            },
+            "unknown params",
+        ),
     ]
     for data, needle in cases:
         res = client.post("/v1/pose/relative", data=data, files=_files(img))
         assert res.status_code == 422, (needle, res.text)
         assert needle in res.json()["detail"], (needle, res.json()["detail"])
-    res = client.post("/v1/pose/relative", data={"calibration": json.dumps({"K": K.tolist(), "baseline": 0.2}),
-                                                  "keypoints": kps}, files=_files(img)[:1] + _files(img)[2:])
+    res = client.post(
+        "/v1/pose/relative",
+        data={"calibration": json.dumps({"K": K.tolist(), "baseline": 0.2}), "keypoints": kps},
+        files=_files(img)[:1] + _files(img)[2:],
+    )
     assert res.status_code == 422 and "leader_right" in res.json()["detail"]
 
 
 def test_sfm_endpoint_with_caller_keypoints(client):
     X = _skeletons(3, seed=2).reshape(-1, 3)
-    Ts = [np.eye(4), geo.make_T(cv2.Rodrigues(np.array([0.0, -0.2, 0.0]))[0], [0.8, 0.0, 0.1]),
-          geo.make_T(cv2.Rodrigues(np.array([0.0, 0.25, 0.0]))[0], [-0.9, 0.05, 0.2])]
+    Ts = [
+        np.eye(4),
+        geo.make_T(cv2.Rodrigues(np.array([0.0, -0.2, 0.0]))[0], [0.8, 0.0, 0.1]),
+        geo.make_T(cv2.Rodrigues(np.array([0.0, 0.25, 0.0]))[0], [-0.9, 0.05, 0.2]),
+    ]
     kps = [geo.project(K, geo.invert(T), X).reshape(3, 18, 2).tolist() for T in Ts]
     img = np.full((240, 320, 3), 128, np.uint8)
     files = [("images", (f"{i}.png", _png(img))) for i in range(3)]

@@ -13,10 +13,28 @@ from app.systems.relative_pose.pipeline import RelativePoseEstimator, StereoCali
 
 K = np.array([[460.0, 0, 320], [0, 460.0, 240], [0, 0, 1]])
 # a standing skeleton (OpenPose-18, metres, person frame: x right, y down, z toward the camera)
-TEMPLATE = np.array([[0, -0.75, -0.1], [0, -0.55, 0], [-0.2, -0.55, 0], [-0.3, -0.25, 0.05], [-0.3, 0.0, 0.15],
-                     [0.2, -0.55, 0], [0.3, -0.25, 0.05], [0.3, 0.0, 0.15], [-0.12, 0.0, 0], [-0.12, 0.45, 0.05],
-                     [-0.12, 0.9, 0], [0.12, 0.0, 0], [0.12, 0.45, -0.05], [0.12, 0.9, 0], [-0.04, -0.8, -0.12],
-                     [0.04, -0.8, -0.12], [-0.09, -0.78, -0.05], [0.09, -0.78, -0.05]])
+TEMPLATE = np.array(
+    [
+        [0, -0.75, -0.1],
+        [0, -0.55, 0],
+        [-0.2, -0.55, 0],
+        [-0.3, -0.25, 0.05],
+        [-0.3, 0.0, 0.15],
+        [0.2, -0.55, 0],
+        [0.3, -0.25, 0.05],
+        [0.3, 0.0, 0.15],
+        [-0.12, 0.0, 0],
+        [-0.12, 0.45, 0.05],
+        [-0.12, 0.9, 0],
+        [0.12, 0.0, 0],
+        [0.12, 0.45, -0.05],
+        [0.12, 0.9, 0],
+        [-0.04, -0.8, -0.12],
+        [0.04, -0.8, -0.12],
+        [-0.09, -0.78, -0.05],
+        [0.09, -0.78, -0.05],
+    ]
+)
 
 
 def _rot_y(a):
@@ -29,7 +47,7 @@ def _people(n, seed=0):
     out = []
     for i in range(n):
         sk = TEMPLATE.copy()
-        sk[[3, 4]] += rng.uniform(-0.2, 0.2, 3)   # arm poses differ per person
+        sk[[3, 4]] += rng.uniform(-0.2, 0.2, 3)  # arm poses differ per person
         sk[[6, 7]] += rng.uniform(-0.2, 0.2, 3)
         c = np.array([-1.5 + 3.0 * i / max(n - 1, 1), rng.uniform(-0.3, 0.3), 5.0 + rng.uniform(-1.0, 1.0)])
         out.append(sk @ _rot_y(rng.uniform(-0.6, 0.6)).T + c)
@@ -55,7 +73,7 @@ def _project(X, T_leader_cam):
 def test_hungarian_rejects_over_max_cost_and_counts_unassigned():
     c = np.array([[0.1, 0.9], [0.2, 0.95], [np.nan, np.nan]])
     pairs, total = A.hungarian(c, max_cost=0.7)
-    assert pairs == {0: 0}                      # row 1 would only get column 1 (0.95 > 0.7): rejected
+    assert pairs == {0: 0}  # row 1 would only get column 1 (0.95 > 0.7): rejected
     assert total == pytest.approx(0.1 + 2 * 0.7)
     comb = A.combine({"a": np.array([[0.0, 1.0]]), "b": np.array([[np.nan, 0.0]])}, {"a": 1.0, "b": 3.0})
     assert comb[0, 0] == pytest.approx(0.0) and comb[0, 1] == pytest.approx(0.25)  # (1·1 + 3·0) / 4
@@ -66,17 +84,17 @@ def test_geometry_beats_swapped_lookalike_ssim(angle):
     X = _people(4, seed=1)
     kl = _project(X, np.eye(4))
     T_lf = _follower_pose(angle)
-    perm = np.array([2, 0, 3, 1])                 # follower row i shows leader person perm[i]
+    perm = np.array([2, 0, 3, 1])  # follower row i shows leader person perm[i]
     rng = np.random.default_rng(2)
     kf = _project(X[perm], T_lf) + rng.normal(0, 0.7, (4, 18, 2)).astype(np.float32)
-    P3 = X + np.random.default_rng(3).normal(0, 0.1, X.shape)   # noisy stereo 3D (10 cm)
+    P3 = X + np.random.default_rng(3).normal(0, 0.1, X.shape)  # noisy stereo 3D (10 cm)
     # look-alikes with the appearance evidence swapped: SSIM prefers the wrong person in every row
     ssim_cost = np.full((4, 4), 0.6)
     for i in range(4):
         ssim_cost[i, perm[(i + 1) % 4]] = 0.2
     a = A.associate_follower(kf, kl, P3, K, K, ssim_cost)
     assert a.pairs == {i: int(j) for i, j in enumerate(perm)}
-    assert A.rank1(a.cues["ssim"], list(perm)) == (0, 4)            # SSIM alone: every row wrong
+    assert A.rank1(a.cues["ssim"], list(perm)) == (0, 4)  # SSIM alone: every row wrong
     assert A.rank1(a.cues["geometry"], list(perm)) == (4, 4)
     assert a.hypothesis_T is not None
     T = geo.invert(a.hypothesis_T)
@@ -85,7 +103,7 @@ def test_geometry_beats_swapped_lookalike_ssim(angle):
 
 def test_follower_seeing_a_stranger_leaves_it_unassigned():
     X = _people(3, seed=4)
-    stranger = X[1] + np.array([0.0, 0.0, 4.0])   # someone the leader does not see
+    stranger = X[1] + np.array([0.0, 0.0, 4.0])  # someone the leader does not see
     kl = _project(X[[0, 2]], np.eye(4))
     T_lf = _follower_pose(70.0)
     kf = _project(np.stack([X[2], stranger, X[0]]), T_lf)
@@ -95,7 +113,7 @@ def test_follower_seeing_a_stranger_leaves_it_unassigned():
 
 def test_shape_cue_prefers_the_same_skeleton_under_any_view():
     X = _people(2, seed=5)
-    X[1] = TEMPLATE @ _rot_y(0.3).T + [1.0, 0, 6]       # second person: different arm pose
+    X[1] = TEMPLATE @ _rot_y(0.3).T + [1.0, 0, 6]  # second person: different arm pose
     X[1][[4, 7]] += [[0, -0.5, 0], [0.3, -0.4, 0]]
     kf = _project(X, _follower_pose(120.0))
     c = A.shape_cost(kf, X)
@@ -117,13 +135,13 @@ def test_epipolar_cue_with_known_stereo_calibration():
 def test_temporal_cue_follows_the_previous_association():
     kf = _project(_people(2, seed=7), _follower_pose(80.0))
     kl = _project(_people(2, seed=7), np.eye(4))
-    prev = {"kf": kf + 3.0, "kl": kl - 2.0, "pairs": {0: 1}}     # both moved a few pixels since
+    prev = {"kf": kf + 3.0, "kl": kl - 2.0, "pairs": {0: 1}}  # both moved a few pixels since
     t = A.temporal_cost(kf, kl, prev)
-    assert t[0, 1] == 0.0 and t[0, 0] == 1.0      # follower 0 was with leader 1
-    assert t[1, 1] == 1.0 and t[1, 0] == 0.5      # leader 1 is taken; (1, 0) unknown
+    assert t[0, 1] == 0.0 and t[0, 0] == 1.0  # follower 0 was with leader 1
+    assert t[1, 1] == 1.0 and t[1, 0] == 0.5  # leader 1 is taken; (1, 0) unknown
     assert A.temporal_cost(kf, kl, None) is None
     far = {"kf": kf + 200.0, "kl": kl, "pairs": {0: 1}}
-    assert np.all(A.temporal_cost(kf, kl, far) == 0.5)   # nobody within the gate
+    assert np.all(A.temporal_cost(kf, kl, far) == 0.5)  # nobody within the gate
 
 
 def test_stereo_scale_and_essential_pose_are_exact_without_noise():
@@ -152,15 +170,17 @@ def test_bundle_adjust_fixed_recovers_perturbed_followers():
         op += list(range(len(X)))
         uv += list(x)
     rng = np.random.default_rng(0)
-    init = cams[:2] + [geo.make_T(cv2.Rodrigues(rng.normal(0, 0.03, 3))[0] @ T[:3, :3], T[:3, 3] + rng.normal(0, 0.2, 3))
-                       for T in cams[2:]]
+    init = cams[:2] + [
+        geo.make_T(cv2.Rodrigues(rng.normal(0, 0.03, 3))[0] @ T[:3, :3], T[:3, 3] + rng.normal(0, 0.2, 3))
+        for T in cams[2:]
+    ]
     X0 = X + rng.normal(0, 0.15, X.shape)
     ba = bundle_adjust_fixed(init, X0, oc, op, uv, [K] * len(cams), n_fixed=2, iterations=50)
     assert ba.rmse_before > 5 and ba.rmse_after < 1e-4
     for T, T_gt in zip(ba.T_cams[2:], cams[2:]):
         assert np.allclose(T, T_gt, atol=1e-5)
     assert np.allclose(ba.points, X, atol=1e-5)
-    assert np.array_equal(ba.T_cams[1], cams[1])   # fixed cameras untouched
+    assert np.array_equal(ba.T_cams[1], cams[1])  # fixed cameras untouched
 
 
 def test_multi_cue_pipeline_exact_on_shuffled_followers():
@@ -170,8 +190,11 @@ def test_multi_cue_pipeline_exact_on_shuffled_followers():
     poses = [_follower_pose(a) for a in (45.0, 90.0, 130.0)]
     perms = [np.array([1, 0, 2]), np.array([2, 1, 0]), np.array([0, 2, 1])]
     img = np.random.default_rng(1).integers(0, 255, (480, 640, 3)).astype(np.uint8)  # no appearance signal
-    kps = {"leader_left": _project(X, np.eye(4)), "leader_right": _project(X, T_lr),
-           "followers": [_project(X[p], T) for p, T in zip(perms, poses)]}
+    kps = {
+        "leader_left": _project(X, np.eye(4)),
+        "leader_right": _project(X, T_lr),
+        "followers": [_project(X[p], T) for p, T in zip(perms, poses)],
+    }
     cal = StereoCalibration(K, K, T_lr, [K])
     est = RelativePoseEstimator(refine=False)
     res = est.estimate(img, cal, [img] * 3, leader_right=img, keypoints=kps)
@@ -190,8 +213,11 @@ def test_tracking_keeps_the_previous_association():
     T_lr = np.eye(4)
     T_lr[0, 3] = 0.2
     img = np.random.default_rng(2).integers(0, 255, (480, 640, 3)).astype(np.uint8)
-    kps = {"leader_left": _project(X, np.eye(4)), "leader_right": _project(X, T_lr),
-           "followers": [_project(X[::-1], _follower_pose(80.0))]}
+    kps = {
+        "leader_left": _project(X, np.eye(4)),
+        "leader_right": _project(X, T_lr),
+        "followers": [_project(X[::-1], _follower_pose(80.0))],
+    }
     est = RelativePoseEstimator(refine=False, track=True)
     r1 = est.estimate(img, StereoCalibration(K, K, T_lr, [K]), [img], leader_right=img, keypoints=kps)
     assert {m.follower: m.leader for m in r1.followers[0].matches} == {0: 1, 1: 0}

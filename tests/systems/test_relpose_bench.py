@@ -20,8 +20,13 @@ def test_bench_json_has_contract_keys_and_timing_breakdown():
     assert r["estimate_ms"]["cpu_median"] > 0
     cues = {c for b in r["reid_rank1_by_angle_deg"].values() for c in b}
     assert {"ssim", "geometry", "final_association"} <= cues
-    assert set(r["acceptance"]) == {"median_rotation_le_1deg", "median_translation_le_2pct", "failures_le_10pct",
-                                    "median_estimate_le_500ms", "rank1_ge_0.9_up_to_135deg"}
+    assert set(r["acceptance"]) == {
+        "median_rotation_le_1deg",
+        "median_translation_le_2pct",
+        "failures_le_10pct",
+        "median_estimate_le_500ms",
+        "rank1_ge_0.9_up_to_135deg",
+    }
     assert "without_refinement" not in r
 
 

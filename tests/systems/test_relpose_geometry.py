@@ -106,8 +106,10 @@ def test_bundle_adjustment_reduces_reprojection_error():
         uv += list(x)
     rng = np.random.default_rng(0)
     Xp = X + rng.normal(0, 0.05, X.shape)
-    Tp = [Ts[0]] + [_pose(cv2.Rodrigues(T[:3, :3])[0].ravel() + rng.normal(0, 0.02, 3), T[:3, 3] + rng.normal(0, 0.03, 3))
-                    for T in Ts[1:]]
+    Tp = [Ts[0]] + [
+        _pose(cv2.Rodrigues(T[:3, :3])[0].ravel() + rng.normal(0, 0.02, 3), T[:3, 3] + rng.normal(0, 0.03, 3))
+        for T in Ts[1:]
+    ]
     ba = geo.bundle_adjust(Tp, Xp, np.array(oc), np.array(op), np.array(uv), [K] * 3, loss="linear")
     assert ba.rmse_before > 1.0
     assert ba.rmse_after < 1e-4 * ba.rmse_before

@@ -5,9 +5,11 @@ import sys
 
 
 def test_no_synth_or_mediapipe_at_import():
-    code = ("import sys, app.systems.relative_pose.bench, app.systems.relative_pose.models, "
-            "app.systems.relative_pose.pipeline, app.api.routes.pose, app.views.pose_view; "
-            "bad = [m for m in ('synth', 'mediapipe') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
+    code = (
+        "import sys, app.systems.relative_pose.bench, app.systems.relative_pose.models, "
+        "app.systems.relative_pose.pipeline, app.api.routes.pose, app.views.pose_view; "
+        "bad = [m for m in ('synth', 'mediapipe') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
 

@@ -12,9 +12,25 @@ from app.systems.relative_pose.keypoints import (
 
 
 def test_mapping_indices():
-    expected = {"nose": 0, "r_shoulder": 12, "r_elbow": 14, "r_wrist": 16, "l_shoulder": 11, "l_elbow": 13,
-                "l_wrist": 15, "r_hip": 24, "r_knee": 26, "r_ankle": 28, "l_hip": 23, "l_knee": 25, "l_ankle": 27,
-                "r_eye": 5, "l_eye": 2, "r_ear": 8, "l_ear": 7}
+    expected = {
+        "nose": 0,
+        "r_shoulder": 12,
+        "r_elbow": 14,
+        "r_wrist": 16,
+        "l_shoulder": 11,
+        "l_elbow": 13,
+        "l_wrist": 15,
+        "r_hip": 24,
+        "r_knee": 26,
+        "r_ankle": 28,
+        "l_hip": 23,
+        "l_knee": 25,
+        "l_ankle": 27,
+        "r_eye": 5,
+        "l_eye": 2,
+        "r_ear": 8,
+        "l_ear": 7,
+    }
     assert len(OPENPOSE_18) == len(BLAZEPOSE_TO_OPENPOSE) == 18
     for name, src in zip(OPENPOSE_18, BLAZEPOSE_TO_OPENPOSE):
         assert src == ((11, 12) if name == "neck" else expected[name])

@@ -15,8 +15,13 @@ def _textured(seed=0, shape=(200, 260)):
 def test_recovers_subpixel_shift():
     base = _textured()
     d = np.array([1.3, -0.7])
-    shifted = cv2.warpAffine(base, np.float32([[1, 0, d[0]], [0, 1, d[1]]]), base.shape[1::-1], flags=cv2.INTER_CUBIC,
-                             borderMode=cv2.BORDER_REFLECT)
+    shifted = cv2.warpAffine(
+        base,
+        np.float32([[1, 0, d[0]], [0, 1, d[1]]]),
+        base.shape[1::-1],
+        flags=cv2.INTER_CUBIC,
+        borderMode=cv2.BORDER_REFLECT,
+    )
     L, F = np.clip(base, 0, 255).astype(np.uint8), np.clip(shifted, 0, 255).astype(np.uint8)
     rng = np.random.default_rng(1)
     pl = np.c_[rng.uniform(50, 210, 12), rng.uniform(50, 150, 12)]

@@ -17,8 +17,9 @@ def _smooth(seed, shape=(160, 200)):
 
 def _setup(seed=0):
     L = _smooth(seed)
-    F = cv2.warpAffine(L, np.float32([[1, 0, 1.7], [0, 1, -1.2]]), L.shape[1::-1], flags=cv2.INTER_CUBIC,
-                       borderMode=cv2.BORDER_REFLECT)
+    F = cv2.warpAffine(
+        L, np.float32([[1, 0, 1.7], [0, 1, -1.2]]), L.shape[1::-1], flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REFLECT
+    )
     f = F.astype(np.float64)
     gy, gx = np.gradient(f, axis=(0, 1))
     stack = [np.ascontiguousarray(a, np.float32) for a in (f, gx, gy)]
@@ -39,8 +40,8 @@ def test_analytic_gradient_matches_finite_differences():
         e[k] = h
         lp, _ = _loss_grad(ref, idx, stack, 3, pts + e, PATCH, 8)
         lm, _ = _loss_grad(ref, idx, stack, 3, pts - e, PATCH, 8)
-        fd[:, k] = (lp - lm) / (2 * h) * n_win      # dp is d(n_win · loss)/dp (summed SSIM map)
-    assert np.abs(fd).max() > 1.0                  # a real slope, not a flat spot
+        fd[:, k] = (lp - lm) / (2 * h) * n_win  # dp is d(n_win · loss)/dp (summed SSIM map)
+    assert np.abs(fd).max() > 1.0  # a real slope, not a flat spot
     assert dp == pytest.approx(fd, rel=0.08, abs=0.05 * np.abs(fd).max())
 
 
@@ -49,8 +50,13 @@ def test_coarse_to_fine_recovers_a_large_shift():
     base = cv2.GaussianBlur(rng.uniform(0, 255, (200, 260, 3)).astype(np.float32), (0, 0), 2.0)
     base = (base - base.min()) / (base.max() - base.min()) * 255
     d = np.array([6.0, -5.0])
-    shifted = cv2.warpAffine(base, np.float32([[1, 0, d[0]], [0, 1, d[1]]]), base.shape[1::-1], flags=cv2.INTER_CUBIC,
-                             borderMode=cv2.BORDER_REFLECT)
+    shifted = cv2.warpAffine(
+        base,
+        np.float32([[1, 0, d[0]], [0, 1, d[1]]]),
+        base.shape[1::-1],
+        flags=cv2.INTER_CUBIC,
+        borderMode=cv2.BORDER_REFLECT,
+    )
     L, F = base.astype(np.uint8), shifted.astype(np.uint8)
     pl = np.c_[rng.uniform(60, 200, 8), rng.uniform(60, 140, 8)]
     plain = refine_keypoints(L, pl, F, pl.copy(), max_iters=30)

@@ -8,8 +8,29 @@ from app.systems.relative_pose.reid import assign, match_persons, part_boxes, pe
 
 def _person(x0, y0, scale=1.0):
     """A standing OpenPose-18 skeleton with its top-left near (x0, y0)."""
-    pts = np.array([[20, 5], [20, 20], [10, 20], [5, 40], [3, 60], [30, 20], [35, 40], [37, 60], [13, 60],
-                    [12, 90], [12, 120], [27, 60], [28, 90], [28, 120], [17, 3], [23, 3], [14, 5], [26, 5]], float)
+    pts = np.array(
+        [
+            [20, 5],
+            [20, 20],
+            [10, 20],
+            [5, 40],
+            [3, 60],
+            [30, 20],
+            [35, 40],
+            [37, 60],
+            [13, 60],
+            [12, 90],
+            [12, 120],
+            [27, 60],
+            [28, 90],
+            [28, 120],
+            [17, 3],
+            [23, 3],
+            [14, 5],
+            [26, 5],
+        ],
+        float,
+    )
     return (pts * scale + [x0, y0]).astype(np.float32)
 
 
@@ -19,7 +40,7 @@ def _scene(kps, seed):
     for kp in kps:  # each person gets its own texture
         x0, y0 = np.floor(kp.min(0)).astype(int)
         x1, y1 = np.ceil(kp.max(0)).astype(int)
-        img[y0:y1 + 1, x0:x1 + 1] = rng.integers(0, 256, (y1 - y0 + 1, x1 - x0 + 1, 3))
+        img[y0 : y1 + 1, x0 : x1 + 1] = rng.integers(0, 256, (y1 - y0 + 1, x1 - x0 + 1, 3))
     return img
 
 

@@ -13,11 +13,11 @@ def _brute(x, y, win, k1=0.01, k2=0.03, L=255.0):
     vals = []
     for i in range(x.shape[0] - win + 1):
         for j in range(x.shape[1] - win + 1):
-            a, b = x[i:i + win, j:j + win].ravel(), y[i:i + win, j:j + win].ravel()
+            a, b = x[i : i + win, j : j + win].ravel(), y[i : i + win, j : j + win].ravel()
             ma, mb = a.mean(), b.mean()
             va, vb = a.var(ddof=1), b.var(ddof=1)
             cov = ((a - ma) * (b - mb)).sum() / (a.size - 1)
-            vals.append((2 * ma * mb + c1) * (2 * cov + c2) / ((ma ** 2 + mb ** 2 + c1) * (va + vb + c2)))
+            vals.append((2 * ma * mb + c1) * (2 * cov + c2) / ((ma**2 + mb**2 + c1) * (va + vb + c2)))
     return float(np.mean(vals))
 
 
@@ -31,12 +31,14 @@ def pair():
 
 def test_matches_skimage_per_channel_odd_window(pair):
     x, y = pair
-    ref = np.mean([structural_similarity(x[..., c], y[..., c], win_size=7, data_range=255, K1=0.01, K2=0.03)
-                   for c in range(3)])
+    ref = np.mean(
+        [structural_similarity(x[..., c], y[..., c], win_size=7, data_range=255, K1=0.01, K2=0.03) for c in range(3)]
+    )
     assert ssim_rgb(x, y, win=7) == pytest.approx(ref, abs=1e-10)
     # skimage's own channel handling gives the same channel mean
     assert ssim_rgb(x, y, win=7) == pytest.approx(
-        structural_similarity(x, y, win_size=7, data_range=255, channel_axis=2), abs=1e-10)
+        structural_similarity(x, y, win_size=7, data_range=255, channel_axis=2), abs=1e-10
+    )
 
 
 def test_even_8x8_window_matches_brute_force(pair):

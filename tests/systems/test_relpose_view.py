@@ -17,8 +17,13 @@ def estimate():
     if not (SCENE / "leader_left" / "sample.json").is_file():
         pytest.skip("sample_media/multiview is absent")
     data = pose_view.load_sample_scene(SCENE, noise_px=0.0)
-    res = RelativePoseEstimator(refine=False).estimate(data["leader_left"], data["calibration"], data["followers"],
-                                                       leader_right=data["leader_right"], keypoints=data["keypoints"])
+    res = RelativePoseEstimator(refine=False).estimate(
+        data["leader_left"],
+        data["calibration"],
+        data["followers"],
+        leader_right=data["leader_right"],
+        keypoints=data["keypoints"],
+    )
     return data, res
 
 
@@ -52,8 +57,14 @@ def test_build_and_show_with_a_mock_client(estimate):
     data, res = estimate
     client = MagicMock()
     view = pose_view.build(client, None)
-    view.show(res, data["leader_left"], data["followers"], data["calibration"], data["leader_right"],
-              gt=data["gt_T_leader_follower"])
+    view.show(
+        res,
+        data["leader_left"],
+        data["followers"],
+        data["calibration"],
+        data["leader_right"],
+        gt=data["gt_T_leader_follower"],
+    )
     names = [c.args[0] for c in client.scene.add_camera_frustum.call_args_list]
     assert "/pose/leader_left" in names and "/pose/leader_right" in names and any("gt_follower" in n for n in names)
     assert client.scene.add_line_segments.called and client.scene.add_point_cloud.called

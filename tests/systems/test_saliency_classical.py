@@ -45,10 +45,14 @@ def test_guided_pipelines_run_and_report():
     res = pipes.build("roi-sesr", {"roi-sesr": {"saliency": "spectral-residual"}}).process(Frame(img))
     bx = res.outputs["roi"]["box"]
     assert res.outputs["sesr"].shape[0] == bx[3] * res.outputs["roi"]["scale"]
-    run = pipes.build("on-demand-enhance", {"on-demand-enhance": {"quality": "uiqm", "uiqm_low": 100.0, "uiqm_high": 200.0}})
+    run = pipes.build(
+        "on-demand-enhance", {"on-demand-enhance": {"quality": "uiqm", "uiqm_low": 100.0, "uiqm_high": 200.0}}
+    )
     r1 = run.process(Frame(img))
     assert r1.outputs["enhancing"] == 1 and not np.array_equal(r1.outputs["enhanced"], img)
-    run = pipes.build("on-demand-enhance", {"on-demand-enhance": {"quality": "uiqm", "uiqm_low": -100.0, "uiqm_high": -50.0}})
+    run = pipes.build(
+        "on-demand-enhance", {"on-demand-enhance": {"quality": "uiqm", "uiqm_low": -100.0, "uiqm_high": -50.0}}
+    )
     r2 = run.process(Frame(img))
     assert r2.outputs["enhancing"] == 0 and np.array_equal(r2.outputs["enhanced"], img)
 
@@ -61,12 +65,19 @@ def test_on_demand_gate_uses_the_quality_cards_operating_threshold():
     from app.pipeline.registry import Pipelines
 
     reg = Registry()
-    card = ModelCard(id="q-fake", name="fake quality", task="quality", kind="classical",
-                     outputs=[OutputSpec(name="quality", kind="scalar")],
-                     operating_threshold={"youden_j_real_dev_euvp": 0.3})
+    card = ModelCard(
+        id="q-fake",
+        name="fake quality",
+        task="quality",
+        kind="classical",
+        outputs=[OutputSpec(name="quality", kind="scalar")],
+        operating_threshold={"youden_j_real_dev_euvp": 0.3},
+    )
     score = {"q": 0.0}
     reg.register(card, lambda: FunctionModel(card, lambda img: {"quality": score["q"]}), origin="test")
-    run = Pipelines(reg).build("on-demand-enhance", {"on-demand-enhance": {"quality": "q-fake", "enhancer": "gw-clahe"}})
+    run = Pipelines(reg).build(
+        "on-demand-enhance", {"on-demand-enhance": {"quality": "q-fake", "enhancer": "gw-clahe"}}
+    )
     img = _scene()
     seq = []
     for q in (0.5, 0.27, 0.32, 0.34, 0.36, 0.2):  # gate at 0.3 ± 0.05: on below 0.25, off above 0.35

@@ -111,13 +111,24 @@ def test_a_new_suim_model_is_one_card_json_folder(tmp_path):
     folder.mkdir()
     shutil.copy(MODELS_DIR / SHIPPED[0] / "model.onnx", folder / "model.onnx")
     size = Registry(intra_op_threads=1).card(SHIPPED[0]).inputs[0].network_size
-    (folder / "card.json").write_text(json.dumps({
-        "id": "suim-net-new", "name": "SUIM-Net (new)", "task": "segment", "kind": "onnx", "decoder": "suim",
-        "inputs": [{"name": "image", "value_range": [0, 1], "network_size": list(size), "resize": "resize"}],
-        "outputs": [{"name": "mask", "kind": "mask", "shape": "(H, W, 3)", "value_range": [0, 255]},
-                    {"name": "classes", "kind": "json", "dtype": "json"}],
-        "params": {"classes": 8, "threshold": 0.5},
-        "weights": {"file": "model.onnx", "sha256": "", "bytes": 0}}))
+    (folder / "card.json").write_text(
+        json.dumps(
+            {
+                "id": "suim-net-new",
+                "name": "SUIM-Net (new)",
+                "task": "segment",
+                "kind": "onnx",
+                "decoder": "suim",
+                "inputs": [{"name": "image", "value_range": [0, 1], "network_size": list(size), "resize": "resize"}],
+                "outputs": [
+                    {"name": "mask", "kind": "mask", "shape": "(H, W, 3)", "value_range": [0, 255]},
+                    {"name": "classes", "kind": "json", "dtype": "json"},
+                ],
+                "params": {"classes": 8, "threshold": 0.5},
+                "weights": {"file": "model.onnx", "sha256": "", "bytes": 0},
+            }
+        )
+    )
     reg = Registry(intra_op_threads=1, user_dir=tmp_path, builtin=False)
     assert reg.problems == [] and reg.ids() == ["suim-net-new"]
     img = (np.random.default_rng(1).random((50, 70, 3)) * 255).astype(np.uint8)

@@ -67,8 +67,15 @@ def test_rank_loss_values_and_direction():
 
 
 def test_rank_metrics_known_case():
-    s = {"A": [0.9, 0.8], "B": [0.7], "C": [0.5], "D": [0.3], "E": [0.1, 0.2],
-         "euvp_distorted": [0.2, 0.6], "euvp_reference": [0.4, 0.5]}
+    s = {
+        "A": [0.9, 0.8],
+        "B": [0.7],
+        "C": [0.5],
+        "D": [0.3],
+        "E": [0.1, 0.2],
+        "euvp_distorted": [0.2, 0.6],
+        "euvp_reference": [0.4, 0.5],
+    }
     m = et.rank_metrics(s)
     assert m["auc_a_over_e"] == 1.0 and m["auc_ab_over_de"] == 1.0
     assert m["euvp_pair_accuracy"] == 0.5 and m["euvp_auc"] == 0.5
@@ -92,8 +99,21 @@ def test_onnx_weights_are_read_back_exactly():
 def test_short_run_checkpoints_resumes_and_ships(tmp_path):
     root = _tree(tmp_path / "data")
     out = tmp_path / "run"
-    kw = dict(per_grade=2, pairs=2, lr=1e-3, e_width=0.25, anchor=0.1, init_e=None, out=out, data_root=root, seed=0,
-              max_minutes=0, threads=1, ckpt_every=2, val_every=2)
+    kw = dict(
+        per_grade=2,
+        pairs=2,
+        lr=1e-3,
+        e_width=0.25,
+        anchor=0.1,
+        init_e=None,
+        out=out,
+        data_root=root,
+        seed=0,
+        max_minutes=0,
+        threads=1,
+        ckpt_every=2,
+        val_every=2,
+    )
     res = et.train_rank(steps=3, resume=False, **kw)
     for f in ("ckpt.pt", "best.pt", "final.pt", "val.json", "log.csv", "val.csv"):
         assert (out / f).exists(), f

@@ -42,8 +42,11 @@ def test_rows_are_input_then_every_classical_then_every_learned_enhancer():
 
 def test_identity_is_capped_and_a_known_offset_gives_its_psnr(tmp_path):
     d_in, d_ref = _folder(tmp_path)
-    methods = [("input", "input", lambda x: x), ("plus10", "learned", lambda x: x + np.uint8(10)),
-               ("gw-clahe", "classical", Registry(intra_op_threads=1).get("gw-clahe").predict)]
+    methods = [
+        ("input", "input", lambda x: x),
+        ("plus10", "learned", lambda x: x + np.uint8(10)),
+        ("gw-clahe", "classical", Registry(intra_op_threads=1).get("gw-clahe").predict),
+    ]
     methods[2] = ("gw-clahe", "classical", lambda x, f=methods[2][2]: f(x)["enhanced"])
     r = ev.compare_enhancement(methods, ev.compare_pairs("custom", d_in, d_ref))
     assert r["n"] == 3
@@ -71,8 +74,10 @@ def test_reference_size_and_output_size_are_reconciled(tmp_path):
     Image.fromarray(img).save(d_in / "a.png")
     Image.fromarray(np.asarray(Image.fromarray(img).resize((64, 48), Image.BICUBIC))).save(d_ref / "a.png")
     # UFO-120 row: the reference is resized to the input's size; a 2x-sized output is resized to the reference
-    methods = [("input", "input", lambda x: x),
-               ("up", "learned", lambda x: np.asarray(Image.fromarray(x).resize((64, 48), Image.BICUBIC)))]
+    methods = [
+        ("input", "input", lambda x: x),
+        ("up", "learned", lambda x: np.asarray(Image.fromarray(x).resize((64, 48), Image.BICUBIC))),
+    ]
     r = ev.compare_enhancement(methods, ev.compare_pairs("ufo120", d_in, d_ref), ref_size=(32, 24))
     assert r["rows"]["input"]["psnr"] > 25 and r["rows"]["up"]["psnr"] > 25
 
@@ -101,9 +106,24 @@ def test_table_json_and_plot_from_the_command(tmp_path):
     app = typer.Typer()
     app.command()(ev.eval_restoration)
     out = tmp_path / "r.json"
-    res = CliRunner().invoke(app, ["enhance", "--input", str(d_in), "--ref", str(d_ref), "--json", str(out),
-                                   "--table", str(tmp_path / "t.md"), "--plot", str(tmp_path / "p.png"),
-                                   "--only", "gw-clahe,ucm,rghs,ms-fusion,ms-retinex"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "enhance",
+            "--input",
+            str(d_in),
+            "--ref",
+            str(d_ref),
+            "--json",
+            str(out),
+            "--table",
+            str(tmp_path / "t.md"),
+            "--plot",
+            str(tmp_path / "p.png"),
+            "--only",
+            "gw-clahe,ucm,rghs,ms-fusion,ms-retinex",
+        ],
+    )
     assert res.exit_code == 0, res.output
     data = json.loads(out.read_text())
     rows = data["sets"]["custom"]["rows"]

@@ -15,8 +15,8 @@ def test_padded_kernel_computes_the_same_convolution():
     big.bias.data.copy_(small.bias.data)
     x = torch.randn(1, 4, 17, 19)
     assert torch.allclose(small(x), big(x), atol=1e-5)
-    assert pad_kernel(small.weight.data, (3, 4, 4, 4)) is None      # smaller target
-    assert pad_kernel(small.weight.data, (3, 5, 9, 9)) is None      # other channels
+    assert pad_kernel(small.weight.data, (3, 4, 4, 4)) is None  # smaller target
+    assert pad_kernel(small.weight.data, (3, 5, 9, 9)) is None  # other channels
     assert pad_kernel(small.bias.data, (3,)) is None
 
 

@@ -8,8 +8,13 @@ from training.models.common import count_params, keras_same_pad  # noqa: E402
 from training.models.discriminators import FunieDiscriminator  # noqa: E402
 from training.models.funie_gan import FunieGanUP, FunieGenerator  # noqa: E402
 
-D_STATE = Path(__file__).resolve().parents[3] / "shared" / "reference" / "architectures" / \
-    "funie_gan_discriminator.pytorch_state_dict.pth"
+D_STATE = (
+    Path(__file__).resolve().parents[3]
+    / "shared"
+    / "reference"
+    / "architectures"
+    / "funie_gan_discriminator.pytorch_state_dict.pth"
+)
 
 
 def test_keras_same_padding_table():

@@ -22,8 +22,15 @@ def _save(tmp_path, model_id, width, **kw):
     return p
 
 
-@pytest.mark.parametrize("model_id,shape", [("srdrm-2x", (1, 3, 21, 17)), ("deep-sesr-2x", (1, 3, 15, 19)),
-                                            ("funie-gan", (1, 3, 256, 256)), ("deep-sesr-3x", (1, 3, 10, 12))])
+@pytest.mark.parametrize(
+    "model_id,shape",
+    [
+        ("srdrm-2x", (1, 3, 21, 17)),
+        ("deep-sesr-2x", (1, 3, 15, 19)),
+        ("funie-gan", (1, 3, 256, 256)),
+        ("deep-sesr-3x", (1, 3, 10, 12)),
+    ],
+)
 def test_onnx_export_matches_torch(tmp_path, model_id, shape):
     p = _save(tmp_path, model_id, 0.25)
     net, _ = ex.load_trained(model_id, p)
@@ -66,7 +73,7 @@ def test_reduced_precision_ships_only_if_the_eval_metrics_hold():
     fp32 = {"psnr": 23.17, "ssim": 0.739}
     assert keeps_quality({"psnr": 23.14, "ssim": 0.738}, fp32)
     assert not keeps_quality({"psnr": 23.05, "ssim": 0.7356}, fp32)  # FUnIE-GAN's int8 file: −0.12 dB
-    assert not keeps_quality({"psnr": 23.20, "ssim": 0.734}, fp32)   # SSIM lost
+    assert not keeps_quality({"psnr": 23.20, "ssim": 0.734}, fp32)  # SSIM lost
 
 
 def test_install_writes_the_variant_and_a_card_that_names_it(tmp_path, monkeypatch):

@@ -17,16 +17,21 @@ from training.models.suim_net import (
 )
 
 
-@pytest.mark.parametrize("arch,counts", [
-    ("rsb", {5: 3_863_941, 8: 3_865_672, 1: 3_861_633}),
-    ("vgg", {5: 12_219_525, 8: 12_224_712, 1: 12_212_609}),
-])
+@pytest.mark.parametrize(
+    "arch,counts",
+    [
+        ("rsb", {5: 3_863_941, 8: 3_865_672, 1: 3_861_633}),
+        ("vgg", {5: 12_219_525, 8: 12_224_712, 1: 12_212_609}),
+    ],
+)
 def test_published_parameter_counts(arch, counts):
     for n, expected in counts.items():
         assert param_count(arch, n) == expected
 
 
-@pytest.mark.parametrize("arch,hw", [("rsb", (240, 320)), ("rsb", (120, 160)), ("vgg", (256, 320)), ("vgg", (128, 160))])
+@pytest.mark.parametrize(
+    "arch,hw", [("rsb", (240, 320)), ("rsb", (120, 160)), ("vgg", (256, 320)), ("vgg", (128, 160))]
+)
 def test_output_shapes_match_input(arch, hw):
     net = SuimNet(arch, 0.125, heads=("c5", "c8", "sal")).eval()
     with torch.no_grad():

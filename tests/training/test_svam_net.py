@@ -91,8 +91,12 @@ def test_e2e_loss_weights():
     y = (torch.rand(2, 1, 8, 8) > 0.5).float()
     logits = {k: torch.randn(2, 1, 8, 8) for k in ("aux", "bu", "td", "tdr")}
     t = L.e2e_loss(logits, y)
-    expect = (0.5 * t["aux_bce"] + 1.0 * (0.7 * t["bu_wce"] + 0.3 * t["bu_ble"])
-              + 2.0 * (0.7 * t["td_wce"] + 0.3 * t["td_ble"]) + 4.0 * t["tdr_bce"])
+    expect = (
+        0.5 * t["aux_bce"]
+        + 1.0 * (0.7 * t["bu_wce"] + 0.3 * t["bu_ble"])
+        + 2.0 * (0.7 * t["td_wce"] + 0.3 * t["td_ble"])
+        + 4.0 * t["tdr_bce"]
+    )
     assert float(t["total"]) == pytest.approx(float(expect), rel=1e-6)
     assert float(t["aux_bce"]) == pytest.approx(float(L.bce(logits["aux"], y)), rel=1e-6)
     assert float(L.pretrain_loss(logits["td"], y)["total"]) == pytest.approx(float(L.bce(logits["td"], y)), rel=1e-6)
@@ -121,8 +125,19 @@ def test_suim_saliency_configuration():
     from training.svam_train import suim_saliency
 
     # colours: BW black, HD blue, PF green, WR cyan, RO red, RI magenta, FV yellow, SR white
-    cols = np.array([[0, 0, 0], [0, 0, 255], [0, 255, 0], [0, 255, 255], [255, 0, 0], [255, 0, 255], [255, 255, 0],
-                     [255, 255, 255]], np.uint8)[None]
+    cols = np.array(
+        [
+            [0, 0, 0],
+            [0, 0, 255],
+            [0, 255, 0],
+            [0, 255, 255],
+            [255, 0, 0],
+            [255, 0, 255],
+            [255, 255, 0],
+            [255, 255, 255],
+        ],
+        np.uint8,
+    )[None]
     assert suim_saliency(cols)[0].tolist() == [0, 1, 0, 1, 1, 0, 1, 0]
 
 
@@ -154,9 +169,25 @@ def test_train_saliency_runs_and_resumes(tmp_path, monkeypatch):
     monkeypatch.setattr(T, "synth_cache", lambda *a, **k: (x, y))
     monkeypatch.setattr(T, "real_suim_items", lambda: [])
     monkeypatch.setattr(T, "ufo_eval_items", lambda size: [])
-    kw = dict(stage="e2e", out=tmp_path / "run", init=None, batch=2, size=32, width=0.125, lr=0.0, n_synth=4,
-              real_share=0.0, zoom_share=0.5, edge="abs", seed=0, threads=1, max_minutes=0.0, ckpt_every=1,
-              val_every=0, cache=tmp_path)
+    kw = dict(
+        stage="e2e",
+        out=tmp_path / "run",
+        init=None,
+        batch=2,
+        size=32,
+        width=0.125,
+        lr=0.0,
+        n_synth=4,
+        real_share=0.0,
+        zoom_share=0.5,
+        edge="abs",
+        seed=0,
+        threads=1,
+        max_minutes=0.0,
+        ckpt_every=1,
+        val_every=0,
+        cache=tmp_path,
+    )
     T.train_saliency(steps=2, resume=False, **kw)
     T.train_saliency(steps=3, resume=True, **kw)
     rows = list(csv.DictReader(open(tmp_path / "run" / "log.csv")))

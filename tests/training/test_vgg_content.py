@@ -29,8 +29,9 @@ def test_layer0_is_the_caffe_preprocessing(content):
     x = torch.rand(1, 3, 8, 8)
     with torch.no_grad():
         y = content.trunk[0](x)
-    want = torch.stack([x[:, 2] * 255 - CAFFE_MEAN_BGR[0], x[:, 1] * 255 - CAFFE_MEAN_BGR[1],
-                        x[:, 0] * 255 - CAFFE_MEAN_BGR[2]], 1)
+    want = torch.stack(
+        [x[:, 2] * 255 - CAFFE_MEAN_BGR[0], x[:, 1] * 255 - CAFFE_MEAN_BGR[1], x[:, 0] * 255 - CAFFE_MEAN_BGR[2]], 1
+    )
     assert torch.allclose(y, want, atol=1e-3)
 
 
@@ -68,7 +69,11 @@ def test_content_term_zero_on_identical_grows_with_distortion_and_has_gradient(c
     blurred = torch.from_numpy(cv2.GaussianBlur(ref, (0, 0), 3)).permute(2, 0, 1)[None]
     other = torch.flip(ref_t, dims=(2, 3))  # the same colours, other content at every place
     assert float(content(ref_t, ref_t)) == 0.0
-    l_noise, l_blur, l_other = float(content(noisy, ref_t)), float(content(blurred, ref_t)), float(content(other, ref_t))
+    l_noise, l_blur, l_other = (
+        float(content(noisy, ref_t)),
+        float(content(blurred, ref_t)),
+        float(content(other, ref_t)),
+    )
     assert 0 < l_noise < l_blur and l_noise < l_other  # mild noise is closer in feature space than lost detail
     assert 0.05 < l_other < 10.0  # relative feature error: O(1) for unrelated content
     p = noisy.clone().requires_grad_(True)
@@ -118,8 +123,9 @@ def test_euvp_split_is_fixed_by_name_and_the_mix_yields_training_batches(tmp_pat
     items, desc = euvp_real.training_mix(root=tmp_path)
     assert len(items) == 3 * len(train) and desc["data"] == "euvp-real"
     w = np.array([i.weight for i in items])
-    assert w[: len(train)].sum() / w.sum() == pytest.approx(euvp_real.PAIR_WEIGHT / (
-        euvp_real.PAIR_WEIGHT + euvp_real.DEGRADED_WEIGHT + euvp_real.IDENTITY_WEIGHT))
+    assert w[: len(train)].sum() / w.sum() == pytest.approx(
+        euvp_real.PAIR_WEIGHT / (euvp_real.PAIR_WEIGHT + euvp_real.DEGRADED_WEIGHT + euvp_real.IDENTITY_WEIGHT)
+    )
     from training.data import Sampler
 
     x, y = Sampler(items, 0).enhance_batch(3, 256)

@@ -20,8 +20,10 @@ def test_serve_on_all_interfaces_without_token_refuses_to_start(tmp_path, monkey
     assert "SEASCOPE_API_TOKEN" in r.output and "--allow-unauthenticated" in r.output
     assert started == []
 
-    r = CliRunner().invoke(cli, ["serve", "--host", "0.0.0.0", "--data-dir", str(tmp_path / "d"), "--no-dashboard",
-                                 "--allow-unauthenticated"])
+    r = CliRunner().invoke(
+        cli,
+        ["serve", "--host", "0.0.0.0", "--data-dir", str(tmp_path / "d"), "--no-dashboard", "--allow-unauthenticated"],
+    )
     assert r.exit_code == 0, r.output
     assert started and started[0]["host"] == "0.0.0.0" and "warning" in r.output
 

@@ -21,8 +21,12 @@ def dashboard(tmp_path_factory):
     from app.services import Services
     from app.views.dashboard import Dashboard
 
-    s = Settings(data_dir=tmp_path_factory.mktemp("dash") / "data", api_token=TOKEN, intra_op_threads=1,
-                 cors_origins=["http://trusted.example:3000"])
+    s = Settings(
+        data_dir=tmp_path_factory.mktemp("dash") / "data",
+        api_token=TOKEN,
+        intra_op_threads=1,
+        cors_origins=["http://trusted.example:3000"],
+    )
     svc = Services.create(s, start_jobs=False)
     dash = Dashboard.start(svc, "127.0.0.1", 0)
     try:
@@ -34,8 +38,9 @@ def dashboard(tmp_path_factory):
 
 def _ws(port: int, cookie: str | None, origin: str | None):
     headers = {"Cookie": f"{access.COOKIE}={cookie}"} if cookie else {}
-    return connect(f"ws://127.0.0.1:{port}/", additional_headers=headers, origin=origin,
-                   subprotocols=[SUBPROTOCOL], open_timeout=5)
+    return connect(
+        f"ws://127.0.0.1:{port}/", additional_headers=headers, origin=origin, subprotocols=[SUBPROTOCOL], open_timeout=5
+    )
 
 
 def _status(port: int, cookie: str | None, origin: str | None) -> int:
@@ -48,7 +53,7 @@ def _status(port: int, cookie: str | None, origin: str | None) -> int:
 
 def test_html_without_session_is_a_login_page_not_the_app(dashboard):
     base = f"http://127.0.0.1:{dashboard.port}"
-    app_html = (viser.__file__.rsplit("/", 1)[0] + "/client/build/index.html")
+    app_html = viser.__file__.rsplit("/", 1)[0] + "/client/build/index.html"
     r = httpx.get(base + "/")
     assert r.status_code == 401
     assert "name='token'" in r.text and open(app_html).read()[:200] not in r.text

@@ -35,8 +35,9 @@ def test_default_look_is_the_best_measured_enhancer_within_the_live_budget(shipp
     look = live_look.choose(reg, pipes.ids())
     assert look is not None
     # every enhancer with its own pipeline and a real-dev PSNR on its card; none beats the default
-    rivals = [(live_look.real_dev_quality(c), live_look.live_ms(c), c.id) for c in reg.cards("enhance")
-              if c.id in pipes.ids()]
+    rivals = [
+        (live_look.real_dev_quality(c), live_look.live_ms(c), c.id) for c in reg.cards("enhance") if c.id in pipes.ids()
+    ]
     rivals = [(q[0], ms, mid) for q, ms, mid in rivals if q is not None]
     assert len(rivals) >= 6  # the five classical baselines + the learned enhancers
     in_budget = [r for r in rivals if r[1] is None or r[1] <= live_look.LIVE_BUDGET_MS]
@@ -54,16 +55,26 @@ def test_default_look_is_the_best_measured_enhancer_within_the_live_budget(shipp
 
 def _enhancer(mid: str, psnr: float, ms: float | None = None) -> tuple[ModelCard, object]:
     extra = {"precision_comparison": {"fp32": {"ms_per_frame": ms}}} if ms is not None else {}
-    card = ModelCard(id=mid, name=f"enhancer {mid}", task="enhance", kind="classical",
-                     outputs=[OutputSpec(name="enhanced", kind="image")],
-                     metrics={"euvp-real-dev-11": {"psnr": {"mean": psnr}, "ssim": {"mean": 0.7}}}, **extra)
+    card = ModelCard(
+        id=mid,
+        name=f"enhancer {mid}",
+        task="enhance",
+        kind="classical",
+        outputs=[OutputSpec(name="enhanced", kind="image")],
+        metrics={"euvp-real-dev-11": {"psnr": {"mean": psnr}, "ssim": {"mean": 0.7}}},
+        **extra,
+    )
     return card, (lambda c=card: FunctionModel(c, lambda img: {"enhanced": img}))
 
 
 def test_a_better_model_over_the_live_budget_gives_way_and_the_reason_is_shown():
     reg = Registry(builtin=False)
-    for card, loader in (_enhancer("slow-good", 24.0, ms=400.0), _enhancer("fast-ok", 21.0, ms=20.0),
-                         _enhancer("classical", 19.0), _enhancer("unmeasured", 0.0)):
+    for card, loader in (
+        _enhancer("slow-good", 24.0, ms=400.0),
+        _enhancer("fast-ok", 21.0, ms=20.0),
+        _enhancer("classical", 19.0),
+        _enhancer("unmeasured", 0.0),
+    ):
         reg.register(card, loader)
     reg._entries["unmeasured"].card.metrics.clear()  # no real-dev number: never a candidate
     ids = ["slow-good", "fast-ok", "classical", "unmeasured"]
@@ -81,8 +92,10 @@ def suim_frame(h: int = 240, w: int = 320):
     labels = np.zeros((h, w), np.uint8)
     labels[:, :100] = SUIM_CODES.index("HD")
     labels[:, 220:] = SUIM_CODES.index("FV")
-    classes = [{"code": c, "rgb": list(rgb), "share": s} for c, rgb, s in
-               (("BW", (0, 0, 0), 1 / 3), ("HD", (0, 0, 255), 1 / 3), ("FV", (255, 255, 0), 1 / 3))]
+    classes = [
+        {"code": c, "rgb": list(rgb), "share": s}
+        for c, rgb, s in (("BW", (0, 0, 0), 1 / 3), ("HD", (0, 0, 255), 1 / 3), ("FV", (255, 255, 0), 1 / 3))
+    ]
     return np.full((h, w, 3), 60, np.uint8), {"mask": suim_to_rgb(labels), "classes": classes}
 
 
@@ -167,8 +180,13 @@ def test_player_defaults_to_the_look_names_it_and_toggles_mask_classes(shipped):
     reg, pipes = shipped
     gui = Gui()
     client = SimpleNamespace(gui=gui, client_id=1, scene=SimpleNamespace(set_background_image=lambda *a, **k: None))
-    svc = SimpleNamespace(registry=reg, pipelines=pipes, media=SimpleNamespace(list=lambda: [], get=lambda _i: None),
-                          streams=SimpleNamespace(list=lambda: [], get=lambda _i: None), recorders={})
+    svc = SimpleNamespace(
+        registry=reg,
+        pipelines=pipes,
+        media=SimpleNamespace(list=lambda: [], get=lambda _i: None),
+        streams=SimpleNamespace(list=lambda: [], get=lambda _i: None),
+        recorders={},
+    )
     player = Player(client, svc, None)
     try:
         look = live_look.choose(reg, pipes.ids())

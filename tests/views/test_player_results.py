@@ -44,8 +44,9 @@ def test_no_results_no_processed_view():
 def test_boxes_are_drawn_on_an_image_output_of_the_frame_size_only():
     img = scene()
     enhanced = np.full_like(img, 200)
-    out, name, is_image = processed_view(img, {"enhanced": enhanced, "rois": [BOX]},
-                                         {"enhanced": spec("image"), "rois": spec("boxes")})
+    out, name, is_image = processed_view(
+        img, {"enhanced": enhanced, "rois": [BOX]}, {"enhanced": spec("image"), "rois": spec("boxes")}
+    )
     assert name == "enhanced" and is_image and tuple(out[30, 70]) == (255, 64, 64)
     big = np.full((240, 320, 3), 200, np.uint8)  # a super-resolved output: boxes would be misplaced
     out, _, _ = processed_view(img, {"sr": big, "rois": [BOX]}, {"sr": spec("image"), "rois": spec("boxes")})
@@ -71,8 +72,9 @@ def test_mask_is_a_layer_with_a_legend_unless_chosen_as_the_output():
 def test_legend_lists_only_present_classes():
     img = scene()
     one = MaskAnnotator().legend(img, [{"code": "HD", "rgb": [0, 0, 255], "share": 0.3}])
-    two = MaskAnnotator().legend(img, [{"code": "HD", "rgb": [0, 0, 255], "share": 0.3},
-                                       {"code": "RO", "rgb": [255, 0, 0], "share": 0.001}])
+    two = MaskAnnotator().legend(
+        img, [{"code": "HD", "rgb": [0, 0, 255], "share": 0.3}, {"code": "RO", "rgb": [255, 0, 0], "share": 0.001}]
+    )
     assert (one == two).all()  # a class under 0.5 % is not listed
     assert (one[..., 2] == 255).sum() > 20  # the HD swatch
 
@@ -88,8 +90,11 @@ def test_saliency_map_becomes_a_heat_layer():
 
 def test_gesture_tokens_and_servo_vector():
     img = scene(240, 320)
-    tokens = {"left": {"token": "ok", "confidence": 0.97}, "right": None,
-              "hands": [{"token": "ok", "confidence": 0.97, "handedness": "Left", "box": [20, 40, 80, 120]}]}
+    tokens = {
+        "left": {"token": "ok", "confidence": 0.97},
+        "right": None,
+        "hands": [{"token": "ok", "confidence": 0.97, "handedness": "Left", "box": [20, 40, 80, 120]}],
+    }
     out = TokenAnnotator().annotate(img, tokens, {"state": "IDLE", "partial": ""})
     assert tuple(out[40, 50]) == (64, 200, 255) and (out[200:215] != 60).any()  # hand box, bottom line
     right = VectorAnnotator().annotate(img, 1.0, 0.0, 0.0, "tracking")
@@ -97,8 +102,11 @@ def test_gesture_tokens_and_servo_vector():
     assert (right[118:123, 190:235] == (90, 220, 120)).all(axis=2).any()  # arrow towards +x
     assert not (right[118:123, 85:130] == (90, 220, 120)).all(axis=2).any()
     assert (left[118:123, 85:130] == (90, 220, 120)).all(axis=2).any()
-    _, drawn = annotate_results(img, {"yaw": 0.5, "pitch": 0.1, "surge": 0.2, "state": "tracking",
-                                      "boxes": [BOX], "tokens": tokens}, layers=False)
+    _, drawn = annotate_results(
+        img,
+        {"yaw": 0.5, "pitch": 0.1, "surge": 0.2, "state": "tracking", "boxes": [BOX], "tokens": tokens},
+        layers=False,
+    )
     assert drawn == ["boxes", "tokens", "yaw", "pitch", "surge"]
 
 
@@ -143,8 +151,9 @@ def slow_registry(delay: float = 0.3):
     from app.inference.registry import Registry
 
     reg = Registry(builtin=False)
-    card = ModelCard(id="slow-net", name="slow", task="enhance", kind="onnx",
-                     outputs=[OutputSpec(name="enhanced", kind="image")])
+    card = ModelCard(
+        id="slow-net", name="slow", task="enhance", kind="onnx", outputs=[OutputSpec(name="enhanced", kind="image")]
+    )
     reg.register(card, lambda: SlowOnnx(delay))
     return reg
 

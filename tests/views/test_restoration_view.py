@@ -12,9 +12,18 @@ from tests.conftest import underwater_image
 
 
 def _fake_sesr(scale: int):
-    card = ModelCard(id=f"fake-sesr-{scale}x", name="fake SESR", task="sesr", kind="classical", scale=scale,
-                     outputs=[OutputSpec(name="enhanced_lr", kind="image"), OutputSpec(name="sesr", kind="image"),
-                              OutputSpec(name="saliency", kind="score_map", dtype="float32", value_range=(0, 1))])
+    card = ModelCard(
+        id=f"fake-sesr-{scale}x",
+        name="fake SESR",
+        task="sesr",
+        kind="classical",
+        scale=scale,
+        outputs=[
+            OutputSpec(name="enhanced_lr", kind="image"),
+            OutputSpec(name="sesr", kind="image"),
+            OutputSpec(name="saliency", kind="score_map", dtype="float32", value_range=(0, 1)),
+        ],
+    )
 
     def fn(img):
         h, w = img.shape[:2]

@@ -63,15 +63,25 @@ class Gui:
 
 def test_drag_says_zooming_at_once_then_preparing_then_the_result():
     reg = Registry(builtin=False)
-    card = ModelCard(id="slow-sr-2x", name="slow", task="superres", kind="onnx", scale=2,
-                     outputs=[OutputSpec(name="sr", kind="image")])
+    card = ModelCard(
+        id="slow-sr-2x",
+        name="slow",
+        task="superres",
+        kind="onnx",
+        scale=2,
+        outputs=[OutputSpec(name="sr", kind="image")],
+    )
     reg.register(card, SlowSR)
     svc = SimpleNamespace(registry=reg, pipelines=Pipelines(reg))
     callbacks = []
-    scene = SimpleNamespace(on_rect_select=lambda: (lambda fn: callbacks.append(fn) or fn))
+    scene = SimpleNamespace(on_rect_select=lambda: lambda fn: callbacks.append(fn) or fn)
     frame = np.random.default_rng(0).integers(0, 255, (120, 160, 3), np.uint8)
-    player = SimpleNamespace(current=(3, frame), geometry=ViewGeometry(160, 120, 0, 0, "original", 160, 120),
-                             roi_box=None, state=SimpleNamespace(dirty=False))
+    player = SimpleNamespace(
+        current=(3, frame),
+        geometry=ViewGeometry(160, 120, 0, 0, "original", 160, 120),
+        roi_box=None,
+        state=SimpleNamespace(dirty=False),
+    )
     zoom = RoiZoom(SimpleNamespace(gui=Gui(), scene=scene), svc, player)
     zoom.gui_model.value = "slow-sr-2x"
     callbacks[0](SimpleNamespace(screen_min=(0.25, 0.25), screen_max=(0.5, 0.5)))

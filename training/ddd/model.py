@@ -43,7 +43,9 @@ class DiverCNN(nn.Module):
 
         self.features = nn.Sequential(
             nn.ZeroPad2d((3, 4, 3, 4)),
-            nn.Conv2d(3, c1, 11, stride=4, bias=False), nn.BatchNorm2d(c1), nn.ReLU(inplace=True),
+            nn.Conv2d(3, c1, 11, stride=4, bias=False),
+            nn.BatchNorm2d(c1),
+            nn.ReLU(inplace=True),
             nn.MaxPool2d(3, 2),
             *block(c1, c2, 5, 2),
             nn.MaxPool2d(3, 2),
@@ -53,11 +55,23 @@ class DiverCNN(nn.Module):
         )
         self.pool = nn.MaxPool2d(3, 2)
         self.classifier = nn.Sequential(
-            nn.Flatten(), nn.Dropout(0.3), nn.Linear(6 * 6 * c5, f1), nn.ReLU(inplace=True),
-            nn.Linear(f1, 128), nn.ReLU(inplace=True), nn.Linear(128, n))
+            nn.Flatten(),
+            nn.Dropout(0.3),
+            nn.Linear(6 * 6 * c5, f1),
+            nn.ReLU(inplace=True),
+            nn.Linear(f1, 128),
+            nn.ReLU(inplace=True),
+            nn.Linear(128, n),
+        )
         self.regressor = nn.Sequential(
-            nn.Flatten(), nn.Dropout(0.3), nn.Linear(13 * 13 * c5, r1), nn.ReLU(inplace=True),
-            nn.Linear(r1, 192), nn.ReLU(inplace=True), nn.Linear(192, 4 * n))
+            nn.Flatten(),
+            nn.Dropout(0.3),
+            nn.Linear(13 * 13 * c5, r1),
+            nn.ReLU(inplace=True),
+            nn.Linear(r1, 192),
+            nn.ReLU(inplace=True),
+            nn.Linear(192, 4 * n),
+        )
         self.widths = {"conv": [c1, c2, c2, c2, c5], "fc": [f1, 128, n], "rc": [r1, 192, 4 * n]}
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

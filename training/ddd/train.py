@@ -96,7 +96,9 @@ def make_batch(rng, imgs, boxes, labels, bs):
         reg = sample_region(rng, (W, H), boxes[i])
         p, tb = targets(reg, boxes[i], labels[i])
         x0, y0, x1, y1 = (int(round(v)) for v in reg)
-        crop = cv2.resize(im[y0:y1, x0:x1], (NET, NET), interpolation=cv2.INTER_AREA if x1 - x0 > NET else cv2.INTER_LINEAR)
+        crop = cv2.resize(
+            im[y0:y1, x0:x1], (NET, NET), interpolation=cv2.INTER_AREA if x1 - x0 > NET else cv2.INTER_LINEAR
+        )
         # the box targets must match the integer crop actually taken
         p, tb = targets((x0, y0, x1, y1), boxes[i], labels[i])
         x = crop.astype(np.float32) / 255.0
@@ -164,14 +166,39 @@ def main() -> None:
         if step % 50 == 0:
             c, b = np.mean(run, 0)
             run = []
-            log.append({"step": step, "cls": round(float(c), 4), "box": round(float(b), 5),
-                        "images": n_loaded, "s": round(time.time() - t0, 1)})
+            log.append(
+                {
+                    "step": step,
+                    "cls": round(float(c), 4),
+                    "box": round(float(b), 5),
+                    "images": n_loaded,
+                    "s": round(time.time() - t0, 1),
+                }
+            )
             print(json.dumps(log[-1]), flush=True)
         if step % 200 == 0:
-            torch.save({"model": net.state_dict(), "opt": opt.state_dict(), "step": step, "log": log,
-                        "width": a.width, "batch": a.batch}, a.ckpt)
-    torch.save({"model": net.state_dict(), "opt": opt.state_dict(), "step": step, "log": log,
-                "width": a.width, "batch": a.batch}, a.ckpt)
+            torch.save(
+                {
+                    "model": net.state_dict(),
+                    "opt": opt.state_dict(),
+                    "step": step,
+                    "log": log,
+                    "width": a.width,
+                    "batch": a.batch,
+                },
+                a.ckpt,
+            )
+    torch.save(
+        {
+            "model": net.state_dict(),
+            "opt": opt.state_dict(),
+            "step": step,
+            "log": log,
+            "width": a.width,
+            "batch": a.batch,
+        },
+        a.ckpt,
+    )
     print("finished", step, flush=True)
 
 

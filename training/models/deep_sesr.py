@@ -102,8 +102,9 @@ class FENet2d(nn.Module):
 class DeepSESR(nn.Module):
     """Deep SESR; forward returns (enhanced_lr, sesr, saliency) like the released graph."""
 
-    def __init__(self, scale: int = 2, width: float = 1.0, fenet: str = "1d", n_rdb: int = 9,
-                 residual: bool = False) -> None:
+    def __init__(
+        self, scale: int = 2, width: float = 1.0, fenet: str = "1d", n_rdb: int = 9, residual: bool = False
+    ) -> None:
         """`residual=True` is our variant (not the authors'): enhanced_lr = clip(x + Δ) and sesr =
         clip(bicubic↑(x) + Δ) with both output convs starting at zero, so the untrained net returns
         the input / its bicubic up-sampling and training learns the corrections (see the card)."""
@@ -126,8 +127,9 @@ class DeepSESR(nn.Module):
         self.sr_up = nn.Upsample(scale_factor=scale, mode="nearest")
         self.sr_conv = nn.Conv2d(c, ch(256, width), 3, 1, 1)
         self.sr_out = nn.Conv2d(ch(256, width), 3, 3, 1, 1)
-        self.aan = nn.Sequential(nn.Conv2d(aan_in, c, 3, 1, 1), nn.Conv2d(c, ch(32, width), 3, 1, 1),
-                                 nn.Conv2d(ch(32, width), 1, 3, 1, 1))
+        self.aan = nn.Sequential(
+            nn.Conv2d(aan_in, c, 3, 1, 1), nn.Conv2d(c, ch(32, width), 3, 1, 1), nn.Conv2d(ch(32, width), 1, 3, 1, 1)
+        )
         self.scale = scale
         self.width = width
 

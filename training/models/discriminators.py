@@ -54,8 +54,16 @@ class SrdrmDiscriminator(nn.Module):
 
     def __init__(self, width: float = 1.0, sigmoid: bool = True) -> None:
         super().__init__()
-        spec = [(64, 1, False), (64, 2, True), (128, 1, True), (128, 2, True),
-                (256, 1, True), (256, 2, True), (512, 1, True), (512, 2, True)]
+        spec = [
+            (64, 1, False),
+            (64, 2, True),
+            (128, 1, True),
+            (128, 2, True),
+            (256, 1, True),
+            (256, 2, True),
+            (512, 1, True),
+            (512, 2, True),
+        ]
         layers: list[nn.Module] = []
         cin = 3
         for c, s, bn in spec:

@@ -127,13 +127,18 @@ class MobileNetV2Seg(nn.Module):
 
 # -- the pretrained weights ---------------------------------------------------------------------------
 
+
 def _tensor_array(model, graph, idx: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(raw values, scale, zero point) of a constant tflite tensor."""
     import tflite
 
     t = graph.Tensors(idx)
-    dtype = {tflite.TensorType.INT8: np.int8, tflite.TensorType.INT32: np.int32,
-             tflite.TensorType.FLOAT32: np.float32, tflite.TensorType.UINT8: np.uint8}[t.Type()]
+    dtype = {
+        tflite.TensorType.INT8: np.int8,
+        tflite.TensorType.INT32: np.int32,
+        tflite.TensorType.FLOAT32: np.float32,
+        tflite.TensorType.UINT8: np.uint8,
+    }[t.Type()]
     raw = model.Buffers(t.Buffer()).DataAsNumpy()
     arr = np.frombuffer(raw.tobytes(), dtype=dtype).reshape(t.ShapeAsNumpy())
     q = t.Quantization()
@@ -169,8 +174,14 @@ def read_tflite_convs(path: Path) -> list[dict]:
         opts = op.BuiltinOptions()
         o = tflite.DepthwiseConv2DOptions() if dw else tflite.Conv2DOptions()
         o.Init(opts.Bytes, opts.Pos)
-        out.append({"depthwise": dw, "weight": np.ascontiguousarray(w, np.float32), "bias": b.astype(np.float32),
-                    "stride": int(o.StrideH())})
+        out.append(
+            {
+                "depthwise": dw,
+                "weight": np.ascontiguousarray(w, np.float32),
+                "bias": b.astype(np.float32),
+                "stride": int(o.StrideH()),
+            }
+        )
     return out
 
 
@@ -184,8 +195,10 @@ def load_tflite_mobilenet_v2(encoder: MobileNetV2Encoder, path: Path) -> int:
         raise ValueError(f"{path.name}: {len(layers)} convolutions, the encoder needs {len(convs)}")
     for conv, layer in zip(convs, layers):
         if tuple(conv.weight.shape) != layer["weight"].shape or conv.stride[0] != layer["stride"]:
-            raise ValueError(f"{path.name}: layer shape {layer['weight'].shape} / stride {layer['stride']} does not "
-                             f"match {tuple(conv.weight.shape)} / {conv.stride[0]}")
+            raise ValueError(
+                f"{path.name}: layer shape {layer['weight'].shape} / stride {layer['stride']} does not "
+                f"match {tuple(conv.weight.shape)} / {conv.stride[0]}"
+            )
         with torch.no_grad():
             conv.weight.copy_(torch.from_numpy(layer["weight"]))
             conv.bias.copy_(torch.from_numpy(layer["bias"]))

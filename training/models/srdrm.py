@@ -25,8 +25,9 @@ def _bn(c: int, keras_momentum: float) -> nn.BatchNorm2d:
 class _Res(nn.Module):
     def __init__(self, c: int) -> None:
         super().__init__()
-        self.body = nn.Sequential(nn.Conv2d(c, c, 3, 1, 1), _bn(c, 0.5), nn.ReLU(inplace=True),
-                                  nn.Conv2d(c, c, 3, 1, 1), _bn(c, 0.5))
+        self.body = nn.Sequential(
+            nn.Conv2d(c, c, 3, 1, 1), _bn(c, 0.5), nn.ReLU(inplace=True), nn.Conv2d(c, c, 3, 1, 1), _bn(c, 0.5)
+        )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return x + self.body(x)
@@ -39,8 +40,9 @@ class DRM(nn.Module):
         self.head = nn.Sequential(same_conv(cin, c, 4, 1), nn.ReLU(inplace=True))
         self.res = nn.Sequential(*[_Res(c) for _ in range(n_res)])
         self.post = nn.Sequential(same_conv(c, c, 4, 1), _bn(c, 0.8))
-        self.up = nn.Sequential(nn.Upsample(scale_factor=2, mode="nearest"), nn.Conv2d(c, cu, 3, 1, 1),
-                                nn.ReLU(inplace=True))
+        self.up = nn.Sequential(
+            nn.Upsample(scale_factor=2, mode="nearest"), nn.Conv2d(c, cu, 3, 1, 1), nn.ReLU(inplace=True)
+        )
         self.out_channels = cu
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -51,8 +53,9 @@ class DRM(nn.Module):
 class SRDRM(nn.Module):
     """SRDRM (`out_kernel=5`) or the SRDRM-GAN generator (`out_kernel=9`) for `scale` ∈ {2, 4, 8}."""
 
-    def __init__(self, scale: int = 2, width: float = 1.0, out_kernel: int = 5, n_res: int = 8,
-                 skip: str = "none") -> None:
+    def __init__(
+        self, scale: int = 2, width: float = 1.0, out_kernel: int = 5, n_res: int = 8, skip: str = "none"
+    ) -> None:
         """`skip="bicubic"` is our variant (VDSR-style global residual, not the authors'): output =
         ``clip(bicubic↑(x) + conv_out, -1, 1)`` with the output conv starting at zero, so the untrained
         net *is* bicubic up-sampling and the DRMs learn only the missing detail."""

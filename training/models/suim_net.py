@@ -45,9 +45,14 @@ class RSB(nn.Module):
         super().__init__()
         f1, f2, f3, f4 = f
         self.main = nn.Sequential(
-            nn.Conv2d(cin, f1, 1, stride), _bn(f1), nn.ReLU(),
-            nn.Conv2d(f1, f2, k, 1, k // 2), _bn(f2), nn.ReLU(),
-            nn.Conv2d(f2, f3, 1), _bn(f3),
+            nn.Conv2d(cin, f1, 1, stride),
+            _bn(f1),
+            nn.ReLU(),
+            nn.Conv2d(f1, f2, k, 1, k // 2),
+            _bn(f2),
+            nn.ReLU(),
+            nn.Conv2d(f2, f3, 1),
+            _bn(f3),
         )
         if skip:
             if cin != f3 or stride != 1:

@@ -11,8 +11,13 @@ from app.api.schemas import AnnotatorCreate, AnnotatorList, AnnotatorPublic, Ann
 router = annotation_router()
 
 
-@router.post("/v1/annotators", status_code=201, dependencies=[WriteGuard], response_model=AnnotatorTokenPublic,
-             summary="Create an annotator (or re-key one); the token is returned once")
+@router.post(
+    "/v1/annotators",
+    status_code=201,
+    dependencies=[WriteGuard],
+    response_model=AnnotatorTokenPublic,
+    summary="Create an annotator (or re-key one); the token is returned once",
+)
 def create_annotator(body: AnnotatorCreate, ann: AnnotationsDep) -> AnnotatorTokenPublic:
     token = ann.add_annotator(body.name, body.role)
     return AnnotatorTokenPublic(name=body.name, role=body.role, token=token)

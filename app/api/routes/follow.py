@@ -80,8 +80,9 @@ MODE_QUERY = Query(None, description="DDD's single | multi (only for a detector 
 
 
 class SessionCreate(BaseModel):
-    detector: str = Field(default="mdpm", description="mdpm | best (the `divers` pipeline's model) | a detect "
-                                                      "model id, e.g. ddd")
+    detector: str = Field(
+        default="mdpm", description="mdpm | best (the `divers` pipeline's model) | a detect model id, e.g. ddd"
+    )
     detect: dict[str, Any] = Field(default_factory=dict, description="follow-detect params (mode, delta, fps, …)")
     servo: dict[str, Any] = Field(default_factory=dict, description="follow-servo params")
 
@@ -144,9 +145,13 @@ def _command(ctrl, target: dict | None, width: int, height: int, ts: float | Non
     return out
 
 
-@router.post("/detect", summary="Diver / robot boxes of one uploaded image (multipart `file`)",
-             response_model=DetectPublic, dependencies=[WriteGuard],
-             openapi_extra=multipart_body({"file": "the image"}))
+@router.post(
+    "/detect",
+    summary="Diver / robot boxes of one uploaded image (multipart `file`)",
+    response_model=DetectPublic,
+    dependencies=[WriteGuard],
+    openapi_extra=multipart_body({"file": "the image"}),
+)
 async def detect(
     request: Request,
     svc: ServicesDep,
@@ -169,19 +174,32 @@ async def detect(
     return DetectPublic(model=choice.id, chosen=choice.chosen, width=shape[1], height=shape[0], boxes=out["boxes"])
 
 
-@router.post("/command", summary="Servo command for a given target box (stateless)", response_model=CommandPublic,
-             dependencies=[WriteGuard])
+@router.post(
+    "/command",
+    summary="Servo command for a given target box (stateless)",
+    response_model=CommandPublic,
+    dependencies=[WriteGuard],
+)
 def command(body: CommandRequest) -> CommandPublic:
     ctrl = _controller(body.params, body.controller)
     target = body.target.model_dump() if body.target else None
     return CommandPublic(**_command(ctrl, target, body.width, body.height, body.timestamp))
 
 
-@router.post("/step", summary="Detector on one image → diver target → servo command (multipart `file`)",
-             response_model=CommandPublic, dependencies=[WriteGuard],
-             openapi_extra=multipart_body({"file": "the image"},
-                                          {"controller": "JSON `controller` of the previous reply",
-                                           "params": "JSON servo params", "timestamp": "seconds"}))
+@router.post(
+    "/step",
+    summary="Detector on one image → diver target → servo command (multipart `file`)",
+    response_model=CommandPublic,
+    dependencies=[WriteGuard],
+    openapi_extra=multipart_body(
+        {"file": "the image"},
+        {
+            "controller": "JSON `controller` of the previous reply",
+            "params": "JSON servo params",
+            "timestamp": "seconds",
+        },
+    ),
+)
 async def step(
     request: Request,
     svc: ServicesDep,
@@ -221,14 +239,25 @@ _sessions: OrderedDict[str, Any] = OrderedDict()
 _slock = threading.Lock()
 
 
-@router.post("/sessions", summary="Start a following session (server keeps detector + servo state)",
-             response_model=SessionPublic, status_code=201, dependencies=[WriteGuard])
+@router.post(
+    "/sessions",
+    summary="Start a following session (server keeps detector + servo state)",
+    response_model=SessionPublic,
+    status_code=201,
+    dependencies=[WriteGuard],
+)
 def create_session(body: SessionCreate, svc: ServicesDep) -> SessionPublic:
     from app.pipeline.core import PipelineSpec, StageSpec
 
-    spec = PipelineSpec(id="follow-session", name="follow session", stateful=True, stages=[
-        StageSpec(model="follow-detect", name="detect", params={**body.detect, "detector": body.detector}),
-        StageSpec(model="follow-servo", name="servo", params=body.servo)])
+    spec = PipelineSpec(
+        id="follow-session",
+        name="follow session",
+        stateful=True,
+        stages=[
+            StageSpec(model="follow-detect", name="detect", params={**body.detect, "detector": body.detector}),
+            StageSpec(model="follow-servo", name="servo", params=body.servo),
+        ],
+    )
     from app.pipeline.core import PipelineRun
     from app.systems.diver_following.stage import FollowDetectStage, FollowServoStage
 
@@ -237,19 +266,27 @@ def create_session(body: SessionCreate, svc: ServicesDep) -> SessionPublic:
     detector = detect.choice.id if detect.choice is not None else body.detector
     sid = uuid.uuid4().hex[:12]
     with _slock:
-        _sessions[sid] = {"run": run, "lock": threading.Lock(), "n": 0, "t0": time.monotonic(),
-                          "detector": detector}
+        _sessions[sid] = {"run": run, "lock": threading.Lock(), "n": 0, "t0": time.monotonic(), "detector": detector}
         while len(_sessions) > MAX_SESSIONS:
             _sessions.popitem(last=False)
     return SessionPublic(id=sid, detector=detector)
 
 
-@router.post("/sessions/{sid}/step", summary="Next frame of a session (multipart `file`)", dependencies=[WriteGuard],
-             response_model=SessionStepPublic,
-             openapi_extra=multipart_body({"file": "the frame"}, {"timestamp": "frame time (s)"}))
-async def session_step(sid: str, request: Request, svc: ServicesDep, heavy: HeavyDep,
-                       timestamp: float | None = Query(None, description="frame time (s); default = arrival time"),
-                       fps: float | None = Query(None, gt=0, description="footage frame rate")) -> SessionStepPublic:
+@router.post(
+    "/sessions/{sid}/step",
+    summary="Next frame of a session (multipart `file`)",
+    dependencies=[WriteGuard],
+    response_model=SessionStepPublic,
+    openapi_extra=multipart_body({"file": "the frame"}, {"timestamp": "frame time (s)"}),
+)
+async def session_step(
+    sid: str,
+    request: Request,
+    svc: ServicesDep,
+    heavy: HeavyDep,
+    timestamp: float | None = Query(None, description="frame time (s); default = arrival time"),
+    fps: float | None = Query(None, gt=0, description="footage frame rate"),
+) -> SessionStepPublic:
     from app.frames import Frame
     from app.pipeline.outputs import jsonable
 
@@ -260,8 +297,11 @@ async def session_step(sid: str, request: Request, svc: ServicesDep, heavy: Heav
     if sess is None:
         raise HTTPException(404, f"no follow session {sid!r}")
     data, _, fields = await read_file_field(request, "file", svc.settings.max_upload_bytes)
-    ts = timestamp if timestamp is not None else \
-        _float(fields.get("timestamp") or (time.monotonic() - sess["t0"]), "timestamp")
+    ts = (
+        timestamp
+        if timestamp is not None
+        else _float(fields.get("timestamp") or (time.monotonic() - sess["t0"]), "timestamp")
+    )
 
     def run():
         image = decode_for_detection(data, "diver detection")
@@ -274,8 +314,12 @@ async def session_step(sid: str, request: Request, svc: ServicesDep, heavy: Heav
         res = await heavy.run(run)
     except RuntimeError as exc:
         raise HTTPException(503, str(exc)) from None
-    return SessionStepPublic(frame_index=res.index, timestamp=res.timestamp, outputs=jsonable(res.outputs),
-                             timings_ms={k: round(v, 2) for k, v in res.timings_ms.items()})
+    return SessionStepPublic(
+        frame_index=res.index,
+        timestamp=res.timestamp,
+        outputs=jsonable(res.outputs),
+        timings_ms={k: round(v, 2) for k, v in res.timings_ms.items()},
+    )
 
 
 @router.delete("/sessions/{sid}", status_code=204, dependencies=[WriteGuard])

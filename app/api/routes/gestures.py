@@ -22,8 +22,10 @@ router = APIRouter(prefix="/v1/gestures", tags=["gestures"])
 
 
 class DecodeRequest(BaseModel):
-    frames: list[Any] = Field(description='per frame: ["left", "right"] or {"left": …, "right": …, "repeat": k}; '
-                                          'tokens 0-5, left, right, pic, ok or null')
+    frames: list[Any] = Field(
+        description='per frame: ["left", "right"] or {"left": …, "right": …, "repeat": k}; '
+        "tokens 0-5, left, right, pic, ok or null"
+    )
     consecutive: int | None = Field(default=None, ge=1, description="frames per transition (default 10)")
     fps: float | None = Field(default=None, gt=0, description="gives the instructions start_s / end_s")
     menu: bool = True
@@ -44,8 +46,12 @@ class RecognizePublic(BaseModel):
     hands: list[dict[str, Any]]
 
 
-@router.post("/decode", summary="Decode a gesture-token sequence into instructions", response_model=DecodePublic,
-             dependencies=[WriteGuard])
+@router.post(
+    "/decode",
+    summary="Decode a gesture-token sequence into instructions",
+    response_model=DecodePublic,
+    dependencies=[WriteGuard],
+)
 async def decode(body: DecodeRequest, heavy: HeavyDep) -> DecodePublic:
     from app.systems.gestures.instructions import InstructionSetError
     from app.systems.gestures.service import TokenInputError, decode_pairs, parse_token_frames
@@ -60,9 +66,13 @@ async def decode(body: DecodeRequest, heavy: HeavyDep) -> DecodePublic:
     return await heavy.run(work)
 
 
-@router.post("/recognize", summary="Gesture tokens of the hands in one uploaded image (multipart `file`)",
-             response_model=RecognizePublic, dependencies=[WriteGuard],
-             openapi_extra=multipart_body({"file": "the image"}, {"params": "JSON model parameters"}))
+@router.post(
+    "/recognize",
+    summary="Gesture tokens of the hands in one uploaded image (multipart `file`)",
+    response_model=RecognizePublic,
+    dependencies=[WriteGuard],
+    openapi_extra=multipart_body({"file": "the image"}, {"params": "JSON model parameters"}),
+)
 async def recognize(
     request: Request,
     svc: ServicesDep,

@@ -16,8 +16,12 @@ async def health() -> HealthPublic:  # on the event loop itself: answers even wh
     return HealthPublic(status="ok", version=__version__)
 
 
-@router.get("/ready", response_model=ReadyPublic, responses={503: {"description": "not ready: the problem lists the checks"}},
-            summary="Readiness: database, models and dashboard are usable")
+@router.get(
+    "/ready",
+    response_model=ReadyPublic,
+    responses={503: {"description": "not ready: the problem lists the checks"}},
+    summary="Readiness: database, models and dashboard are usable",
+)
 def ready(svc: ServicesDep, request: Request):
     checks: dict[str, str] = {}
     try:

@@ -53,9 +53,10 @@ def parse_params(raw: str | None, what: str = "params") -> dict:
     response_model=InferResult,
     dependencies=[WriteGuard],
     responses={200: {"content": {"image/png": {}, "image/jpeg": {}}}},
-    openapi_extra=multipart_body({"file": "the image (JPEG, PNG, BMP, TIFF or WebP)"},
-                                 {"params": "JSON object of parameters (when not in the query)",
-                                  "roi": "x,y,w,h (when not in the query)"}),
+    openapi_extra=multipart_body(
+        {"file": "the image (JPEG, PNG, BMP, TIFF or WebP)"},
+        {"params": "JSON object of parameters (when not in the query)", "roi": "x,y,w,h (when not in the query)"},
+    ),
 )
 async def infer(
     model_or_pipeline: str,
@@ -74,12 +75,14 @@ async def infer(
         run = svc.pipelines.build(model_or_pipeline, parse_params(fields["params"]))
     if output is None and format != "json":
         raise HTTPException(422, "format=png/jpeg needs ?output=<image output name>")
-    return await heavy.run(_infer, run, data, filename, roi or fields.get("roi"), model_or_pipeline, output,
-                           format, images)
+    return await heavy.run(
+        _infer, run, data, filename, roi or fields.get("roi"), model_or_pipeline, output, format, images
+    )
 
 
-def _infer(run, data: bytes, filename: str | None, roi: str | None, model: str, output: str | None,
-           format: str, images: bool):  # `format`: the query parameter's public name
+def _infer(
+    run, data: bytes, filename: str | None, roi: str | None, model: str, output: str | None, format: str, images: bool
+):  # `format`: the query parameter's public name
     """Decode → (crop) → run → encode; on a heavy worker."""
     image = decode_image(data)
     box = parse_roi(roi, image.shape[1], image.shape[0])
@@ -97,9 +100,14 @@ def _infer(run, data: bytes, filename: str | None, roi: str | None, model: str, 
             if output not in imgs:
                 raise ParamError(f"output {output!r} is not an image; use format=json")
             body = encode(imgs[output], res.specs[output].kind, format)
-            return Response(body, media_type=f"image/{format}", headers={
-                "X-Timings-Ms": json.dumps({k: round(v, 2) for k, v in res.timings_ms.items()}),
-                "X-Roi": ",".join(map(str, box)) if box else ""})
+            return Response(
+                body,
+                media_type=f"image/{format}",
+                headers={
+                    "X-Timings-Ms": json.dumps({k: round(v, 2) for k, v in res.timings_ms.items()}),
+                    "X-Roi": ",".join(map(str, box)) if box else "",
+                },
+            )
         return {output: json_out[output]}
     encoded = {}
     if images:
@@ -107,5 +115,12 @@ def _infer(run, data: bytes, filename: str | None, roi: str | None, model: str, 
             encoded[name] = "data:image/png;base64," + base64.b64encode(encode(img, res.specs[name].kind)).decode()
     if box:
         json_out["roi"] = list(box)
-    return InferResult(model=model, width=image.shape[1], height=image.shape[0], outputs=json_out,
-                       images=encoded, timings_ms=res.timings_ms, total_ms=res.total_ms)
+    return InferResult(
+        model=model,
+        width=image.shape[1],
+        height=image.shape[0],
+        outputs=json_out,
+        images=encoded,
+        timings_ms=res.timings_ms,
+        total_ms=res.total_ms,
+    )

@@ -25,9 +25,14 @@ def _get(svc, media_id: str):
     return row
 
 
-@router.post("", status_code=201, response_model=MediaPublic, dependencies=[WriteGuard],
-             summary="Upload a video, image or zip of images (multipart field `file`), streamed to disk",
-             openapi_extra=multipart_body({"file": "video (MP4/MOV, MKV, AVI), image or zip of images"}))
+@router.post(
+    "",
+    status_code=201,
+    response_model=MediaPublic,
+    dependencies=[WriteGuard],
+    summary="Upload a video, image or zip of images (multipart field `file`), streamed to disk",
+    openapi_extra=multipart_body({"file": "video (MP4/MOV, MKV, AVI), image or zip of images"}),
+)
 async def upload(request: Request, svc: ServicesDep, heavy: HeavyDep):
     mp = MultipartFile(request, "file", svc.settings.max_upload_bytes)
     return await ingest_upload(svc.media, heavy, mp.chunks(), lambda: mp.filename)
@@ -65,10 +70,15 @@ def _check_size(row) -> None:
     check_pixels(row.width, row.height, "frame")
 
 
-@router.get("/{media_id}/frames/{n}", response_class=Response, summary="Frame n (0-based), frame-accurate",
-            responses={200: {"content": {"image/jpeg": {}, "image/png": {}}}})
-async def get_frame(media_id: str, n: int, svc: ServicesDep, heavy: HeavyDep,
-                    format: Literal["jpeg", "png"] = Query("jpeg")):
+@router.get(
+    "/{media_id}/frames/{n}",
+    response_class=Response,
+    summary="Frame n (0-based), frame-accurate",
+    responses={200: {"content": {"image/jpeg": {}, "image/png": {}}}},
+)
+async def get_frame(
+    media_id: str, n: int, svc: ServicesDep, heavy: HeavyDep, format: Literal["jpeg", "png"] = Query("jpeg")
+):
     row = _get(svc, media_id)
     if n < 0 or n >= row.frame_count:
         raise HTTPException(422, f"frame index {n} out of range [0, {row.frame_count - 1}]")
@@ -81,10 +91,19 @@ async def get_frame(media_id: str, n: int, svc: ServicesDep, heavy: HeavyDep,
     return await heavy.run(work)
 
 
-@router.get("/{media_id}/frame", response_class=Response, summary="The frame shown at time t (seconds)",
-            responses={200: {"content": {"image/jpeg": {}, "image/png": {}}}})
-async def get_frame_at(media_id: str, svc: ServicesDep, heavy: HeavyDep, t: float = Query(..., ge=0),
-                       format: Literal["jpeg", "png"] = Query("jpeg")):
+@router.get(
+    "/{media_id}/frame",
+    response_class=Response,
+    summary="The frame shown at time t (seconds)",
+    responses={200: {"content": {"image/jpeg": {}, "image/png": {}}}},
+)
+async def get_frame_at(
+    media_id: str,
+    svc: ServicesDep,
+    heavy: HeavyDep,
+    t: float = Query(..., ge=0),
+    format: Literal["jpeg", "png"] = Query("jpeg"),
+):
     row = _get(svc, media_id)
     _check_size(row)
 

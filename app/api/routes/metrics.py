@@ -21,7 +21,11 @@ router = APIRouter(prefix="/v1/metrics", tags=["metrics"])
 
 
 def _gray(img):
-    return img[..., 0] if img.ndim == 3 and (img[..., 0] == img[..., 1]).all() else (img.mean(axis=2).round().astype("uint8"))
+    return (
+        img[..., 0]
+        if img.ndim == 3 and (img[..., 0] == img[..., 1]).all()
+        else (img.mean(axis=2).round().astype("uint8"))
+    )
 
 
 def _full_ref(name):
@@ -84,18 +88,28 @@ def list_metrics() -> MetricFieldsPublic:
     return MetricFieldsPublic({k: [f for f in v[:2] if f] for k, v in METRICS.items()})
 
 
-@router.post("/{name}", response_model=MetricResult, summary="Compute a metric on uploaded images",
-             dependencies=[WriteGuard],
-             openapi_extra=multipart_body({"pred": "prediction / processed image (full-reference, saliency, suim)",
-                                           "ref": "reference image (psnr, ssim, paired)",
-                                           "gt": "ground-truth mask (saliency, suim)",
-                                           "file": "the image (uiqm, uicm, uism, uiconm)"}, required=()))
+@router.post(
+    "/{name}",
+    response_model=MetricResult,
+    summary="Compute a metric on uploaded images",
+    dependencies=[WriteGuard],
+    openapi_extra=multipart_body(
+        {
+            "pred": "prediction / processed image (full-reference, saliency, suim)",
+            "ref": "reference image (psnr, ssim, paired)",
+            "gt": "ground-truth mask (saliency, suim)",
+            "file": "the image (uiqm, uicm, uism, uiconm)",
+        },
+        required=(),
+    ),
+)
 async def compute(name: str, request: Request, svc: ServicesDep, heavy: HeavyDep):
     if name not in METRICS:
         raise HTTPException(404, f"unknown metric {name!r}; available: {', '.join(METRICS)}")
     a, b, fn = METRICS[name]
-    form = await read_form(request, svc.settings.max_upload_bytes, svc.settings.data_dir / "tmp", max_files=4,
-                           max_fields=8)
+    form = await read_form(
+        request, svc.settings.max_upload_bytes, svc.settings.data_dir / "tmp", max_files=4, max_fields=8
+    )
     try:
         blobs = []
         for field in (a, b):

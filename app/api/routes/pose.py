@@ -78,8 +78,9 @@ async def _blobs(form, name: str, required: bool = True) -> list[bytes]:
 
 async def _form(request: Request, svc) -> dict[str, Any]:
     """The form's JSON fields and file bytes (files spooled under the data dir while parsing)."""
-    form = await read_form(request, svc.settings.max_upload_bytes, svc.settings.data_dir / "tmp",
-                           max_files=MAX_FILES, max_fields=64)
+    form = await read_form(
+        request, svc.settings.max_upload_bytes, svc.settings.data_dir / "tmp", max_files=MAX_FILES, max_fields=64
+    )
     try:
         out: dict[str, Any] = {k: _json_field(form, k) for k in ("calibration", "keypoints", "params", "K")}
         for k in ("leader_left", "leader_right", "leader_depth", "follower", "images"):
@@ -130,13 +131,23 @@ def _kp_list(value: Any, what: str) -> np.ndarray:
     return a
 
 
-@router.post("/relative", summary="Follower poses relative to a stereo (or RGB-D) leader from body-pose key-points",
-             response_model=RelativePosePublic, dependencies=[WriteGuard],
-             openapi_extra=multipart_body(
-                 {"leader_left": "leader's left image", "leader_right": "leader's right image (stereo)",
-                  "leader_depth": "16-bit depth PNG (RGB-D)", "follower": "one or more follower images"},
-                 {"calibration": "JSON calibration", "keypoints": "JSON key-points", "params": "JSON params"},
-                 required=("leader_left", "follower"), many=("follower",)))
+@router.post(
+    "/relative",
+    summary="Follower poses relative to a stereo (or RGB-D) leader from body-pose key-points",
+    response_model=RelativePosePublic,
+    dependencies=[WriteGuard],
+    openapi_extra=multipart_body(
+        {
+            "leader_left": "leader's left image",
+            "leader_right": "leader's right image (stereo)",
+            "leader_depth": "16-bit depth PNG (RGB-D)",
+            "follower": "one or more follower images",
+        },
+        {"calibration": "JSON calibration", "keypoints": "JSON key-points", "params": "JSON params"},
+        required=("leader_left", "follower"),
+        many=("follower",),
+    ),
+)
 async def relative(request: Request, svc: ServicesDep, heavy: HeavyDep) -> RelativePosePublic:
     form = await _form(request, svc)
     return await heavy.run(_relative, form)
@@ -200,7 +211,9 @@ def _relative(form: dict[str, Any]) -> RelativePosePublic:
             if not isinstance(kp_raw["followers"], list) or len(kp_raw["followers"]) != len(followers):
                 raise ParamError(f"keypoints.followers needs one entry per follower image ({len(followers)})")
             kps["followers"] = [_kp_list(v, f"followers[{i}]") for i, v in enumerate(kp_raw["followers"])]
-    need_det = kps is None or "leader_left" not in kps or (right and "leader_right" not in kps) or "followers" not in kps
+    need_det = (
+        kps is None or "leader_left" not in kps or (right and "leader_right" not in kps) or "followers" not in kps
+    )
     det = _detector() if need_det else None
     if det is not None and kps:  # partial key-points: detect the rest
         kps.setdefault("leader_left", det(left[0]))
@@ -213,14 +226,22 @@ def _relative(form: dict[str, Any]) -> RelativePosePublic:
         res = est.estimate(left[0], cal, followers, right[0] if right else None, depth, kps)
     except (NoPersonError, CalibrationError) as exc:
         raise ParamError(str(exc)) from None
-    return RelativePosePublic(**res.as_dict(), detector="caller key-points" if det is None else "body-pose-18 (BlazePose)")
+    return RelativePosePublic(
+        **res.as_dict(), detector="caller key-points" if det is None else "body-pose-18 (BlazePose)"
+    )
 
 
-@router.post("/sfm", summary="Structure from motion from body-pose key-points of an image set",
-             response_model=SfMPublic, dependencies=[WriteGuard],
-             openapi_extra=multipart_body({"images": "two or more images"},
-                                          {"K": "JSON intrinsics", "keypoints": "JSON key-points per image"},
-                                          many=("images",)))
+@router.post(
+    "/sfm",
+    summary="Structure from motion from body-pose key-points of an image set",
+    response_model=SfMPublic,
+    dependencies=[WriteGuard],
+    openapi_extra=multipart_body(
+        {"images": "two or more images"},
+        {"K": "JSON intrinsics", "keypoints": "JSON key-points per image"},
+        many=("images",),
+    ),
+)
 async def sfm(request: Request, svc: ServicesDep, heavy: HeavyDep) -> SfMPublic:
     form = await _form(request, svc)
     return await heavy.run(_sfm, form)

@@ -32,8 +32,10 @@ BOUNDARY = "seascopeframe"
 class StreamCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    url: str = Field(description="rtsp://…, udp://@:5600, rtp://…, http(s)://… (MJPEG), /dev/video0, a camera index "
-                     "or an absolute file path under the data dir or SEASCOPE_MEDIA_ROOTS (anything else: 422)")
+    url: str = Field(
+        description="rtsp://…, udp://@:5600, rtp://…, http(s)://… (MJPEG), /dev/video0, a camera index "
+        "or an absolute file path under the data dir or SEASCOPE_MEDIA_ROOTS (anything else: 422)"
+    )
     pipeline: str = Field(description="model or pipeline id applied to every processed frame")
     params: dict[str, Any] = Field(default_factory=dict)
 
@@ -45,8 +47,13 @@ def _get(svc, sid: str):
     return st
 
 
-@router.post("/streams", status_code=201, dependencies=[WriteGuard], response_model=StreamPublic,
-             summary="Start ingesting and processing a live stream")
+@router.post(
+    "/streams",
+    status_code=201,
+    dependencies=[WriteGuard],
+    response_model=StreamPublic,
+    summary="Start ingesting and processing a live stream",
+)
 def create_stream(body: StreamCreate, svc: ServicesDep, response: Response) -> dict:
     st = svc.streams.create(body.url, body.pipeline, body.params)
     response.headers["Location"] = f"/v1/streams/{st.id}"
@@ -59,8 +66,11 @@ def list_streams(svc: ServicesDep) -> StreamList:
     return StreamList(data=data, count=len(data))
 
 
-@router.get("/streams/{sid}", response_model=StreamDetailPublic,
-            summary="State, fps, latency percentiles (capture → processed), per-stage timings")
+@router.get(
+    "/streams/{sid}",
+    response_model=StreamDetailPublic,
+    summary="State, fps, latency percentiles (capture → processed), per-stage timings",
+)
 def get_stream(sid: str, svc: ServicesDep) -> dict:
     st = _get(svc, sid)
     out = st.status()
@@ -84,8 +94,12 @@ def _frame_jpeg(p, overlay: bool, raw: bool) -> bytes:
     return encode_jpeg(img, 80)
 
 
-@router.get("/streams/{sid}/snapshot.jpg", response_class=Response, summary="The newest processed frame as JPEG",
-            responses={200: {"content": {"image/jpeg": {}}}})
+@router.get(
+    "/streams/{sid}/snapshot.jpg",
+    response_class=Response,
+    summary="The newest processed frame as JPEG",
+    responses={200: {"content": {"image/jpeg": {}}}},
+)
 def snapshot(sid: str, svc: ServicesDep, overlay: bool = False, raw: bool = False):
     st = _get(svc, sid)
     p = st.latest or st.wait_newer(0, timeout=3.0)
@@ -94,11 +108,19 @@ def snapshot(sid: str, svc: ServicesDep, overlay: bool = False, raw: bool = Fals
     return Response(_frame_jpeg(p, overlay, raw), media_type="image/jpeg", headers={"X-Seq": str(p.seq)})
 
 
-@router.get("/streams/{sid}/mjpeg", response_class=Response,
-            summary="Processed output re-published as MJPEG (multipart/x-mixed-replace)",
-            responses={200: {"content": {f"multipart/x-mixed-replace; boundary={BOUNDARY}": {}}}})
-async def mjpeg(sid: str, svc: ServicesDep, overlay: bool = True, raw: bool = False,
-                max_frames: int | None = Query(None, ge=1, description="end after this many frames (tests)")):
+@router.get(
+    "/streams/{sid}/mjpeg",
+    response_class=Response,
+    summary="Processed output re-published as MJPEG (multipart/x-mixed-replace)",
+    responses={200: {"content": {f"multipart/x-mixed-replace; boundary={BOUNDARY}": {}}}},
+)
+async def mjpeg(
+    sid: str,
+    svc: ServicesDep,
+    overlay: bool = True,
+    raw: bool = False,
+    max_frames: int | None = Query(None, ge=1, description="end after this many frames (tests)"),
+):
     st = _get(svc, sid)
 
     async def gen():
@@ -110,8 +132,13 @@ async def mjpeg(sid: str, svc: ServicesDep, overlay: bool = True, raw: bool = Fa
                 continue
             seq = p.seq
             body = _frame_jpeg(p, overlay, raw)
-            yield (f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(body)}\r\n"
-                   f"X-Seq: {p.seq}\r\n\r\n").encode() + body + b"\r\n"
+            yield (
+                (
+                    f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(body)}\r\nX-Seq: {p.seq}\r\n\r\n"
+                ).encode()
+                + body
+                + b"\r\n"
+            )
             n += 1
             if max_frames is not None and n >= max_frames:
                 return
@@ -123,8 +150,13 @@ class RecordingCreate(BaseModel):
     overlay: bool = True
 
 
-@router.post("/streams/{sid}/recording", status_code=201, dependencies=[WriteGuard], response_model=RecordingStarted,
-             summary="Start recording (MP4 with overlays + per-frame sidecar)")
+@router.post(
+    "/streams/{sid}/recording",
+    status_code=201,
+    dependencies=[WriteGuard],
+    response_model=RecordingStarted,
+    summary="Start recording (MP4 with overlays + per-frame sidecar)",
+)
 def start_recording(sid: str, svc: ServicesDep, body: RecordingCreate | None = None) -> RecordingStarted:
     _get(svc, sid)
     if sid in svc.recorders:
@@ -133,8 +165,12 @@ def start_recording(sid: str, svc: ServicesDep, body: RecordingCreate | None = N
     return RecordingStarted(id=rec.id, stream_id=sid, status="recording")
 
 
-@router.delete("/streams/{sid}/recording", dependencies=[WriteGuard], response_model=RecordingStopped,
-               summary="Stop recording; the MP4 becomes media")
+@router.delete(
+    "/streams/{sid}/recording",
+    dependencies=[WriteGuard],
+    response_model=RecordingStopped,
+    summary="Stop recording; the MP4 becomes media",
+)
 def stop_recording(sid: str, svc: ServicesDep) -> dict:
     _get(svc, sid)
     out = svc.stop_recording(sid)
@@ -159,8 +195,12 @@ def get_recording(rid: str, svc: ServicesDep) -> RecordingPublic:
     return RecordingPublic.from_row(r)
 
 
-@router.get("/recordings/{rid}/{name}", response_class=Response, summary="recording.mp4, sidecar.json or results.csv",
-            responses={200: {"content": {"video/mp4": {}, "application/json": {}, "text/csv": {}}}})
+@router.get(
+    "/recordings/{rid}/{name}",
+    response_class=Response,
+    summary="recording.mp4, sidecar.json or results.csv",
+    responses={200: {"content": {"video/mp4": {}, "application/json": {}, "text/csv": {}}}},
+)
 def get_recording_file(rid: str, name: str, svc: ServicesDep):
     if name not in ("recording.mp4", "sidecar.json", "results.csv"):
         raise HTTPException(404, f"no file {name!r}")

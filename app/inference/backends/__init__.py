@@ -38,8 +38,7 @@ def make(name: str, precision: str) -> Backend:
     if name not in FAMILIES:
         raise UnknownBackend(f"unknown backend {name!r}; known: {', '.join(FAMILIES)}")
     if precision not in FAMILIES[name]:
-        raise UnknownBackend(f"backend {name!r} has no precision {precision!r}; it offers: "
-                             f"{', '.join(FAMILIES[name])}")
+        raise UnknownBackend(f"backend {name!r} has no precision {precision!r}; it offers: {', '.join(FAMILIES[name])}")
     if name == "openvino":
         return OpenVinoBackend(precision)
     return OrtBackend(name, precision)
@@ -49,11 +48,12 @@ def parse(text: str) -> tuple[str, str | None]:
     """``"openvino:bf16"`` → ``("openvino", "bf16")``; ``"openvino"`` → ``("openvino", None)``."""
     name, _, precision = text.strip().lower().partition(":")
     if name not in FAMILIES:
-        raise UnknownBackend(f"unknown backend {name!r} in {text!r}; known: {', '.join(FAMILIES)} "
-                             f"(optionally ':' + one of {', '.join(PRECISIONS)})")
+        raise UnknownBackend(
+            f"unknown backend {name!r} in {text!r}; known: {', '.join(FAMILIES)} "
+            f"(optionally ':' + one of {', '.join(PRECISIONS)})"
+        )
     if precision and precision not in FAMILIES[name]:
-        raise UnknownBackend(f"backend {name!r} has no precision {precision!r}; it offers: "
-                             f"{', '.join(FAMILIES[name])}")
+        raise UnknownBackend(f"backend {name!r} has no precision {precision!r}; it offers: {', '.join(FAMILIES[name])}")
     return name, precision or None
 
 
@@ -86,12 +86,31 @@ def versions() -> dict[str, str]:
     from app.inference.backends.openvino import ov_version
     from app.inference.backends.ort import ort_version, providers
 
-    return {"onnxruntime": ort_version(), "onnxruntime_providers": ",".join(providers()),
-            "openvino": ov_version()}
+    return {"onnxruntime": ort_version(), "onnxruntime_providers": ",".join(providers()), "openvino": ov_version()}
 
 
 __all__ = [
-    "EXTRAS", "FAMILIES", "PRECISIONS", "REFERENCE", "Backend", "BudgetedRunner", "MissingBackend",
-    "OpenVinoBackend", "OrtBackend", "Runner", "ThreadBudget", "UnknownBackend", "candidates", "close_runner", "cpu_info",
-    "make", "parse", "release_memory", "require", "reset_thread_budget", "spec", "thread_budget", "versions",
+    "EXTRAS",
+    "FAMILIES",
+    "PRECISIONS",
+    "REFERENCE",
+    "Backend",
+    "BudgetedRunner",
+    "MissingBackend",
+    "OpenVinoBackend",
+    "OrtBackend",
+    "Runner",
+    "ThreadBudget",
+    "UnknownBackend",
+    "candidates",
+    "close_runner",
+    "cpu_info",
+    "make",
+    "parse",
+    "release_memory",
+    "require",
+    "reset_thread_budget",
+    "spec",
+    "thread_budget",
+    "versions",
 ]

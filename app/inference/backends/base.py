@@ -51,8 +51,14 @@ class Backend(Protocol):
 
     def version(self) -> str: ...
 
-    def compile(self, path: Path, threads: int, calibration: Calibration | None = None,
-                cache_dir: Path | None = None, tag: str = "") -> Runner: ...
+    def compile(
+        self,
+        path: Path,
+        threads: int,
+        calibration: Calibration | None = None,
+        cache_dir: Path | None = None,
+        tag: str = "",
+    ) -> Runner: ...
 
 
 def spec(backend: Backend) -> str:
@@ -61,8 +67,22 @@ def spec(backend: Backend) -> str:
 
 # -- CPU facts -------------------------------------------------------------------------------
 #: /proc/cpuinfo flags that decide which precisions run fast (they key the selection cache).
-SPEED_FLAGS = ("avx2", "fma", "f16c", "avx512f", "avx512bw", "avx512_vnni", "avx512_bf16", "avx512_fp16",
-               "avx_vnni", "amx_tile", "amx_bf16", "amx_int8", "asimd", "sve")
+SPEED_FLAGS = (
+    "avx2",
+    "fma",
+    "f16c",
+    "avx512f",
+    "avx512bw",
+    "avx512_vnni",
+    "avx512_bf16",
+    "avx512_fp16",
+    "avx_vnni",
+    "amx_tile",
+    "amx_bf16",
+    "amx_int8",
+    "asimd",
+    "sve",
+)
 
 
 @functools.lru_cache(maxsize=1)
@@ -115,8 +135,12 @@ class ThreadBudget:
             self._sem.release()
 
     def as_dict(self) -> dict[str, object]:
-        return {"cores": self.cores, "threads_per_run": self.threads_per_run, "slots": self.slots,
-                "enabled": self.enabled}
+        return {
+            "cores": self.cores,
+            "threads_per_run": self.threads_per_run,
+            "slots": self.slots,
+            "enabled": self.enabled,
+        }
 
 
 _budget: ThreadBudget | None = None

@@ -138,21 +138,28 @@ class OpenVinoBackend:
                 import sys
 
                 with contextlib.redirect_stdout(sys.stderr):  # NNCF's progress bar must not corrupt --json
-                    q = nncf.quantize(_core().read_model(str(path)), nncf.Dataset(tensors),
-                                      subset_size=len(tensors))
+                    q = nncf.quantize(_core().read_model(str(path)), nncf.Dataset(tensors), subset_size=len(tensors))
                 tmp = xml.with_suffix(".part.xml")
                 ov.save_model(q, str(tmp), compress_to_fp16=False)
                 tmp.with_suffix(".bin").replace(xml.with_suffix(".bin"))
                 tmp.replace(xml)
         return str(xml)
 
-    def compile(self, path: Path, threads: int, calibration: Calibration | None = None,
-                cache_dir: Path | None = None, tag: str = "") -> OvRunner:
+    def compile(
+        self,
+        path: Path,
+        threads: int,
+        calibration: Calibration | None = None,
+        cache_dir: Path | None = None,
+        tag: str = "",
+    ) -> OvRunner:
         if not installed():
             raise MissingBackend(f"the openvino backend is not installed: {EXTRAS['openvino']}")
         if not self.available():
-            raise MissingBackend(f"openvino:{self.precision} is not supported by this CPU "
-                                 f"(OpenVINO CPU capabilities: {', '.join(capabilities()) or 'none'})")
+            raise MissingBackend(
+                f"openvino:{self.precision} is not supported by this CPU "
+                f"(OpenVINO CPU capabilities: {', '.join(capabilities()) or 'none'})"
+            )
         model = str(path)
         if self.precision == "int8":
             if calibration is None:

@@ -61,8 +61,9 @@ class OrtRunner:
     the allocator after each run. `close()` drops the session at once.
     """
 
-    def __init__(self, path: Path, threads: int, providers: list, spinning: bool = True,
-                 arena: bool | None = None) -> None:
+    def __init__(
+        self, path: Path, threads: int, providers: list, spinning: bool = True, arena: bool | None = None
+    ) -> None:
         ort = _ort()
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = threads
@@ -154,9 +155,16 @@ def quantize_qdq(path: Path, calibration: Calibration, cache_dir: Path | None, t
         tmp = out.with_suffix(".part.onnx")
         # the calibrator keeps only per-tensor ReduceMin/ReduceMax scalars per image; its memory is one
         # forward pass at the calibration size, which is why calibration runs at the network size
-        quantize_static(str(src), str(tmp), Reader(name, tensors), quant_format=QuantFormat.QDQ,
-                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, per_channel=True,
-                        op_types_to_quantize=_op_types())
+        quantize_static(
+            str(src),
+            str(tmp),
+            Reader(name, tensors),
+            quant_format=QuantFormat.QDQ,
+            activation_type=QuantType.QUInt8,
+            weight_type=QuantType.QInt8,
+            per_channel=True,
+            op_types_to_quantize=_op_types(),
+        )
         tmp.replace(out)
         pre.unlink(missing_ok=True)
     return out
@@ -200,17 +208,27 @@ class OrtBackend:
 
     def _providers(self) -> list:
         if self.provider == "TensorrtExecutionProvider":
-            return [(self.provider, {"trt_fp16_enable": self.precision == "fp16"}), "CUDAExecutionProvider",
-                    "CPUExecutionProvider"]
+            return [
+                (self.provider, {"trt_fp16_enable": self.precision == "fp16"}),
+                "CUDAExecutionProvider",
+                "CPUExecutionProvider",
+            ]
         if self.provider == "CUDAExecutionProvider":
             return [self.provider, "CPUExecutionProvider"]
         return ["CPUExecutionProvider"]
 
-    def compile(self, path: Path, threads: int, calibration: Calibration | None = None,
-                cache_dir: Path | None = None, tag: str = "") -> OrtRunner:
+    def compile(
+        self,
+        path: Path,
+        threads: int,
+        calibration: Calibration | None = None,
+        cache_dir: Path | None = None,
+        tag: str = "",
+    ) -> OrtRunner:
         if not self.available():
-            raise MissingBackend(f"{self.name}:{self.precision} is not available here "
-                                 f"(onnxruntime providers: {', '.join(providers())})")
+            raise MissingBackend(
+                f"{self.name}:{self.precision} is not available here (onnxruntime providers: {', '.join(providers())})"
+            )
         path = Path(path)
         if self.precision == "int8":
             if calibration is None:

@@ -42,8 +42,15 @@ R_ANKLE, L_ANKLE = 10, 13
 # -- 1. MDPM ------------------------------------------------------------------------------------
 
 
-def render_eval_clip(seed: int, jerlov: str, motion: str, fps: float = 10.0, seconds: float = 6.0,
-                     size: tuple[int, int] = (320, 240), follow_distance: float = 3.5) -> dict[str, Any]:
+def render_eval_clip(
+    seed: int,
+    jerlov: str,
+    motion: str,
+    fps: float = 10.0,
+    seconds: float = 6.0,
+    size: tuple[int, int] = (320, 240),
+    follow_distance: float = 3.5,
+) -> dict[str, Any]:
     """One data-engine clip with per-frame diver boxes and fin (ankle) projections."""
     from synth.camera import Camera, look_at
     from synth.render import EmbreeLayer
@@ -97,12 +104,28 @@ def render_eval_clip(seed: int, jerlov: str, motion: str, fps: float = 10.0, sec
             boxes.append(None)
         kp, vis = s.keypoints[0], s.keypoints_visible[0]
         fins.append([kp[j].tolist() for j in (R_ANKLE, L_ANKLE) if vis[j]])
-    return {"frames": np.stack(frames), "boxes": boxes, "fins": fins, "fps": fps, "kick_hz": kick,
-            "jerlov": jerlov, "motion": motion, "seed": seed}
+    return {
+        "frames": np.stack(frames),
+        "boxes": boxes,
+        "fins": fins,
+        "fps": fps,
+        "kick_hz": kick,
+        "jerlov": jerlov,
+        "motion": motion,
+        "seed": seed,
+    }
 
 
-def load_or_render(cache: Path, seed: int, jerlov: str, motion: str, fps: float, seconds: float,
-                   size: tuple[int, int] = (320, 240), follow_distance: float = 3.5) -> dict[str, Any]:
+def load_or_render(
+    cache: Path,
+    seed: int,
+    jerlov: str,
+    motion: str,
+    fps: float,
+    seconds: float,
+    size: tuple[int, int] = (320, 240),
+    follow_distance: float = 3.5,
+) -> dict[str, Any]:
     cache.mkdir(parents=True, exist_ok=True)
     tag = "" if (tuple(size), follow_distance) == ((320, 240), 3.5) else f"_{size[0]}x{size[1]}_{follow_distance:g}m"
     f = cache / f"clip_{motion}_{jerlov}_{seed}_{fps:g}_{seconds:g}{tag}.npz"
@@ -154,10 +177,18 @@ def score_mdpm_clip(clip: dict[str, Any], params: dict[str, Any] | None = None) 
     return c
 
 
-def mdpm_table(cache: Path, clips_per_cell: int = 2, fps: float = 10.0, seconds: float = 5.0,
-               closed: tuple[str, ...] = ("I", "II"), open_: tuple[str, ...] = ("3C", "5C"),
-               params: dict[str, Any] | None = None, progress=None, size: tuple[int, int] = (320, 240),
-               follow_distance: float = 3.5) -> dict[str, Any]:
+def mdpm_table(
+    cache: Path,
+    clips_per_cell: int = 2,
+    fps: float = 10.0,
+    seconds: float = 5.0,
+    closed: tuple[str, ...] = ("I", "II"),
+    open_: tuple[str, ...] = ("3C", "5C"),
+    params: dict[str, Any] | None = None,
+    progress=None,
+    size: tuple[int, int] = (320, 240),
+    follow_distance: float = 3.5,
+) -> dict[str, Any]:
     cells: dict[str, Any] = {}
     for env, types in (("closed", closed), ("open", open_)):
         for motion in ("straight-on", "sideways"):
@@ -170,26 +201,46 @@ def mdpm_table(cache: Path, clips_per_cell: int = 2, fps: float = 10.0, seconds:
                 r = score_mdpm_clip(clip, params)
                 for k in tot:
                     tot[k] += r[k]
-                clips.append({"seed": seed, "jerlov": jer, "kick_hz": round(float(clip["kick_hz"]), 3),
-                              "ms_per_frame": r["ms"], **{k: r[k] for k in ("correct", "missed", "wrong", "frames")}})
+                clips.append(
+                    {
+                        "seed": seed,
+                        "jerlov": jer,
+                        "kick_hz": round(float(clip["kick_hz"]), 3),
+                        "ms_per_frame": r["ms"],
+                        **{k: r[k] for k in ("correct", "missed", "wrong", "frames")},
+                    }
+                )
                 if progress:
                     progress(f"{env}/{motion}/{jer}: {r}")
             n = max(1, tot["frames"])
-            cells[f"{env}/{motion}"] = {**tot, "correct_pct": round(100 * tot["correct"] / n, 1),
-                                        "missed_pct": round(100 * tot["missed"] / n, 1),
-                                        "wrong_pct": round(100 * tot["wrong"] / n, 1),
-                                        "near_ankle_pct_of_detections": round(100 * tot["on_fin"] / max(1, tot["detections"]), 1),
-                                        "clips": clips}
-    return {"closed_water_types": list(closed), "open_water_types": list(open_), "fps": fps, "seconds": seconds,
-            "size": list(size), "follow_distance_m": follow_distance,
-            "clips_per_cell": clips_per_cell, "params": {**(params or {})}, "cells": cells}
+            cells[f"{env}/{motion}"] = {
+                **tot,
+                "correct_pct": round(100 * tot["correct"] / n, 1),
+                "missed_pct": round(100 * tot["missed"] / n, 1),
+                "wrong_pct": round(100 * tot["wrong"] / n, 1),
+                "near_ankle_pct_of_detections": round(100 * tot["on_fin"] / max(1, tot["detections"]), 1),
+                "clips": clips,
+            }
+    return {
+        "closed_water_types": list(closed),
+        "open_water_types": list(open_),
+        "fps": fps,
+        "seconds": seconds,
+        "size": list(size),
+        "follow_distance_m": follow_distance,
+        "clips_per_cell": clips_per_cell,
+        "params": {**(params or {})},
+        "cells": cells,
+    }
 
 
 def format_mdpm_table(res: dict[str, Any]) -> str:
     cols = ["closed/straight-on", "closed/sideways", "open/straight-on", "open/sideways"]
     c = res["cells"]
-    lines = ["| Cases | Closed straight-on | Closed sideways | Open straight-on | Open sideways |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "| Cases | Closed straight-on | Closed sideways | Open straight-on | Open sideways |",
+        "|---|---|---|---|---|",
+    ]
     for row, key in (("Correct detection", "correct"), ("Missed detection", "missed"), ("Wrong detection", "wrong")):
         lines.append(f"| {row} | " + " | ".join(f"{c[k][key]} ({c[k][key + '_pct']}%)" for k in cols) + " |")
     return "\n".join(lines)
@@ -243,9 +294,12 @@ def detection_metrics(preds: list[list[dict]], gts: list[list[dict]], iou_thr: f
                 tp.append(0)
         aps[lab] = average_precision(np.array(tp), np.array(sc), n_gt)
     valid = [v for v in aps.values() if np.isfinite(v)]
-    return {"mAP": round(100 * float(np.mean(valid)), 2) if valid else None,
-            "AP": {k: (round(100 * v, 2) if np.isfinite(v) else None) for k, v in aps.items()},
-            "IoU": round(100 * float(np.mean(ious)), 2) if ious else None, "matched": len(ious)}
+    return {
+        "mAP": round(100 * float(np.mean(valid)), 2) if valid else None,
+        "AP": {k: (round(100 * v, 2) if np.isfinite(v) else None) for k, v in aps.items()},
+        "IoU": round(100 * float(np.mean(ious)), 2) if ious else None,
+        "matched": len(ious),
+    }
 
 
 def ddd_eval(test_glob: str = "/tmp/ddd_data/test_*.npz", limit: int = 200, fps_frames: int = 30) -> dict[str, Any]:
@@ -267,8 +321,11 @@ def ddd_eval(test_glob: str = "/tmp/ddd_data/test_*.npz", limit: int = 200, fps_
     imgs, boxes, labels = imgs[:limit], boxes[:limit], labels[:limit]
     det = DDDetector(threads=1)
     names = ("diver", "robot")
-    res: dict[str, Any] = {"images": len(imgs), "size": f"{imgs[0].shape[1]}x{imgs[0].shape[0]}",
-                           "data": "data-engine held-out set (seed 1, disjoint from training worlds)"}
+    res: dict[str, Any] = {
+        "images": len(imgs),
+        "size": f"{imgs[0].shape[1]}x{imgs[0].shape[0]}",
+        "data": "data-engine held-out set (seed 1, disjoint from training worlds)",
+    }
     for mode in ("single", "multi"):
         preds: list[Any] = []
         gts: list[Any] = []
@@ -278,7 +335,9 @@ def ddd_eval(test_glob: str = "/tmp/ddd_data/test_*.npz", limit: int = 200, fps_
             H, W = im.shape[:2]
             objs: list[dict[str, Any]] = [
                 {"label": names[int(c)], "box": [float(x[0]), float(x[1]), float(x[2] - x[0]), float(x[3] - x[1])]}
-                for x, c in zip(b, lab) if (x[2] - x[0]) * (x[3] - x[1]) >= 0.004 * W * H]
+                for x, c in zip(b, lab)
+                if (x[2] - x[0]) * (x[3] - x[1]) >= 0.004 * W * H
+            ]
             if mode == "single":  # the single-object task: the largest object of each class
                 g: list[dict[str, Any]] = []
                 for nm in names:
@@ -310,9 +369,17 @@ def ddd_eval(test_glob: str = "/tmp/ddd_data/test_*.npz", limit: int = 200, fps_
 # -- 3. servo closed loop -----------------------------------------------------------------------
 
 
-def simulate_follow(seconds: float = 60.0, fps: float = 10.0, hfov_deg: float = 70.0, size=(640, 480),
-                    noise_px: float = 3.0, dropout: float = 0.1, seed: int = 0, params: dict | None = None,
-                    blackout: tuple[float, float] | None = None) -> dict[str, Any]:
+def simulate_follow(
+    seconds: float = 60.0,
+    fps: float = 10.0,
+    hfov_deg: float = 70.0,
+    size=(640, 480),
+    noise_px: float = 3.0,
+    dropout: float = 0.1,
+    seed: int = 0,
+    params: dict | None = None,
+    blackout: tuple[float, float] | None = None,
+) -> dict[str, Any]:
     """Robot (yaw, pitch angles, range) following a diver doing a slalom in bearing / elevation /
     range; detections are the projected diver box plus noise, with random dropouts (score 0.3) and
     an optional blackout interval (no detections). Returns error statistics and the state trace."""
@@ -353,11 +420,16 @@ def simulate_follow(seconds: float = 60.0, fps: float = 10.0, hfov_deg: float = 
         pitch += cmd["pitch"] * max_pitch_rate * dt
         rng_m = max(0.5, rng_m + (d_speed - cmd["surge"] * max_speed) * dt)
     errs_a = np.array(errs) if errs else np.array([np.inf])
-    settle = errs_a[int(5 * fps):] if len(errs_a) > 5 * fps else errs_a
-    return {"mean_centre_error": round(float(settle.mean()), 4), "max_centre_error": round(float(settle.max()), 4),
-            "mean_size_error": round(float(np.mean(size_errs[int(5 * fps):] or [np.inf])), 4),
-            "visible_fraction": round(len(errs) / max(1, len(states)), 4), "final_range_m": round(rng_m, 3),
-            "states": {s: states.count(s) for s in set(states)}, "trace": states}
+    settle = errs_a[int(5 * fps) :] if len(errs_a) > 5 * fps else errs_a
+    return {
+        "mean_centre_error": round(float(settle.mean()), 4),
+        "max_centre_error": round(float(settle.max()), 4),
+        "mean_size_error": round(float(np.mean(size_errs[int(5 * fps) :] or [np.inf])), 4),
+        "visible_fraction": round(len(errs) / max(1, len(states)), 4),
+        "final_range_m": round(rng_m, 3),
+        "states": {s: states.count(s) for s in set(states)},
+        "trace": states,
+    }
 
 
 # -- 4. qualitative real-sequence overlay ----------------------------------------------------------
@@ -372,8 +444,10 @@ def real_overlay_video(folder: Path, out: Path, fps: float = 10.0, mdpm_params: 
     from app.systems.diver_following.servo import ServoController, pick_target
     from app.systems.diver_following.stage import MDPM_DEFAULTS, mdpm_config
 
-    files = sorted((p for p in folder.iterdir() if p.suffix.lower() in (".jpg", ".jpeg", ".png")),
-                   key=lambda p: (len(p.stem), p.stem))
+    files = sorted(
+        (p for p in folder.iterdir() if p.suffix.lower() in (".jpg", ".jpeg", ".png")),
+        key=lambda p: (len(p.stem), p.stem),
+    )
     tr = MDPMTracker(mdpm_config({**MDPM_DEFAULTS, **(mdpm_params or {})}))
     det = DDDetector() if ONNX_PATH.is_file() else None
     ctrl = ServoController()
@@ -399,9 +473,11 @@ def real_overlay_video(folder: Path, out: Path, fps: float = 10.0, mdpm_params: 
         vis = BoxAnnotator().annotate(vis, show)
         stats["ddd_diver_frames"] += int(tgt is not None)
         spec = o["spectrum"] or {}
-        lines = [f"frame {p.stem}  MDPM {'DET' if o['detected'] else '-'} amp {spec.get('peak_amplitude', 0):.0f} "
-                 f"@ {spec.get('peak_hz', 0):.2f} Hz (delta {spec.get('delta', 75):.0f})",
-                 f"servo {cmd['state']}: yaw {cmd['yaw']:+.2f} pitch {cmd['pitch']:+.2f} surge {cmd['surge']:+.2f}"]
+        lines = [
+            f"frame {p.stem}  MDPM {'DET' if o['detected'] else '-'} amp {spec.get('peak_amplitude', 0):.0f} "
+            f"@ {spec.get('peak_hz', 0):.2f} Hz (delta {spec.get('delta', 75):.0f})",
+            f"servo {cmd['state']}: yaw {cmd['yaw']:+.2f} pitch {cmd['pitch']:+.2f} surge {cmd['surge']:+.2f}",
+        ]
         for i, ln in enumerate(lines):
             cv2.putText(vis, ln, (8, 22 + 22 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 3, cv2.LINE_AA)
             cv2.putText(vis, ln, (8, 22 + 22 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA)
@@ -431,9 +507,11 @@ def register(bench_cli: typer.Typer) -> None:
         skip: str = typer.Option("", help="comma-separated parts to skip: mdpm,ddd,servo"),
         real_video: Optional[Path] = typer.Option(None, help="write the qualitative real-sequence overlay here"),
         real: Path = typer.Option(SHARED_DIVERS, help="real frame folder for --real-video"),
-        real_mdpm_params: str = typer.Option('{"intensity_range": "0,70"}',
-                                             help="MDPM params for the real video (default: the dark-fin prior "
-                                                  "R = [0, 70] grey levels, the published way of setting R)"),
+        real_mdpm_params: str = typer.Option(
+            '{"intensity_range": "0,70"}',
+            help="MDPM params for the real video (default: the dark-fin prior "
+            "R = [0, 70] grey levels, the published way of setting R)",
+        ),
         write_card: bool = typer.Option(False, help="store the DDD metrics in app/models/ddd/card.json"),
     ) -> None:
         """MDPM detection table, DDD mAP/IoU/FPS, servo closed-loop error (synthetic ground truth)."""
@@ -449,9 +527,16 @@ def register(bench_cli: typer.Typer) -> None:
             res["servo_closed_loop"] = sim
         if "mdpm" not in skip_set:
             wh: Any = tuple(int(v) for v in size.lower().split("x"))
-            res["mdpm"] = mdpm_table(cache, clips_per_cell, fps, seconds,
-                                     params=json.loads(mdpm_params) if mdpm_params else None, progress=log,
-                                     size=wh, follow_distance=follow_distance)
+            res["mdpm"] = mdpm_table(
+                cache,
+                clips_per_cell,
+                fps,
+                seconds,
+                params=json.loads(mdpm_params) if mdpm_params else None,
+                progress=log,
+                size=wh,
+                follow_distance=follow_distance,
+            )
             res["mdpm_table_markdown"] = format_mdpm_table(res["mdpm"])
         if "ddd" not in skip_set:
             res["ddd"] = ddd_eval(ddd_test)
@@ -459,8 +544,9 @@ def register(bench_cli: typer.Typer) -> None:
                 from app.systems.diver_following.ddd import META_PATH
 
                 meta = json.loads(META_PATH.read_text()) if META_PATH.is_file() else {}
-                meta.setdefault("metrics", {}).update({"heldout_synthetic": res["ddd"],
-                                                       "cpu": "2-core AMD EPYC (AVX2), onnxruntime 1 thread"})
+                meta.setdefault("metrics", {}).update(
+                    {"heldout_synthetic": res["ddd"], "cpu": "2-core AMD EPYC (AVX2), onnxruntime 1 thread"}
+                )
                 META_PATH.write_text(json.dumps(meta, indent=2))
         if real_video is not None:
             res["real_overlay"] = real_overlay_video(real, real_video, mdpm_params=json.loads(real_mdpm_params or "{}"))
@@ -469,5 +555,8 @@ def register(bench_cli: typer.Typer) -> None:
         else:
             if "mdpm_table_markdown" in res:
                 typer.echo(res["mdpm_table_markdown"])
-            typer.echo(json.dumps({k: v for k, v in res.items() if k not in ("mdpm", "mdpm_table_markdown")},
-                                  indent=2, default=str))
+            typer.echo(
+                json.dumps(
+                    {k: v for k, v in res.items() if k not in ("mdpm", "mdpm_table_markdown")}, indent=2, default=str
+                )
+            )

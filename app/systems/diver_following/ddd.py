@@ -166,8 +166,14 @@ def decode_boxes(raw: list[np.ndarray], card: ModelCard, inp: DecodeInput) -> Bo
     """Raw `scores (B, 2)`, `boxes (B, 2, 4)` of the prepared regions → `Boxes` in input pixels."""
     scores, boxes = raw[0], raw[1]
     p = inp.params
-    return Boxes.from_ddd(inp.context["regions"], scores, boxes, CLASSES, p["score_threshold"],
-                          p["nms_iou"] if p["mode"] == "multi" else None)
+    return Boxes.from_ddd(
+        inp.context["regions"],
+        scores,
+        boxes,
+        CLASSES,
+        p["score_threshold"],
+        p["nms_iou"] if p["mode"] == "multi" else None,
+    )
 
 
 def decode(raw: list[np.ndarray], card: ModelCard, inp: DecodeInput) -> dict[str, Any]:
@@ -200,8 +206,15 @@ class DDDetector:
                 self._model = OnnxModel(card, self.path, self.threads)
             return self._model
 
-    def detect(self, image: np.ndarray, mode: str = "single", score_threshold: float = 0.5,
-               nms_iou: float = 0.45, max_proposals: int = 24) -> list[dict[str, Any]]:
+    def detect(
+        self,
+        image: np.ndarray,
+        mode: str = "single",
+        score_threshold: float = 0.5,
+        nms_iou: float = 0.45,
+        max_proposals: int = 24,
+    ) -> list[dict[str, Any]]:
         """`[{"label", "score", "box": [x, y, w, h]}]` in input pixels, best first."""
-        return self.model().predict(image, mode=mode, score_threshold=score_threshold, nms_iou=nms_iou,
-                                    max_proposals=max_proposals)["boxes"]
+        return self.model().predict(
+            image, mode=mode, score_threshold=score_threshold, nms_iou=nms_iou, max_proposals=max_proposals
+        )["boxes"]

@@ -51,7 +51,9 @@ def resolve_detector(registry: Any, detector: str = BEST) -> DetectorChoice:
     return DetectorChoice(detector, "pinned")
 
 
-def detector_params(card: Any, params: dict[str, Any], given: set[str] | frozenset[str] = frozenset()) -> dict[str, Any]:
+def detector_params(
+    card: Any, params: dict[str, Any], given: set[str] | frozenset[str] = frozenset()
+) -> dict[str, Any]:
     """The FORWARDED params the detector's card knows; one the caller set (``given``) that the card
     does not know is an error (e.g. `mode` for a detector without DDD's multi-object mode)."""
     known = set(card.params)

@@ -239,8 +239,9 @@ def log_evidence(ok: np.ndarray, epsilon: float) -> np.ndarray:
     return np.asarray(np.where(ok, np.log1p(-epsilon), np.log(epsilon)))
 
 
-def kbest_step(scores: np.ndarray, paths: np.ndarray, log_A: np.ndarray, log_ev: np.ndarray, p: int
-               ) -> tuple[np.ndarray, np.ndarray]:
+def kbest_step(
+    scores: np.ndarray, paths: np.ndarray, log_A: np.ndarray, log_ev: np.ndarray, p: int
+) -> tuple[np.ndarray, np.ndarray]:
     """One step of the p-best recursion of μ*(T) (Appendix A.1, list-Viterbi form).
 
     Args:
@@ -257,8 +258,11 @@ def kbest_step(scores: np.ndarray, paths: np.ndarray, log_A: np.ndarray, log_ev:
         K = nbr.shape[1]
         cand = (scores[nbr] + la[:, :, None]).reshape(M, K * p)  # (j, k·p + r)
         kp = min(p, K * p)
-        top = np.argpartition(-cand, kp - 1, axis=1)[:, :kp] if K * p > kp else np.broadcast_to(
-            np.arange(K * p), (M, K * p))
+        top = (
+            np.argpartition(-cand, kp - 1, axis=1)[:, :kp]
+            if K * p > kp
+            else np.broadcast_to(np.arange(K * p), (M, K * p))
+        )
         vals = np.take_along_axis(cand, top, 1)
         order = np.argsort(-vals, axis=1, kind="stable")
         top = np.take_along_axis(top, order, 1)
@@ -327,8 +331,9 @@ def pool_of(scores: np.ndarray, paths: np.ndarray, p: int) -> tuple[np.ndarray, 
     return P[keep], flat[order][keep]
 
 
-def band_spectrum(x: np.ndarray, fps: float, nfft: int, band: tuple[float, float], taper: str = "hann",
-                  detrend: str = "linear") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def band_spectrum(
+    x: np.ndarray, fps: float, nfft: int, band: tuple[float, float], taper: str = "hann", detrend: str = "linear"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Amplitude spectra of intensity vectors.
 
     Args:
@@ -409,9 +414,17 @@ class MDPMTracker:
         self.ok_hist[-1] = ok
         self.frames = (self.frames + [self.n if index is None else int(index)])[-T:]
         self.n += 1
-        out: dict[str, Any] = {"detected": False, "box": None, "score": 0.0, "bootstrapping": self.n < T,
-                               "trajectory": [], "spectrum": None, "in_range": int(ok.sum()),
-                               "windows": int(ok.size), "fps": float(fps)}
+        out: dict[str, Any] = {
+            "detected": False,
+            "box": None,
+            "score": 0.0,
+            "bootstrapping": self.n < T,
+            "trajectory": [],
+            "spectrum": None,
+            "in_range": int(ok.sum()),
+            "windows": int(ok.size),
+            "fps": float(fps),
+        }
         if self.n < T:
             return out
         paths, logp = pool_of(self.scores, self.paths, cfg.pool)
@@ -428,18 +441,31 @@ class MDPMTracker:
         best = float(peak[w])
         win = paths[w]
         box = self.boxes[win[-1]]
-        traj = [{"frame": int(f), "window": int(s), "box": [float(v) for v in self.boxes[s]]}
-                for f, s in zip(self.frames, win)]
-        out.update({
-            "detected": bool(best > cfg.delta),
-            "box": [float(v) for v in box],
-            "score": round(min(1.0, best / (2.0 * cfg.delta)), 4),
-            "trajectory": traj,
-            "spectrum": {"freqs": np.round(freqs, 4).tolist(), "amplitudes": np.round(amp[w], 3).tolist(),
-                         "band": list(cfg.band), "delta": cfg.delta, "peak_amplitude": round(best, 3),
-                         "peak_hz": round(float(freqs[int(np.argmax(np.where(
-                             (freqs >= cfg.band[0]) & (freqs <= cfg.band[1]), amp[w], -1)))]), 4),
-                         "pool_peaks": np.round(peak, 2).tolist()},
-            "log_prob": round(float(logp[w]), 3),
-        })
+        traj = [
+            {"frame": int(f), "window": int(s), "box": [float(v) for v in self.boxes[s]]}
+            for f, s in zip(self.frames, win)
+        ]
+        out.update(
+            {
+                "detected": bool(best > cfg.delta),
+                "box": [float(v) for v in box],
+                "score": round(min(1.0, best / (2.0 * cfg.delta)), 4),
+                "trajectory": traj,
+                "spectrum": {
+                    "freqs": np.round(freqs, 4).tolist(),
+                    "amplitudes": np.round(amp[w], 3).tolist(),
+                    "band": list(cfg.band),
+                    "delta": cfg.delta,
+                    "peak_amplitude": round(best, 3),
+                    "peak_hz": round(
+                        float(
+                            freqs[int(np.argmax(np.where((freqs >= cfg.band[0]) & (freqs <= cfg.band[1]), amp[w], -1)))]
+                        ),
+                        4,
+                    ),
+                    "pool_peaks": np.round(peak, 2).tolist(),
+                },
+                "log_prob": round(float(logp[w]), 3),
+            }
+        )
         return out

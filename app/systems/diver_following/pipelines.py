@@ -14,10 +14,16 @@ from app.pipeline.core import PipelineSpec, StageSpec
 
 def _pinned(detector: str, name: str) -> PipelineSpec:
     """The `follow` pipeline with its detector pinned (`follow-<detector>`)."""
-    return PipelineSpec(id=f"follow-{detector}", name=name, description=f"the `follow` pipeline with detector = {detector}",
-                        stages=[StageSpec(model="follow-detect", name="detect", params={"detector": detector}),
-                                StageSpec(model="follow-servo", name="servo")],
-                        stateful=True)
+    return PipelineSpec(
+        id=f"follow-{detector}",
+        name=name,
+        description=f"the `follow` pipeline with detector = {detector}",
+        stages=[
+            StageSpec(model="follow-detect", name="detect", params={"detector": detector}),
+            StageSpec(model="follow-servo", name="servo"),
+        ],
+        stateful=True,
+    )
 
 
 PIPELINES = [
@@ -25,7 +31,7 @@ PIPELINES = [
         id="mdpm",
         name="MDPM diver tracker (flipper periodic motion)",
         description="Mixed-Domain Periodic Motion tracker: HMM-pruned trajectories over 30×30 windows, FFT "
-                    "validation in the 1–2 Hz band (per frame: detected, box, score, trajectory, spectrum)",
+        "validation in the 1–2 Hz band (per frame: detected, box, score, trajectory, spectrum)",
         stages=[StageSpec(model="mdpm", name="mdpm")],
         stateful=True,
     ),
@@ -33,11 +39,13 @@ PIPELINES = [
         id="follow",
         name="Diver following: best detector → BBox-reactive visual servo",
         description="stage `detect` (param detector: best = the `divers` pipeline's model, best validation "
-                    "score in the cards | a detect model id, e.g. ddd | mdpm) → stage `servo` (PID yaw / pitch / "
-                    "surge with lost-target handling; follows `diver` boxes only); per frame yaw, pitch, surge, "
-                    "state, detector",
-        stages=[StageSpec(model="follow-detect", name="detect", params={"detector": "best"}),
-                StageSpec(model="follow-servo", name="servo")],
+        "score in the cards | a detect model id, e.g. ddd | mdpm) → stage `servo` (PID yaw / pitch / "
+        "surge with lost-target handling; follows `diver` boxes only); per frame yaw, pitch, surge, "
+        "state, detector",
+        stages=[
+            StageSpec(model="follow-detect", name="detect", params={"detector": "best"}),
+            StageSpec(model="follow-servo", name="servo"),
+        ],
         stateful=True,
     ),
     _pinned("ddd", "Diver following with DDD (the dissertation's deep diver detector)"),

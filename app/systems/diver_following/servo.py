@@ -106,8 +106,9 @@ class ServoConfig:
         return out
 
 
-def box_errors(box: list[float] | tuple[float, ...], width: int, height: int, target_size: float
-               ) -> tuple[float, float, float]:
+def box_errors(
+    box: list[float] | tuple[float, ...], width: int, height: int, target_size: float
+) -> tuple[float, float, float]:
     """(e_yaw, e_pitch, e_surge) of an [x, y, w, h] box (see the module docstring for signs)."""
     x, y, w, h = (float(v) for v in box)
     cx, cy = x + w / 2, y + h / 2
@@ -148,15 +149,19 @@ class ServoController:
     def _servo(self, box, width, height, dt) -> tuple[dict[str, float], tuple[float, float, float]]:
         c = self.cfg
         e = box_errors(box, width, height, c.target_size)
-        cmd = {"yaw": self.pids["yaw"].step(e[0], dt), "pitch": self.pids["pitch"].step(e[1], dt),
-               "surge": self.pids["surge"].step(e[2], dt)}
+        cmd = {
+            "yaw": self.pids["yaw"].step(e[0], dt),
+            "pitch": self.pids["pitch"].step(e[1], dt),
+            "surge": self.pids["surge"].step(e[2], dt),
+        }
         cmd["surge"] = float(np.clip(cmd["surge"], c.surge_limits[0], c.surge_limits[1]))
         if abs(e[0]) > 1e-6:
             self.last_seen_side = float(np.sign(e[0]))
         return cmd, e
 
-    def step(self, target: dict[str, Any] | None, width: int, height: int, t: float | None = None,
-             dt: float | None = None) -> dict[str, Any]:
+    def step(
+        self, target: dict[str, Any] | None, width: int, height: int, t: float | None = None, dt: float | None = None
+    ) -> dict[str, Any]:
         """One control step.
 
         Args:
@@ -205,19 +210,31 @@ class ServoController:
                 else:
                     cmd = {k: v * c.coast_decay for k, v in self.last_cmd.items()}
         self.last_cmd = dict(cmd)
-        return {"yaw": round(cmd["yaw"], 5), "pitch": round(cmd["pitch"], 5), "surge": round(cmd["surge"], 5),
-                "state": self.state, "search": search,
-                "error": None if err is None else [round(v, 5) for v in err],
-                "low_confidence_run": self.low_run,
-                "target": None if target is None else {"box": [float(v) for v in target["box"]], "score": score,
-                                                       "label": target.get("label")}}
+        return {
+            "yaw": round(cmd["yaw"], 5),
+            "pitch": round(cmd["pitch"], 5),
+            "surge": round(cmd["surge"], 5),
+            "state": self.state,
+            "search": search,
+            "error": None if err is None else [round(v, 5) for v in err],
+            "low_confidence_run": self.low_run,
+            "target": None
+            if target is None
+            else {"box": [float(v) for v in target["box"]], "score": score, "label": target.get("label")},
+        }
 
 
 def controller_state(ctrl: ServoController) -> dict[str, Any]:
     """JSON-able controller state (for stateless REST clients that carry it between calls)."""
-    return {"state": ctrl.state, "low_run": ctrl.low_run, "last_t": ctrl.last_t, "last_cmd": dict(ctrl.last_cmd),
-            "last_seen_side": ctrl.last_seen_side, "frames": ctrl.frames,
-            "pid": {a: {"integral": p.integral, "prev": p.prev} for a, p in ctrl.pids.items()}}
+    return {
+        "state": ctrl.state,
+        "low_run": ctrl.low_run,
+        "last_t": ctrl.last_t,
+        "last_cmd": dict(ctrl.last_cmd),
+        "last_seen_side": ctrl.last_seen_side,
+        "frames": ctrl.frames,
+        "pid": {a: {"integral": p.integral, "prev": p.prev} for a, p in ctrl.pids.items()},
+    }
 
 
 def load_controller_state(ctrl: ServoController, st: dict[str, Any] | None) -> ServoController:

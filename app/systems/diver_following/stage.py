@@ -32,9 +32,22 @@ from app.systems.diver_following.mdpm import MDPMConfig, MDPMTracker
 from app.systems.diver_following.servo import ServoConfig, ServoController, pick_target
 
 MDPM_DEFAULTS: dict[str, Any] = {
-    "window": [30, 30], "slide": 15, "epsilon": 0.1, "intensity_range": "auto", "color_space": "",
-    "color_lo": [0.0, 0.0, 0.0], "color_hi": [255.0, 255.0, 255.0], "pool": 64, "delta": 75.0,
-    "band": [1.0, 2.0], "nfft": 64, "sigma": 2.0, "max_jump": 4.0, "min_in_range": 1.0, "taper": "hann", "detrend": "linear",
+    "window": [30, 30],
+    "slide": 15,
+    "epsilon": 0.1,
+    "intensity_range": "auto",
+    "color_space": "",
+    "color_lo": [0.0, 0.0, 0.0],
+    "color_hi": [255.0, 255.0, 255.0],
+    "pool": 64,
+    "delta": 75.0,
+    "band": [1.0, 2.0],
+    "nfft": 64,
+    "sigma": 2.0,
+    "max_jump": 4.0,
+    "min_in_range": 1.0,
+    "taper": "hann",
+    "detrend": "linear",
     "fps": 0.0,
 }
 DETECT_DEFAULTS: dict[str, Any] = {"detector": "best", "mode": "single", "score_threshold": 0.5, **MDPM_DEFAULTS}
@@ -64,11 +77,22 @@ def mdpm_config(p: dict[str, Any]) -> MDPMConfig:
         color = {"space": p["color_space"], "lo": list(p["color_lo"]), "hi": list(p["color_hi"])}
     try:
         window: Any = tuple(int(v) for v in p["window"])  # any length: MDPMConfig checks it (ValueError)
-        return MDPMConfig(window=window, slide=p["slide"], epsilon=p["epsilon"],
-                          intensity_range=rng, color_range=color, pool=p["pool"], delta=p["delta"],
-                          band=tuple(p["band"]), nfft=p["nfft"], sigma=p["sigma"], max_jump=p["max_jump"],
-                          min_in_range=p["min_in_range"], taper=p["taper"],
-                          detrend=p["detrend"])
+        return MDPMConfig(
+            window=window,
+            slide=p["slide"],
+            epsilon=p["epsilon"],
+            intensity_range=rng,
+            color_range=color,
+            pool=p["pool"],
+            delta=p["delta"],
+            band=tuple(p["band"]),
+            nfft=p["nfft"],
+            sigma=p["sigma"],
+            max_jump=p["max_jump"],
+            min_in_range=p["min_in_range"],
+            taper=p["taper"],
+            detrend=p["detrend"],
+        )
     except ValueError as exc:
         raise ParamError(f"mdpm: {exc}") from None
 
@@ -100,27 +124,59 @@ class FrameRate:
 
 
 MDPM_SPECS = {
-    "detected": OutputSpec(name="detected", kind="scalar", dtype="bool", description="flipper motion detected (amplitude > δ)"),
-    "box": OutputSpec(name="box", kind="json", dtype="json", description="[x, y, w, h] flipper window (winner's last window)"),
-    "score": OutputSpec(name="score", kind="scalar", dtype="float32", value_range=(0, 1),
-                        description="min(1, band amplitude / 2δ); ≥ 0.5 ⇔ detected"),
-    "trajectory": OutputSpec(name="trajectory", kind="json", dtype="json",
-                             description="winning trajectory: [{frame, window, box}] over the last T frames"),
-    "spectrum": OutputSpec(name="spectrum", kind="json", dtype="json",
-                           description="{freqs, amplitudes, band, delta, peak_hz, peak_amplitude, pool_peaks}"),
+    "detected": OutputSpec(
+        name="detected", kind="scalar", dtype="bool", description="flipper motion detected (amplitude > δ)"
+    ),
+    "box": OutputSpec(
+        name="box", kind="json", dtype="json", description="[x, y, w, h] flipper window (winner's last window)"
+    ),
+    "score": OutputSpec(
+        name="score",
+        kind="scalar",
+        dtype="float32",
+        value_range=(0, 1),
+        description="min(1, band amplitude / 2δ); ≥ 0.5 ⇔ detected",
+    ),
+    "trajectory": OutputSpec(
+        name="trajectory",
+        kind="json",
+        dtype="json",
+        description="winning trajectory: [{frame, window, box}] over the last T frames",
+    ),
+    "spectrum": OutputSpec(
+        name="spectrum",
+        kind="json",
+        dtype="json",
+        description="{freqs, amplitudes, band, delta, peak_hz, peak_amplitude, pool_peaks}",
+    ),
     "mdpm": OutputSpec(name="mdpm", kind="json", dtype="json", description="bootstrapping, windows in R, fps, grid"),
     "boxes": OutputSpec(name="boxes", kind="boxes", dtype="json", description='[{"label", "score", "box"}]'),
 }
-DETECTOR_SPEC = OutputSpec(name="detector", kind="json", dtype="json",
-                           description='the detector that made `boxes`: {"id", "chosen"} ("best: …" or "pinned")')
+DETECTOR_SPEC = OutputSpec(
+    name="detector",
+    kind="json",
+    dtype="json",
+    description='the detector that made `boxes`: {"id", "chosen"} ("best: …" or "pinned")',
+)
 
 
 def mdpm_outputs(o: dict[str, Any], grid: tuple[int, int] | None) -> dict[str, Any]:
     boxes = [{"label": "diver-flippers", "score": o["score"], "box": o["box"]}] if o["detected"] else []
-    return {"detected": o["detected"], "box": o["box"], "score": o["score"], "trajectory": o["trajectory"],
-            "spectrum": o["spectrum"], "boxes": boxes,
-            "mdpm": {"bootstrapping": o["bootstrapping"], "in_range": o["in_range"], "windows": o["windows"],
-                     "fps": o["fps"], "grid": list(grid) if grid else None}}
+    return {
+        "detected": o["detected"],
+        "box": o["box"],
+        "score": o["score"],
+        "trajectory": o["trajectory"],
+        "spectrum": o["spectrum"],
+        "boxes": boxes,
+        "mdpm": {
+            "bootstrapping": o["bootstrapping"],
+            "in_range": o["in_range"],
+            "windows": o["windows"],
+            "fps": o["fps"],
+            "grid": list(grid) if grid else None,
+        },
+    }
 
 
 def _image(frame: Frame, ctx: dict[str, Any], src: str, name: str):
@@ -213,15 +269,19 @@ class FollowServoStage:
 
     def output_specs(self) -> dict[str, OutputSpec]:
         def s(n, kind, d, vr=None):
-            return OutputSpec(name=n, kind=kind, dtype="float32" if kind == "scalar" else "json", value_range=vr,
-                              description=d)
+            return OutputSpec(
+                name=n, kind=kind, dtype="float32" if kind == "scalar" else "json", value_range=vr, description=d
+            )
 
-        return {"yaw": s("yaw", "scalar", "yaw rate command, + = turn right", (-1, 1)),
-                "pitch": s("pitch", "scalar", "pitch command, + = nose up", (-1, 1)),
-                "surge": s("surge", "scalar", "forward speed command, + = forward", (-1, 1)),
-                "state": OutputSpec(name="state", kind="json", dtype="str",
-                                    description="idle | tracking | uncertain | lost"),
-                "follow": s("follow", "json", "search hint, errors, low-confidence run, target")}
+        return {
+            "yaw": s("yaw", "scalar", "yaw rate command, + = turn right", (-1, 1)),
+            "pitch": s("pitch", "scalar", "pitch command, + = nose up", (-1, 1)),
+            "surge": s("surge", "scalar", "forward speed command, + = forward", (-1, 1)),
+            "state": OutputSpec(
+                name="state", kind="json", dtype="str", description="idle | tracking | uncertain | lost"
+            ),
+            "follow": s("follow", "json", "search hint, errors, low-confidence run, target"),
+        }
 
     def __call__(self, frame: Frame, ctx: dict[str, Any]) -> dict[str, Any]:
         boxes = ctx.get("boxes") or []
@@ -231,8 +291,13 @@ class FollowServoStage:
         else:
             target = pick_target(boxes, self.label)
         cmd = self.controller.step(target, frame.width, frame.image.shape[0], t=frame.timestamp)
-        return {"yaw": cmd["yaw"], "pitch": cmd["pitch"], "surge": cmd["surge"], "state": cmd["state"],
-                "follow": {k: cmd[k] for k in ("search", "error", "low_confidence_run", "target")}}
+        return {
+            "yaw": cmd["yaw"],
+            "pitch": cmd["pitch"],
+            "surge": cmd["surge"],
+            "state": cmd["state"],
+            "follow": {k: cmd[k] for k in ("search", "error", "low_confidence_run", "target")},
+        }
 
     def reset(self) -> None:
         self.controller.reset()

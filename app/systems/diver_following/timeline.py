@@ -28,8 +28,13 @@ def follow_lanes(records: Sequence[dict[str, Any]]) -> list:
     outs = [(int(r.get("frame_index", r.get("index", i))), r.get("outputs", {}) or {}) for i, r in enumerate(records)]
     lanes = []
     if any("yaw" in o and "state" in o for _, o in outs):
-        lanes.append(Lane("servo", runs([(i, o.get("state") if o.get("state") != "idle" else None) for i, o in outs]),
-                          is_events=True))
+        lanes.append(
+            Lane(
+                "servo",
+                runs([(i, o.get("state") if o.get("state") != "idle" else None) for i, o in outs]),
+                is_events=True,
+            )
+        )
         lanes.append(Lane("servo cmd", runs([(i, _dominant(o) if "yaw" in o else None) for i, o in outs])))
     if any("spectrum" in o for _, o in outs):
         lanes.append(Lane("MDPM", runs([(i, "flippers" if o.get("detected") else None) for i, o in outs])))

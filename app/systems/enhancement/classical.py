@@ -56,8 +56,15 @@ def _check_img(img: Any) -> np.ndarray:
     return np.ascontiguousarray(img)
 
 
-def _real(name: str, value: Any, *, lo: float | None = None, hi: float | None = None,
-          lo_open: bool = False, hi_open: bool = False) -> float:
+def _real(
+    name: str,
+    value: Any,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    hi_open: bool = False,
+) -> float:
     """Validate a real-valued parameter (bools rejected) and return it as float."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name} must be a number, got {value!r}")
@@ -158,8 +165,9 @@ def _percentile_bounds(x: np.ndarray, percent: float) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
-def _linear_stretch(x: np.ndarray, in_lo: float, in_hi: float, out_lo: float, out_hi: float,
-                    clip_lo: float, clip_hi: float) -> np.ndarray:
+def _linear_stretch(
+    x: np.ndarray, in_lo: float, in_hi: float, out_lo: float, out_hi: float, clip_lo: float, clip_hi: float
+) -> np.ndarray:
     """Contrast stretching p_out = (p_in - a)(d - c)/(b - a) + c, clipped; identity if b≈a."""
     if in_hi - in_lo < _EPS:
         return np.clip(x, clip_lo, clip_hi)
@@ -220,15 +228,16 @@ def _hist_stats(ch_q: np.ndarray) -> tuple[int, int, int]:
     return mode, i_min, min(i_max, 255)
 
 
-def _rghs_desired_range(mode: int, i_min: int, i_max: int, nrer: float, distance: float,
-                        k: float) -> tuple[float, float]:
+def _rghs_desired_range(
+    mode: int, i_min: int, i_max: int, nrer: float, distance: float, k: float
+) -> tuple[float, float]:
     """Adaptive desired (output) range [O_min, O_max] of one channel."""
     a = max(float(mode), 1.0)
     # O_min = a - sigma, sigma = 0.655 a: Rayleigh standard deviation around the mode
     o_min = (1.0 - _RAYLEIGH_STD_OVER_MODE) * a
     o_min = min(o_min, float(i_min))  # never darken beyond the current range start
     # O_max: compensation of the wavelength-dependent attenuation t = Nrer^d
-    t = nrer ** distance
+    t = nrer**distance
     scale = a / (t * k)
     mu_lo = i_max / scale
     mu_hi = 255.0 / scale
@@ -671,8 +680,7 @@ CLASSICAL: dict[str, ClassicalSpec] = {
             references=[
                 "G. Buchsbaum, 'A spatial processor model for object colour perception', "
                 "J. Franklin Institute 310(1), 1980.",
-                "K. Zuiderveld, 'Contrast limited adaptive histogram equalization', "
-                "Graphics Gems IV, 1994.",
+                "K. Zuiderveld, 'Contrast limited adaptive histogram equalization', Graphics Gems IV, 1994.",
             ],
             notes="CLAHE tile grid is reduced to the image size for images smaller than the grid.",
         ),

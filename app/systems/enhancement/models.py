@@ -44,7 +44,9 @@ def models():
             ],
             params=dict(spec.params),
             training={"data": "none (non-learned algorithm)", "recipe": "none"},
-            metrics={**measured.get(spec.id, {}), "protocol": measured.get("_about", "")} if spec.id in measured else {},
+            metrics={**measured.get(spec.id, {}), "protocol": measured.get("_about", "")}
+            if spec.id in measured
+            else {},
             license="MIT (SeaScope implementation)",
             references=list(spec.references),
             dissertation="Ch. 5 'Experimental Validation' — classical baselines of the FUnIE-GAN comparison",

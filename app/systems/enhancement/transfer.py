@@ -52,13 +52,14 @@ def _inv_sym3(c: dict) -> dict:
     rdet = 1.0 / (a * i00 + b * i01 + cc * i02)
     inv = {(0, 0): i00, (0, 1): i01, (0, 2): i02, (1, 1): i11, (1, 2): i12, (2, 2): i22}
     out = {k: v * rdet for k, v in inv.items()}
-    for (i, j) in list(out):
+    for i, j in list(out):
         out[j, i] = out[i, j]
     return out
 
 
-def fit_affine(guide: np.ndarray, target: np.ndarray, radius: int = DEFAULT_RADIUS,
-               eps: float = DEFAULT_EPS) -> AffineField:
+def fit_affine(
+    guide: np.ndarray, target: np.ndarray, radius: int = DEFAULT_RADIUS, eps: float = DEFAULT_EPS
+) -> AffineField:
     """Fit ``target ≈ A·guide + b`` in every (2r+1)² window (He et al. 2013, colour guide, eq. 14–15)
     and average the coefficients over overlapping windows (eq. 16). Both images ``(h, w, 3)`` float32
     in [0, 1], same size."""
@@ -122,8 +123,14 @@ def apply_affine_u8(field: AffineField, image: np.ndarray) -> np.ndarray:
     return cv2.merge([cv2.convertScaleAbs(cv2.max(p, 0.0)) for p in outs])
 
 
-def transfer(full: np.ndarray, low_in: np.ndarray, low_out: np.ndarray, radius: int = DEFAULT_RADIUS,
-             eps: float = DEFAULT_EPS, fit_scale: float = DEFAULT_FIT_SCALE) -> np.ndarray:
+def transfer(
+    full: np.ndarray,
+    low_in: np.ndarray,
+    low_out: np.ndarray,
+    radius: int = DEFAULT_RADIUS,
+    eps: float = DEFAULT_EPS,
+    fit_scale: float = DEFAULT_FIT_SCALE,
+) -> np.ndarray:
     """Carry the low-resolution correction ``low_in → low_out`` to the full-resolution frame ``full``.
 
     ``full``, ``low_in`` and ``low_out`` are ``(·, ·, 3)`` uint8 RGB (``low_in`` is the frame as the

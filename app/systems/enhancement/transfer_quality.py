@@ -57,8 +57,9 @@ def compare(model, real_dev: Path, limit: int | None = None, sets: tuple[str, ..
         if not items:
             res[name] = {"skipped": f"{real_dev}/{SETS[name][0]} not found"}
             continue
-        rows: dict[str, dict[str, list[float]]] = {m: {"psnr": [], "ssim": [], "ms": []}
-                                                    for m in ("raw", "tile", "transfer")}
+        rows: dict[str, dict[str, list[float]]] = {
+            m: {"psnr": [], "ssim": [], "ms": []} for m in ("raw", "tile", "transfer")
+        }
         for _stem, x, ref in items:
             rows["raw"]["psnr"].append(psnr(x, ref))
             rows["raw"]["ssim"].append(ssim(x, ref))
@@ -68,8 +69,9 @@ def compare(model, real_dev: Path, limit: int | None = None, sets: tuple[str, ..
                 rows[mode]["ms"].append((time.perf_counter() - t0) * 1000)
                 rows[mode]["psnr"].append(psnr(y, ref))
                 rows[mode]["ssim"].append(ssim(y, ref))
-        summary: dict[str, Any] = {m: {k: round(statistics.fmean(v), 3) for k, v in d.items() if v}
-                                   for m, d in rows.items()}
+        summary: dict[str, Any] = {
+            m: {k: round(statistics.fmean(v), 3) for k, v in d.items() if v} for m, d in rows.items()
+        }
         summary["n"] = len(items)
         summary["size"] = list(items[0][1].shape[1::-1])
         summary["transfer_minus_tile_db"] = round(summary["transfer"]["psnr"] - summary["tile"]["psnr"], 3)

@@ -33,8 +33,12 @@ def bench_decoder(frames: int = 100_000, seed: int = 0, consecutive: int = 10) -
     for i, (left, r) in enumerate(pairs):
         dec.step(left, r, i)
     ms = (time.perf_counter() - t0) * 1000.0
-    return {"frames": frames, "consecutive": consecutive, "ms_per_frame": round(ms / frames, 5),
-            "instructions": len(dec.instructions)}
+    return {
+        "frames": frames,
+        "consecutive": consecutive,
+        "ms_per_frame": round(ms / frames, 5),
+        "instructions": len(dec.instructions),
+    }
 
 
 def bench_recognition(images: list[Path], backend: str, repeats: int = 1) -> dict[str, Any]:
@@ -52,8 +56,13 @@ def bench_recognition(images: list[Path], backend: str, repeats: int = 1) -> dic
             model.predict(im)
             times.append((time.perf_counter() - t0) * 1000.0)
     h, w = imgs[0].shape[:2]
-    return {"backend": backend, "images": len(imgs), "size": f"{w}x{h}",
-            "ms_per_frame_median": round(statistics.median(times), 2), "ms_per_frame_mean": round(statistics.fmean(times), 2)}
+    return {
+        "backend": backend,
+        "images": len(imgs),
+        "size": f"{w}x{h}",
+        "ms_per_frame_median": round(statistics.median(times), 2),
+        "ms_per_frame_mean": round(statistics.fmean(times), 2),
+    }
 
 
 def register(bench_cli: typer.Typer) -> None:
@@ -70,7 +79,11 @@ def register(bench_cli: typer.Typer) -> None:
 
         res: dict[str, Any] = {"decoder": bench_decoder(decoder_frames), "recognition": []}
         folder = images or SHARED_GESTURES
-        files = sorted(p for p in folder.rglob("*") if p.suffix.lower() in (".jpg", ".jpeg", ".png")) if folder.is_dir() else []
+        files = (
+            sorted(p for p in folder.rglob("*") if p.suffix.lower() in (".jpg", ".jpeg", ".png"))
+            if folder.is_dir()
+            else []
+        )
         if not files:
             res["recognition_skipped"] = f"no images under {folder}"
         for b in [s.strip() for s in backends.split(",") if s.strip()]:
@@ -86,5 +99,10 @@ def register(bench_cli: typer.Typer) -> None:
         d = res["decoder"]
         typer.echo(f"decoder: {d['ms_per_frame']} ms/frame over {d['frames']} frames (N={d['consecutive']})")
         for r in res["recognition"]:
-            typer.echo(f"{r['backend']}: " + (r.get("skipped") or f"{r['ms_per_frame_median']} ms/frame median "
-                                              f"({r['images']} images, {r['size']})"))
+            typer.echo(
+                f"{r['backend']}: "
+                + (
+                    r.get("skipped")
+                    or f"{r['ms_per_frame_median']} ms/frame median ({r['images']} images, {r['size']})"
+                )
+            )

@@ -30,8 +30,9 @@ DEFAULT_CR = (135, 175)
 DEFAULT_CB = (80, 130)
 
 
-def skin_mask(image: np.ndarray, cr: tuple[int, int] = DEFAULT_CR, cb: tuple[int, int] = DEFAULT_CB,
-              blur: int = 5) -> np.ndarray:
+def skin_mask(
+    image: np.ndarray, cr: tuple[int, int] = DEFAULT_CR, cb: tuple[int, int] = DEFAULT_CB, blur: int = 5
+) -> np.ndarray:
     """`(H, W) uint8` {0, 255} skin mask of an `(H, W, 3) uint8 RGB` image (YCrCb box on the blurred image)."""
     check_rgb(image)
     k = max(1, int(blur) | 1)
@@ -164,8 +165,15 @@ class ClassicalHands:
     """Region selection + contour classification; `track=True` keeps the previous frame's hands to
     reject regions whose scale or location jump (video)."""
 
-    def __init__(self, cr: tuple[int, int] = DEFAULT_CR, cb: tuple[int, int] = DEFAULT_CB, min_area: float = 0.003,
-                 max_hands: int = 2, max_scale_change: float = 2.0, max_shift: float = 0.25) -> None:
+    def __init__(
+        self,
+        cr: tuple[int, int] = DEFAULT_CR,
+        cb: tuple[int, int] = DEFAULT_CB,
+        min_area: float = 0.003,
+        max_hands: int = 2,
+        max_scale_change: float = 2.0,
+        max_shift: float = 0.25,
+    ) -> None:
         self.cr: tuple[int, int] = (cr[0], cr[1])
         self.cb: tuple[int, int] = (cb[0], cb[1])
         self.min_area = float(min_area)

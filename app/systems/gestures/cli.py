@@ -10,8 +10,7 @@ import typer
 
 from app.core.native_logs import native_stderr_silenced
 
-gestures_cli = typer.Typer(help="RoboChatGest: hand-gesture tokens and the instruction decoder.",
-                           no_args_is_help=True)
+gestures_cli = typer.Typer(help="RoboChatGest: hand-gesture tokens and the instruction decoder.", no_args_is_help=True)
 
 
 def _fail(message: str, code: int = 2) -> NoReturn:
@@ -77,8 +76,9 @@ def _recognize_all(load, images: list[Path], pairing: str, min_confidence: Optio
 def decode(
     input: Optional[Path] = typer.Argument(None, help="video, or folder of frames (name order)"),
     tokens: Optional[Path] = typer.Option(None, "--tokens", help="decode a token-sequence JSON file instead"),
-    consecutive: Optional[int] = typer.Option(None, "--consecutive", "-n", min=1,
-                                              help="frames a pair must be held (default: instruction set, 10)"),
+    consecutive: Optional[int] = typer.Option(
+        None, "--consecutive", "-n", min=1, help="frames a pair must be held (default: instruction set, 10)"
+    ),
     instructions: Optional[Path] = typer.Option(None, help="instruction-set TOML (default: the built-in one)"),
     json_out: bool = typer.Option(False, "--json", help="print JSON"),
     backend: str = typer.Option("robochatgest", help="robochatgest | robochatgest-classical"),
@@ -130,8 +130,9 @@ def _decode(input, tokens, consecutive, instructions, backend, pairing, step, ma
                 left = tok["left"]["token"] if tok["left"] else None
                 r = tok["right"]["token"] if tok["right"] else None
                 dec.step(left, r, frame.index, frame.timestamp)
-                frames.append({"index": frame.index, "t": round(frame.timestamp, 4), "left": tok["left"],
-                               "right": tok["right"]})
+                frames.append(
+                    {"index": frame.index, "t": round(frame.timestamp, 4), "left": tok["left"], "right": tok["right"]}
+                )
     except (TokenInputError, InstructionSetError, ParamError, ValueError) as exc:
         _fail(str(exc))
     except MediapipeMissing as exc:

@@ -136,8 +136,9 @@ class Step:
 class GestureDecoder:
     """Stateful decoder: feed one pair per frame with `step`, read `instructions` / `state()`."""
 
-    def __init__(self, consecutive: int | None = None, instruction_set: InstructionSet | None = None,
-                 menu: bool = True) -> None:
+    def __init__(
+        self, consecutive: int | None = None, instruction_set: InstructionSet | None = None, menu: bool = True
+    ) -> None:
         self.iset = instruction_set or load_instruction_set()
         n = self.iset.consecutive if consecutive is None else int(consecutive)
         if n < 1:
@@ -177,8 +178,12 @@ class GestureDecoder:
                 out.registered = pair
                 self._register(pair, idx, ts, out)
         p = self._partial
-        if (p is not None and self.iset.timeout_frames > 0 and out.instruction is None
-                and idx - p.last_progress > self.iset.timeout_frames):
+        if (
+            p is not None
+            and self.iset.timeout_frames > 0
+            and out.instruction is None
+            and idx - p.last_progress > self.iset.timeout_frames
+        ):
             self._partial = None
         return out
 
@@ -215,10 +220,19 @@ class GestureDecoder:
                 start_frame, start_s = self._menu_armed
                 self._menu_armed = None
                 name = self.iset.menu.get(n)
-                instr = {"mode": "MENU", "menu": n, "menu_name": name,
-                         "actions": [{"task": "MENU", "menu": n, "name": name}],
-                         "tokens": ["MENU", str(n)], "pairs": [["ok", "ok"], [left, r]], "text": f"MENU {n}",
-                         "start_frame": start_frame, "end_frame": idx, "start_s": start_s, "end_s": ts}
+                instr = {
+                    "mode": "MENU",
+                    "menu": n,
+                    "menu_name": name,
+                    "actions": [{"task": "MENU", "menu": n, "name": name}],
+                    "tokens": ["MENU", str(n)],
+                    "pairs": [["ok", "ok"], [left, r]],
+                    "text": f"MENU {n}",
+                    "start_frame": start_frame,
+                    "end_frame": idx,
+                    "start_s": start_s,
+                    "end_s": ts,
+                }
                 self.instructions.append(instr)
                 out.instruction, out.token = instr, f"MENU {n}"
                 return True
@@ -232,8 +246,9 @@ class GestureDecoder:
 
     def _start(self, kind: str, pair: Pair) -> None:
         f0, t0 = self._run_start
-        self._partial = _Partial(mode=kind, tokens=[kind], pairs=[list(pair)], start_frame=f0, start_s=t0,
-                                 last_progress=f0)
+        self._partial = _Partial(
+            mode=kind, tokens=[kind], pairs=[list(pair)], start_frame=f0, start_s=t0, last_progress=f0
+        )
 
     def _transition(self, kind: str, value: int | None, pair: Pair, idx: int, ts: float | None, out: Step) -> bool:
         iset = self.iset
@@ -272,7 +287,7 @@ class GestureDecoder:
                 p.state, ok = "PARAM_OP", True
         elif p.state == "PARAM_OP":
             act = p.actions[-1]
-            if kind == "NUM" and act.op != "DEFAULT" and self._digit_ok(act.digits, value, 10 ** iset.max_digits - 1):
+            if kind == "NUM" and act.op != "DEFAULT" and self._digit_ok(act.digits, value, 10**iset.max_digits - 1):
                 act.digits += str(value)
                 ok = True
             elif kind in ("AND", "GO") and (not act.digits or int(act.digits) >= 1):
@@ -316,8 +331,12 @@ class GestureDecoder:
         for a in p.actions:
             if a.task == "PARAM":
                 pspec = self.iset.params.get(a.param) if a.param is not None else None
-                d: dict[str, Any] = {"task": "PARAM", "param": a.param, "name": pspec.name if pspec else None,
-                                     "op": a.op}
+                d: dict[str, Any] = {
+                    "task": "PARAM",
+                    "param": a.param,
+                    "name": pspec.name if pspec else None,
+                    "op": a.op,
+                }
                 if a.op in ("INCREASE", "DECREASE"):
                     d["steps"] = int(a.digits) if a.digits else 1
                 actions.append(d)
@@ -329,9 +348,17 @@ class GestureDecoder:
             if a.task == "EXEC" and a.digits:
                 d["program_name"] = self.iset.programs.get(int(a.digits))
             actions.append(d)
-        return {"mode": p.mode, "actions": actions, "tokens": list(p.tokens), "pairs": [list(x) for x in p.pairs],
-                "text": " ".join(p.tokens), "start_frame": p.start_frame, "end_frame": idx,
-                "start_s": p.start_s, "end_s": ts}
+        return {
+            "mode": p.mode,
+            "actions": actions,
+            "tokens": list(p.tokens),
+            "pairs": [list(x) for x in p.pairs],
+            "text": " ".join(p.tokens),
+            "start_frame": p.start_frame,
+            "end_frame": idx,
+            "start_s": p.start_s,
+            "end_s": ts,
+        }
 
     # -- introspection ---------------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
@@ -347,8 +374,11 @@ class GestureDecoder:
             "mode": p.mode if p else None,
             "expecting": p.state if p else ("MENU_NUMBER" if self._menu_armed is not None else "START"),
             "partial": " ".join(p.tokens) if p else "",
-            "candidate": {"pair": list(self._cand) if self._cand is not None else None,
-                          "count": self._count, "needed": self.consecutive},
+            "candidate": {
+                "pair": list(self._cand) if self._cand is not None else None,
+                "count": self._count,
+                "needed": self.consecutive,
+            },
             "menu_armed": self._menu_armed is not None,
             "completed": len(self.instructions),
         }

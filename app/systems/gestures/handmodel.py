@@ -18,8 +18,12 @@ from app.systems.gestures.tokens import TOKENS
 
 # finger MCP positions (x, y) and bone lengths (proximal, middle, distal)
 _MCP = {"index": (0.26, 0.93), "middle": (0.02, 1.0), "ring": (-0.19, 0.95), "pinky": (-0.37, 0.85)}
-_BONES = {"index": (0.42, 0.26, 0.21), "middle": (0.46, 0.29, 0.22), "ring": (0.43, 0.27, 0.21),
-          "pinky": (0.34, 0.21, 0.19)}
+_BONES = {
+    "index": (0.42, 0.26, 0.21),
+    "middle": (0.46, 0.29, 0.22),
+    "ring": (0.43, 0.27, 0.21),
+    "pinky": (0.34, 0.21, 0.19),
+}
 _SPREAD = {"index": 0.10, "middle": 0.0, "ring": -0.08, "pinky": -0.18}  # radians of lateral spread
 _CMC = np.array([0.22, 0.16, 0.0])
 EXTENDED = (5.0, 5.0, 5.0)  # joint flexion in degrees (MCP, PIP, DIP)
@@ -102,9 +106,16 @@ def _rot(axis: str, deg: float) -> np.ndarray:
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
-def hand_landmarks(token: str, center: tuple[float, float] = (320.0, 240.0), scale: float = 80.0,
-                   roll_deg: float = 0.0, tilt_deg: tuple[float, float] = (0.0, 0.0), mirror: bool = False,
-                   noise: float = 0.0, seed: int | None = None) -> np.ndarray:
+def hand_landmarks(
+    token: str,
+    center: tuple[float, float] = (320.0, 240.0),
+    scale: float = 80.0,
+    roll_deg: float = 0.0,
+    tilt_deg: tuple[float, float] = (0.0, 0.0),
+    mirror: bool = False,
+    noise: float = 0.0,
+    seed: int | None = None,
+) -> np.ndarray:
     """`(21, 3)` image-pixel landmarks of a synthetic hand showing `token`.
 
     Args:

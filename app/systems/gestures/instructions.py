@@ -75,11 +75,14 @@ class InstructionSet:
             "consecutive": self.consecutive,
             "modes": {k: {"tasks": list(m.tasks), "params": m.params} for k, m in self.modes.items()},
             "and_tasks": list(self.and_tasks),
-            "tasks": {k: {"argument": t.argument, "required": t.required, "min": t.min, "max": t.max}
-                      for k, t in self.tasks.items()},
+            "tasks": {
+                k: {"argument": t.argument, "required": t.required, "min": t.min, "max": t.max}
+                for k, t in self.tasks.items()
+            },
             "programs": {str(k): v for k, v in self.programs.items()},
-            "params": {str(k): {"name": p.name, "values": list(p.values), "default": p.default}
-                       for k, p in self.params.items()},
+            "params": {
+                str(k): {"name": p.name, "values": list(p.values), "default": p.default} for k, p in self.params.items()
+            },
             "menu": {str(k): v for k, v in self.menu.items()},
         }
 
@@ -102,8 +105,14 @@ def parse_instruction_set(raw: dict[str, Any], source: str = "") -> InstructionS
         if name not in KNOWN_TASKS:
             raise InstructionSetError(f"{source}: unknown task {name!r}; tasks the mapping can express: {KNOWN_TASKS}")
         arg = t.get("argument", "duration_s") or None
-        tasks[name] = TaskSpec(name, str(t.get("description", "")), arg, bool(t.get("required", False)),
-                               int(t.get("min", 0)), int(t.get("max", 999)))
+        tasks[name] = TaskSpec(
+            name,
+            str(t.get("description", "")),
+            arg,
+            bool(t.get("required", False)),
+            int(t.get("min", 0)),
+            int(t.get("max", 999)),
+        )
     modes: dict[str, ModeSpec] = {}
     for name, m in (raw.get("modes") or {}).items():
         if name not in START_MODES:
@@ -121,19 +130,29 @@ def parse_instruction_set(raw: dict[str, Any], source: str = "") -> InstructionS
     for n, p in _int_keys(raw.get("params"), "params").items():
         if not 0 <= n <= 5:
             raise InstructionSetError(f"{source}: parameter #{n}: gestures can name parameters 0..5 only")
-        params[n] = ParamSpec(n, str(p.get("name", f"param{n}")), str(p.get("description", "")),
-                              tuple(float(v) for v in p.get("values", ())), int(p.get("default", 0)))
+        params[n] = ParamSpec(
+            n,
+            str(p.get("name", f"param{n}")),
+            str(p.get("description", "")),
+            tuple(float(v) for v in p.get("values", ())),
+            int(p.get("default", 0)),
+        )
     consecutive = int(dec.get("consecutive", 10))
     if consecutive < 1:
         raise InstructionSetError(f"{source}: decoder.consecutive must be >= 1")
     return InstructionSet(
-        modes=modes, tasks=tasks, and_tasks=and_tasks,
+        modes=modes,
+        tasks=tasks,
+        and_tasks=and_tasks,
         programs={k: str(v) for k, v in _int_keys(raw.get("programs"), "programs").items()},
         params=params,
         menu={k: str(v) for k, v in _int_keys(raw.get("menu"), "menu").items() if 1 <= k <= 5},
-        consecutive=consecutive, max_digits=int(dec.get("max_digits", 3)),
+        consecutive=consecutive,
+        max_digits=int(dec.get("max_digits", 3)),
         restart_on_start_token=bool(dec.get("restart_on_start_token", True)),
-        timeout_frames=int(dec.get("timeout_frames", 0)), source=source, raw=raw,
+        timeout_frames=int(dec.get("timeout_frames", 0)),
+        source=source,
+        raw=raw,
     )
 
 

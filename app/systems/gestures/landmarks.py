@@ -23,8 +23,9 @@ import numpy as np
 from app.core.values import box_iou
 from app.frames import check_rgb
 
-INSTALL_HINT = ("pip install --no-deps mediapipe==0.10.14 && pip install absl-py attrs flatbuffers matplotlib "
-                "protobuf==4.25.9")
+INSTALL_HINT = (
+    "pip install --no-deps mediapipe==0.10.14 && pip install absl-py attrs flatbuffers matplotlib protobuf==4.25.9"
+)
 
 
 class MediapipeMissing(RuntimeError):
@@ -34,6 +35,7 @@ class MediapipeMissing(RuntimeError):
 def import_mediapipe():
     try:
         import mediapipe as mp  # lazy: optional, and slow to import
+
         _ = mp.solutions.hands
     except (ImportError, AttributeError) as exc:
         raise MediapipeMissing(
@@ -77,8 +79,13 @@ def gamma_lut(gamma: float) -> np.ndarray:
 
 #: the close-up passes, tried in order until one finds a hand (:meth:`HandDetector._close_up`):
 #: (image longest side px, canvas side / image side, border fill)
-CLOSE_UP_TRIALS = ((128, 3.0, "median"), (128, 4.0, "median"), (128, 5.0, "median"), (128, 4.0, "replicate"),
-                   (96, 5.0, "median"))
+CLOSE_UP_TRIALS = (
+    (128, 3.0, "median"),
+    (128, 4.0, "median"),
+    (128, 5.0, "median"),
+    (128, 4.0, "replicate"),
+    (96, 5.0, "median"),
+)
 
 
 class HandDetector:
@@ -93,14 +100,25 @@ class HandDetector:
         dark_gamma: gamma applied to dark frames in the refinement pass (mean luma < 110).
     """
 
-    def __init__(self, static_image_mode: bool = True, max_hands: int = 2, min_detection_confidence: float = 0.3,
-                 min_tracking_confidence: float = 0.5, model_complexity: int = 1, refine: str = "halves",
-                 dark_gamma: float = 0.6) -> None:
+    def __init__(
+        self,
+        static_image_mode: bool = True,
+        max_hands: int = 2,
+        min_detection_confidence: float = 0.3,
+        min_tracking_confidence: float = 0.5,
+        model_complexity: int = 1,
+        refine: str = "halves",
+        dark_gamma: float = 0.6,
+    ) -> None:
         if refine not in ("halves", "none"):
             raise ValueError(f"refine must be 'halves' or 'none', got {refine!r}")
         mp = import_mediapipe()
-        kw = dict(max_num_hands=int(max_hands), min_detection_confidence=float(min_detection_confidence),
-                  min_tracking_confidence=float(min_tracking_confidence), model_complexity=int(model_complexity))
+        kw = dict(
+            max_num_hands=int(max_hands),
+            min_detection_confidence=float(min_detection_confidence),
+            min_tracking_confidence=float(min_tracking_confidence),
+            model_complexity=int(model_complexity),
+        )
         self._hands = mp.solutions.hands.Hands(static_image_mode=bool(static_image_mode), **kw)
         self._crop_hands: Any = None
         if refine == "halves":
@@ -165,7 +183,7 @@ class HandDetector:
             edge = np.concatenate([small[0], small[-1], small[:, 0], small[:, -1]])
             canvas = np.empty((side, side, 3), np.uint8)
             canvas[:] = np.median(edge, axis=0).astype(np.uint8)
-            canvas[top: top + h, left: left + w] = small
+            canvas[top : top + h, left : left + w] = small
         out = []
         for cand in self._parse(self._crop_hands.process(np.ascontiguousarray(canvas)), side, side):
             pts = cand.landmarks.copy()

@@ -23,9 +23,11 @@ from app.systems.gestures.pairing import HandToken, check_pairing, pair_hands
 from app.systems.gestures.tokens import TOKENS, classify_hand
 
 TOKENS_OUTPUT = OutputSpec(
-    name="tokens", kind="tokens", dtype="json",
+    name="tokens",
+    kind="tokens",
+    dtype="json",
     description='{"left": {"token", "confidence"} | null, "right": … | null, "hands": [per hand: token, '
-                'confidence, x, handedness, score, box]}; tokens: ' + ", ".join(TOKENS),
+    "confidence, x, handedness, score, box]}; tokens: " + ", ".join(TOKENS),
 )
 PAIRING_PARAMS = {"pairing": "image", "single_hand": "position"}
 REFERENCES = [
@@ -70,8 +72,7 @@ class LandmarkRecognizer:
         key = (refine, complexity)
         with self._lock:
             if key not in self._detectors:
-                self._detectors[key] = self._factory(static_image_mode=True, refine=refine,
-                                                     model_complexity=complexity)
+                self._detectors[key] = self._factory(static_image_mode=True, refine=refine, model_complexity=complexity)
             return self._detectors[key]
 
     def predict(self, image: np.ndarray, **params: Any) -> dict[str, Any]:
@@ -107,8 +108,9 @@ class ContourRecognizer:
         for r in det.detect(image):
             tok = r.token if r.confidence >= p["min_confidence"] else None
             x, y, w, h = r.box
-            hands.append(HandToken(tok, r.confidence, r.center[0], "?", 1.0,
-                                   {"box": [x, y, x + w, y + h], "fingers": r.fingers}))
+            hands.append(
+                HandToken(tok, r.confidence, r.center[0], "?", 1.0, {"box": [x, y, x + w, y + h], "fingers": r.fingers})
+            )
         return {"tokens": frame_tokens(hands, image.shape[1], p["pairing"], p["single_hand"])}
 
 
@@ -120,23 +122,31 @@ def models():
         version="1.0.0",
         kind="classical",
         architecture="MediaPipe Hands 0.10.14 (palm detector + 21-point hand-landmark TFLite models, bundled in "
-                     "the wheel) → rule-based token classifier over finger-extension ratios, thumb direction, "
-                     "thumb–index angle and contact; optional re-detection on image halves",
+        "the wheel) → rule-based token classifier over finger-extension ratios, thumb direction, "
+        "thumb–index angle and contact; optional re-detection on image halves",
         parameters=0,
         inputs=[TensorSpec()],
         outputs=[TOKENS_OUTPUT],
-        params={**PAIRING_PARAMS, "min_confidence": 0.4, "z_weight": 0.0, "refine": "halves",
-                "model_complexity": 1, "landmarks": False},
-        training={"data": "none for the token classifier (geometric rules); MediaPipe's models as shipped",
-                  "recipe": "thresholds set from the platform notes and the real-dev gesture frames"},
+        params={
+            **PAIRING_PARAMS,
+            "min_confidence": 0.4,
+            "z_weight": 0.0,
+            "refine": "halves",
+            "model_complexity": 1,
+            "landmarks": False,
+        },
+        training={
+            "data": "none for the token classifier (geometric rules); MediaPipe's models as shipped",
+            "recipe": "thresholds set from the platform notes and the real-dev gesture frames",
+        },
         metrics={},
         license="Apache-2.0 (MediaPipe models) · MIT (SeaScope classifier)",
         references=REFERENCES + ["Zhang et al.: MediaPipe Hands: On-device real-time hand tracking, 2020"],
         dissertation="Ch. 4 'Underwater Human-to-Robot Communication System' — hand gesture recognition "
-                     "(a landmark model in place of the CNN / SSD / Faster R-CNN detectors)",
+        "(a landmark model in place of the CNN / SSD / Faster R-CNN detectors)",
         notes="Needs mediapipe 0.10.14 (pip install --no-deps mediapipe==0.10.14 + absl-py attrs flatbuffers "
-              "matplotlib protobuf==4.25.9). Not an ONNX model: MediaPipe runs its own TFLite graphs. "
-              "Left/right pairing by image position (param `pairing`: image | diver | handedness).",
+        "matplotlib protobuf==4.25.9). Not an ONNX model: MediaPipe runs its own TFLite graphs. "
+        "Left/right pairing by image position (param `pairing`: image | diver | handedness).",
     )
     yield card, (lambda c=card: LandmarkRecognizer(c))
     card = ModelCard(
@@ -146,23 +156,28 @@ def models():
         version="1.0.0",
         kind="classical",
         architecture="Gaussian blur → YCrCb skin box → contours → convex hull + convexity defects → Hu-moment "
-                     "template matching (templates drawn from a canonical hand model) → contour-feature "
-                     "classifier; previous-frame scale/location outlier rejection when tracking",
+        "template matching (templates drawn from a canonical hand model) → contour-feature "
+        "classifier; previous-frame scale/location outlier rejection when tracking",
         parameters=0,
         inputs=[TensorSpec()],
         outputs=[TOKENS_OUTPUT],
         params={**PAIRING_PARAMS, "min_confidence": 0.15, "cr": [135, 175], "cb": [80, 130], "min_area": 0.003},
-        training={"data": "none: the dissertation's 32×32 CNN needs its 35k labelled crops, which are not "
-                          "available, so regions are classified from contour features (finger count from "
-                          "convexity defects, template distance, protrusion direction) instead",
-                  "recipe": "none"},
+        training={
+            "data": "none: the dissertation's 32×32 CNN needs its 35k labelled crops, which are not "
+            "available, so regions are classified from contour features (finger count from "
+            "convexity defects, template distance, protrusion direction) instead",
+            "recipe": "none",
+        },
         metrics={},
         license="MIT (SeaScope implementation)",
-        references=REFERENCES + ["Yeo, Lee, Lim: Hand tracking and gesture recognition system for human-computer "
-                                 "interaction using low-cost hardware, 2015",
-                                 "Oliveira, Conci: Skin detection using HSV color space, 2009"],
+        references=REFERENCES
+        + [
+            "Yeo, Lee, Lim: Hand tracking and gesture recognition system for human-computer "
+            "interaction using low-cost hardware, 2015",
+            "Oliveira, Conci: Skin detection using HSV color space, 2009",
+        ],
         dissertation="Ch. 4 §'Hand Gesture Recognition Modules' — hand contour matching for region selection",
         notes="A baseline: skin-coloured faces, arms and lights are candidate regions too; adjust cr/cb for "
-              "gloves. Much weaker than `robochatgest` (no CNN).",
+        "gloves. Much weaker than `robochatgest` (no CNN).",
     )
     yield card, (lambda c=card: ContourRecognizer(c))

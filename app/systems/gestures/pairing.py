@@ -34,8 +34,13 @@ class HandToken:
     extra: dict[str, Any] | None = None
 
     def as_dict(self) -> dict[str, Any]:
-        out = {"token": self.token, "confidence": round(float(self.confidence), 4), "x": round(float(self.x), 1),
-               "handedness": self.handedness, "score": round(float(self.score), 4)}
+        out = {
+            "token": self.token,
+            "confidence": round(float(self.confidence), 4),
+            "x": round(float(self.x), 1),
+            "handedness": self.handedness,
+            "score": round(float(self.score), 4),
+        }
         if self.extra:
             out.update(self.extra)
         return out
@@ -48,8 +53,9 @@ def check_pairing(convention: str, single: str) -> None:
         raise ValueError(f"single-hand rule must be one of {SINGLE}, got {single!r}")
 
 
-def pair_hands(hands: Sequence[HandToken], width: float, convention: str = "image",
-               single: str = "position") -> tuple[HandToken | None, HandToken | None]:
+def pair_hands(
+    hands: Sequence[HandToken], width: float, convention: str = "image", single: str = "position"
+) -> tuple[HandToken | None, HandToken | None]:
     """`(left, right)` slots from the hands of one frame (either may be None)."""
     check_pairing(convention, single)
     hs = sorted(hands, key=lambda h: -h.score)[:2]

@@ -14,7 +14,7 @@ PIPELINES = [
         id="gestures",
         name="RoboChatGest: hand-gesture tokens → instructions",
         description="MediaPipe hand landmarks → left/right gesture tokens (stage `recognize`) → FSM instruction "
-                    "decoder (stage `decode`, param `consecutive` = frames per transition, default 10)",
+        "decoder (stage `decode`, param `consecutive` = frames per transition, default 10)",
         stages=[
             StageSpec(model="robochatgest", name="recognize"),
             StageSpec(model="gesture-fsm", name="decode"),

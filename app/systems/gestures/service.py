@@ -63,21 +63,28 @@ def parse_token_frames(data: Any) -> tuple[list[tuple[str | None, str | None]], 
     return pairs, None
 
 
-def make_decoder(consecutive: int | None = None, instructions: str | Path | None = None,
-                 menu: bool = True) -> GestureDecoder:
+def make_decoder(
+    consecutive: int | None = None, instructions: str | Path | None = None, menu: bool = True
+) -> GestureDecoder:
     return GestureDecoder(consecutive, load_instruction_set(instructions), menu=menu)
 
 
-def decode_pairs(pairs, timestamps=None, consecutive: int | None = None, instructions: str | Path | None = None,
-                 menu: bool = True) -> dict[str, Any]:
+def decode_pairs(
+    pairs, timestamps=None, consecutive: int | None = None, instructions: str | Path | None = None, menu: bool = True
+) -> dict[str, Any]:
     """`{"consecutive", "frames": n, "instructions": [...]}` for a pair sequence."""
     dec = make_decoder(consecutive, instructions, menu)
     dec.feed(pairs, timestamps)
     return {"consecutive": dec.consecutive, "frames": len(pairs), "instructions": dec.instructions}
 
 
-def recognize_frames(path: Path, backend: str = "robochatgest", params: dict[str, Any] | None = None,
-                     step: int = 1, max_frames: int | None = None) -> Iterator[tuple[Any, dict[str, Any]]]:
+def recognize_frames(
+    path: Path,
+    backend: str = "robochatgest",
+    params: dict[str, Any] | None = None,
+    step: int = 1,
+    max_frames: int | None = None,
+) -> Iterator[tuple[Any, dict[str, Any]]]:
     """(Frame, tokens output) per frame of a video / image folder (name order) / image."""
     from app.media import open_media
     from app.systems.gestures.models import models

@@ -38,8 +38,9 @@ class GestureFSMStage:
         self.name = spec.name or STAGE_TYPE
         unknown = sorted(set(spec.params) - set(DEFAULTS))
         if unknown:
-            raise ParamError(f"stage {self.name!r} ({STAGE_TYPE}) has no parameter(s) {unknown}; "
-                             f"known: {sorted(DEFAULTS)}")
+            raise ParamError(
+                f"stage {self.name!r} ({STAGE_TYPE}) has no parameter(s) {unknown}; known: {sorted(DEFAULTS)}"
+            )
         p = {k: coerce_like(DEFAULTS[k], spec.params.get(k, v), f"{self.name}.{k}") for k, v in DEFAULTS.items()}
         if p["consecutive"] < 0:
             raise ParamError(f"{self.name}.consecutive must be >= 1 (0 = the instruction set's value)")
@@ -52,26 +53,43 @@ class GestureFSMStage:
 
     def output_specs(self) -> dict[str, OutputSpec]:
         return {
-            "fsm_state": OutputSpec(name="fsm_state", kind="json", dtype="json",
-                                    description="live decoder state: state, mode, partial, candidate pair/count"),
-            "instruction": OutputSpec(name="instruction", kind="json", dtype="json",
-                                      description="instruction completed on this frame (or null)"),
-            "instructions_so_far": OutputSpec(name="instructions_so_far", kind="json", dtype="json",
-                                              description="all instructions completed in this run"),
+            "fsm_state": OutputSpec(
+                name="fsm_state",
+                kind="json",
+                dtype="json",
+                description="live decoder state: state, mode, partial, candidate pair/count",
+            ),
+            "instruction": OutputSpec(
+                name="instruction",
+                kind="json",
+                dtype="json",
+                description="instruction completed on this frame (or null)",
+            ),
+            "instructions_so_far": OutputSpec(
+                name="instructions_so_far",
+                kind="json",
+                dtype="json",
+                description="all instructions completed in this run",
+            ),
         }
 
     def __call__(self, frame: Frame, ctx: dict[str, Any]) -> dict[str, Any]:
         toks = ctx.get(self.params["source"])
         if not isinstance(toks, dict):
-            raise ParamError(f"stage {self.name!r}: no {self.params['source']!r} output of a gesture recognizer "
-                             "before it (put `robochatgest` first)")
+            raise ParamError(
+                f"stage {self.name!r}: no {self.params['source']!r} output of a gesture recognizer "
+                "before it (put `robochatgest` first)"
+            )
         left, right = slot_token(toks.get("left")), slot_token(toks.get("right"))
         step = self.decoder.step(left, right, frame.index, frame.timestamp)
         state = self.decoder.state()
         state["pair"] = [left, right]
         state["registered"] = step.token
-        return {"fsm_state": state, "instruction": step.instruction,
-                "instructions_so_far": list(self.decoder.instructions)}
+        return {
+            "fsm_state": state,
+            "instruction": step.instruction,
+            "instructions_so_far": list(self.decoder.instructions),
+        }
 
     def reset(self) -> None:
         self.decoder.reset()

@@ -72,8 +72,12 @@ def timeline_lanes(per_frame_results: list[Any]) -> dict[str, list[dict[str, Any
         instr = outs.get("instruction")
         if isinstance(instr, dict) and (instr.get("end_frame"), instr.get("text")) not in seen:
             seen.add((instr.get("end_frame"), instr.get("text")))
-            span = {"start": instr.get("start_frame", idx), "end": instr.get("end_frame", idx),
-                    "label": instr.get("text", ""), "instruction": instr}
+            span = {
+                "start": instr.get("start_frame", idx),
+                "end": instr.get("end_frame", idx),
+                "label": instr.get("text", ""),
+                "instruction": instr,
+            }
             if instr.get("start_s") is not None:
                 span["start_s"], span["end_s"] = instr["start_s"], instr.get("end_s")
             spans.append(span)
@@ -91,5 +95,9 @@ def gesture_lanes(records: Sequence[dict[str, Any]]) -> list:
     def segs(items):
         return [Segment(int(d["start"]), int(d["end"]), str(d["label"])) for d in items if d.get("label")]
 
-    return [Lane("left hand", segs(lanes["left"])), Lane("right hand", segs(lanes["right"])),
-            Lane("FSM", segs(lanes["fsm"])), Lane("instructions", segs(lanes["instructions"]), is_events=True)]
+    return [
+        Lane("left hand", segs(lanes["left"])),
+        Lane("right hand", segs(lanes["right"])),
+        Lane("FSM", segs(lanes["fsm"])),
+        Lane("instructions", segs(lanes["instructions"]), is_events=True),
+    ]

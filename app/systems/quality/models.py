@@ -30,7 +30,9 @@ def models():
         outputs=outputs,
         params={"resize": 0},
         training={"data": "none (non-learned measure)"},
-        references=["Panetta, Gao, Agaian. Human-visual-system-inspired underwater image quality measures. IEEE JOE 2016"],
+        references=[
+            "Panetta, Gao, Agaian. Human-visual-system-inspired underwater image quality measures. IEEE JOE 2016"
+        ],
         dissertation="Appendix 'Image-quality Analysis', Eq. UIQM",
         notes="See app/metrics/uiqm.py for the exact definition and constants followed.",
     )

@@ -34,8 +34,18 @@ from scipy.optimize import linear_sum_assignment
 from app.systems.relative_pose import geometry as geo
 from app.systems.relative_pose.keypoints import valid_mask
 
-__all__ = ["CUES", "DEFAULT_WEIGHTS", "Association", "combine", "hungarian", "shape_cost", "epipolar_cost",
-           "geometry_cost_hypotheses", "temporal_cost", "rank1"]
+__all__ = [
+    "CUES",
+    "DEFAULT_WEIGHTS",
+    "Association",
+    "combine",
+    "hungarian",
+    "shape_cost",
+    "epipolar_cost",
+    "geometry_cost_hypotheses",
+    "temporal_cost",
+    "rank1",
+]
 
 CUES = ("ssim", "shape", "geometry", "temporal")
 DEFAULT_WEIGHTS = {"ssim": 0.5, "shape": 0.5, "geometry": 3.0, "temporal": 0.5}
@@ -45,12 +55,12 @@ BIG = 1e3
 
 @dataclass
 class Association:
-    pairs: dict[int, int]                          # follower person -> leader person
-    cost: np.ndarray                               # combined (N_f, N_l)
+    pairs: dict[int, int]  # follower person -> leader person
+    cost: np.ndarray  # combined (N_f, N_l)
     cues: dict[str, np.ndarray] = field(default_factory=dict)
-    hypothesis_T: np.ndarray | None = None         # follower T_cam_leader of the winning hypothesis
-    sim: np.ndarray | None = None                  # SSIM ReId similarities the pipeline attaches (for the matches)
-    parts: dict = field(default_factory=dict)      # per-part SSIM scores of the ReId cue
+    hypothesis_T: np.ndarray | None = None  # follower T_cam_leader of the winning hypothesis
+    sim: np.ndarray | None = None  # SSIM ReId similarities the pipeline attaches (for the matches)
+    parts: dict = field(default_factory=dict)  # per-part SSIM scores of the ReId cue
 
 
 def combine(cues: dict[str, np.ndarray], weights: dict[str, float] | None = None) -> np.ndarray:
@@ -105,18 +115,20 @@ def shape_cost(kf: np.ndarray, P3: np.ndarray, min_joints: int = 6) -> np.ndarra
                 continue
             x, X = kf[i][ok].astype(float), P3[j][ok]
             xc, Xc = x - x.mean(0), X - X.mean(0)
-            rad = np.sqrt((xc ** 2).sum(1).mean())
+            rad = np.sqrt((xc**2).sum(1).mean())
             if rad < 1e-6:
                 continue
-            M = np.linalg.lstsq(Xc, xc, rcond=None)[0].T            # 2×3 affine
+            M = np.linalg.lstsq(Xc, xc, rcond=None)[0].T  # 2×3 affine
             U, S, Vt = np.linalg.svd(M, full_matrices=False)
-            Ms = S.mean() * U @ Vt                                  # nearest scaled orthographic
+            Ms = S.mean() * U @ Vt  # nearest scaled orthographic
             res = np.sqrt(((Xc @ Ms.T - xc) ** 2).sum(1).mean())
             out[i, j] = min(res / rad, 1.0)
     return out
 
 
-def epipolar_cost(kf: np.ndarray, kl: np.ndarray, F: np.ndarray, tol_px: float = 3.0, min_joints: int = 3) -> np.ndarray:
+def epipolar_cost(
+    kf: np.ndarray, kl: np.ndarray, F: np.ndarray, tol_px: float = 3.0, min_joints: int = 3
+) -> np.ndarray:
     """Median epipolar distance (image f, lines of `F` from image l) / tol, capped at 1."""
     out = np.full((len(kf), len(kl)), np.nan)
     for i in range(len(kf)):
@@ -151,21 +163,27 @@ def _hyp_costs(kf, kl, P3, K_f, K_l, Ts: np.ndarray, tol_epi: float, tol_rep: fl
     tx = np.zeros((len(Ts), 3, 3))
     tx[:, 0, 1], tx[:, 0, 2], tx[:, 1, 2] = -t[:, 2], t[:, 1], -t[:, 0]
     tx[:, 1, 0], tx[:, 2, 0], tx[:, 2, 1] = t[:, 2], -t[:, 1], t[:, 0]
-    F = np.linalg.inv(K_f).T[None] @ tx @ R @ np.linalg.inv(K_l)[None]     # (H, 3, 3)
+    F = np.linalg.inv(K_f).T[None] @ tx @ R @ np.linalg.inv(K_l)[None]  # (H, 3, 3)
     vf, vl = valid_mask(kf), valid_mask(kl)
-    mut = vf[:, None] & vl[None]                                         # (Nf, Nl, 18)
-    hl = np.concatenate([kl, np.ones(kl.shape[:2] + (1,))], -1)          # (Nl, 18, 3)
-    hf = np.concatenate([kf, np.ones(kf.shape[:2] + (1,))], -1)          # (Nf, 18, 3)
-    Fx1 = np.einsum("hab,ljb->hlja", F, hl)                              # (H, Nl, 18, 3)
-    Ftx2 = np.einsum("hba,fjb->hfja", F, hf)                             # (H, Nf, 18, 3)
+    mut = vf[:, None] & vl[None]  # (Nf, Nl, 18)
+    hl = np.concatenate([kl, np.ones(kl.shape[:2] + (1,))], -1)  # (Nl, 18, 3)
+    hf = np.concatenate([kf, np.ones(kf.shape[:2] + (1,))], -1)  # (Nf, 18, 3)
+    Fx1 = np.einsum("hab,ljb->hlja", F, hl)  # (H, Nl, 18, 3)
+    Ftx2 = np.einsum("hba,fjb->hfja", F, hf)  # (H, Nf, 18, 3)
     num = np.einsum("fjc,hljc->hflj", hf, Fx1) ** 2
-    den = (Fx1[:, None, :, :, 0] ** 2 + Fx1[:, None, :, :, 1] ** 2 + Ftx2[:, :, None, :, 0] ** 2
-           + Ftx2[:, :, None, :, 1] ** 2)
-    de = np.sqrt(num / np.maximum(den, 1e-12))                           # (H, Nf, Nl, 18)
+    den = (
+        Fx1[:, None, :, :, 0] ** 2
+        + Fx1[:, None, :, :, 1] ** 2
+        + Ftx2[:, :, None, :, 0] ** 2
+        + Ftx2[:, :, None, :, 1] ** 2
+    )
+    de = np.sqrt(num / np.maximum(den, 1e-12))  # (H, Nf, Nl, 18)
     with np.errstate(invalid="ignore", divide="ignore"):
-        Xc = np.einsum("hab,ljb->hlja", R, P3) + t[:, None, None, :]      # (H, Nl, 18, 3)
-        uv = np.stack([K_f[0, 0] * Xc[..., 0] / Xc[..., 2] + K_f[0, 2], K_f[1, 1] * Xc[..., 1] / Xc[..., 2] + K_f[1, 2]], -1)
-        er = np.linalg.norm(uv[:, None] - kf[None, :, None], axis=-1)    # (H, Nf, Nl, 18)
+        Xc = np.einsum("hab,ljb->hlja", R, P3) + t[:, None, None, :]  # (H, Nl, 18, 3)
+        uv = np.stack(
+            [K_f[0, 0] * Xc[..., 0] / Xc[..., 2] + K_f[0, 2], K_f[1, 1] * Xc[..., 1] / Xc[..., 2] + K_f[1, 2]], -1
+        )
+        er = np.linalg.norm(uv[:, None] - kf[None, :, None], axis=-1)  # (H, Nf, Nl, 18)
         er = np.where((Xc[..., 2] > 0)[:, None], er, 1e6)
     m3 = mut & np.all(np.isfinite(P3), -1)[None]
     n_m, n_3 = mut.sum(-1), m3.sum(-1)
@@ -180,9 +198,19 @@ def _hyp_cost(kf, kl, P3, K_f, K_l, T, tol_epi: float, tol_rep: float, min_joint
     return _hyp_costs(kf, kl, P3, K_f, K_l, np.asarray(T)[None], tol_epi, tol_rep, min_joints)[0]
 
 
-def geometry_cost_hypotheses(kf, kl, P3, K_f, K_l, prior: np.ndarray | None = None, top: int = 3,
-                             min_joints: int = 6, max_people: int = 5, tol_epi: float = 6.0, tol_rep: float = 25.0
-                             ) -> list[tuple[np.ndarray, np.ndarray]]:
+def geometry_cost_hypotheses(
+    kf,
+    kl,
+    P3,
+    K_f,
+    K_l,
+    prior: np.ndarray | None = None,
+    top: int = 3,
+    min_joints: int = 6,
+    max_people: int = 5,
+    tol_epi: float = 6.0,
+    tol_rep: float = 25.0,
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """`[(T_cam_leader hypothesis, (N_f, N_l) geometric cost)]`.
 
     A hypothesis is the PnP pose (SQPnP, no RANSAC) of the joints of *two* candidate person pairs
@@ -210,7 +238,7 @@ def geometry_cost_hypotheses(kf, kl, P3, K_f, K_l, prior: np.ndarray | None = No
         combos = [((i, j),) for i in rich for j in cand[i]]
     else:
         for a_, i1 in enumerate(rich):
-            for i2 in rich[a_ + 1:]:
+            for i2 in rich[a_ + 1 :]:
                 combos += [((i1, j1), (i2, j2)) for j1 in cand[i1] for j2 in cand[i2] if j1 != j2]
     Ts = []
     for combo in combos:
@@ -259,10 +287,23 @@ def temporal_cost(kf: np.ndarray, kl: np.ndarray, prev: dict | None, gate_px: fl
     return out
 
 
-def associate_follower(kf, kl, P3, K_f, K_l, ssim_cost: np.ndarray | None, weights: dict | None = None,
-                       prev: dict | None = None, max_cost: float = MAX_COST, min_joints: int = 6,
-                       refine_rounds: int = 1, keep_best: int = 3, top: int = 3, tol_epi: float = 10.0,
-                       tol_rep: float = 25.0) -> Association:
+def associate_follower(
+    kf,
+    kl,
+    P3,
+    K_f,
+    K_l,
+    ssim_cost: np.ndarray | None,
+    weights: dict | None = None,
+    prev: dict | None = None,
+    max_cost: float = MAX_COST,
+    min_joints: int = 6,
+    refine_rounds: int = 1,
+    keep_best: int = 3,
+    top: int = 3,
+    tol_epi: float = 10.0,
+    tol_rep: float = 25.0,
+) -> Association:
     """Multi-cue association of one follower image's people with the leader's (see module doc)."""
     w = dict(DEFAULT_WEIGHTS if weights is None else weights)
     cues: dict[str, np.ndarray] = {}
@@ -277,9 +318,10 @@ def associate_follower(kf, kl, P3, K_f, K_l, ssim_cost: np.ndarray | None, weigh
     if w.get("geometry", 0) > 0:
         prior = combine(cues, w) if cues else None
         scored = []
-        hyps = geometry_cost_hypotheses(kf, kl, P3, K_f, K_l, prior, top=top, min_joints=min_joints, tol_epi=tol_epi,
-                                        tol_rep=tol_rep)
-        if hyps:   # combined cost of every hypothesis at once: (Σ_c w_c c + w_g g_h) / (Σ_c w_c + w_g)
+        hyps = geometry_cost_hypotheses(
+            kf, kl, P3, K_f, K_l, prior, top=top, min_joints=min_joints, tol_epi=tol_epi, tol_rep=tol_rep
+        )
+        if hyps:  # combined cost of every hypothesis at once: (Σ_c w_c c + w_g g_h) / (Σ_c w_c + w_g)
             wg = float(w["geometry"])
             num = sum(np.where(np.isfinite(c), float(w.get(k, 0)) * c, 0.0) for k, c in cues.items()) if cues else 0.0
             den = sum(np.isfinite(c) * float(w.get(k, 0)) for k, c in cues.items()) if cues else 0.0
@@ -291,7 +333,7 @@ def associate_follower(kf, kl, P3, K_f, K_l, ssim_cost: np.ndarray | None, weigh
             for (T, g), c in zip(hyps, C):
                 scored.append((hungarian(c, max_cost)[1], T, g))
         scored.sort(key=lambda v: v[0])
-        for _, T, g in scored[:keep_best]:   # re-assign / re-solve rounds for the best few
+        for _, T, g in scored[:keep_best]:  # re-assign / re-solve rounds for the best few
             for _ in range(refine_rounds + 1):
                 c = combine({**cues, "geometry": g}, w)
                 pairs, tot = hungarian(c, max_cost)
@@ -327,7 +369,9 @@ def _pose_from_pairs(kf, kl, P3, K_f, pairs, T0, min_joints):
     keep = e < max(3 * np.median(e), 10.0)
     if keep.sum() < min_joints:
         return None
-    rv, tv = cv2.solvePnPRefineLM(np.ascontiguousarray(X[keep]), np.ascontiguousarray(x[keep]), K_f, np.zeros(5), rv, tv)
+    rv, tv = cv2.solvePnPRefineLM(
+        np.ascontiguousarray(X[keep]), np.ascontiguousarray(x[keep]), K_f, np.zeros(5), rv, tv
+    )
     return geo.make_T(cv2.Rodrigues(rv)[0], tv.ravel())
 
 

@@ -41,8 +41,13 @@ def _pct(v: list[float], q: float) -> float | None:
 
 
 def _dist(v: list[float]) -> dict[str, Any]:
-    return {"n": len(v), "median": _pct(v, 50), "p90": _pct(v, 90), "mean": None if not v else round(float(np.mean(v)), 4),
-            "max": None if not v else round(float(np.max(v)), 4)}
+    return {
+        "n": len(v),
+        "median": _pct(v, 50),
+        "p90": _pct(v, 90),
+        "mean": None if not v else round(float(np.mean(v)), 4),
+        "max": None if not v else round(float(np.max(v)), 4),
+    }
 
 
 def _noisy(sample, sigma: float, rng: np.random.Generator, min_joints: int = 4):
@@ -170,8 +175,16 @@ def _cue_rank1(by_bin: dict, ang: float | None, cues: dict, matches, ids_f, ids_
             fin[0] += int(m.leader == gt[m.follower])
 
 
-def _evaluate(rendered, noise_px: float, det, seed: int, leader: str = "stereo", oracle: bool = False,
-              compare_unrefined: bool = False, association: str | None = None) -> dict[str, Any]:
+def _evaluate(
+    rendered,
+    noise_px: float,
+    det,
+    seed: int,
+    leader: str = "stereo",
+    oracle: bool = False,
+    compare_unrefined: bool = False,
+    association: str | None = None,
+) -> dict[str, Any]:
     from app.systems.relative_pose.geometry import rotation_error_deg
     from app.systems.relative_pose.pipeline import NoPersonError, RelativePoseEstimator, StereoCalibration
 
@@ -225,11 +238,22 @@ def _evaluate(rendered, noise_px: float, det, seed: int, leader: str = "stereo",
             d = float(np.linalg.norm(T_gt[:3, 3]))
             a, b = cl - centroid, f.camera.center - centroid
             ang = float(np.degrees(np.arccos(np.clip(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)), -1, 1))))
-            row = {**base, "follower": k, "distance_m": round(d, 3), "angle_deg": round(ang, 1), "ok": fe.ok,
-                   "error": fe.error or None, "correspondences": fe.correspondences, "inliers": fe.inliers,
-                   "rmse_px": fe.rmse_px, "rmse_px_raw_follower": fe.rmse_px_raw}
-            for tag, T in (("", fe.T_leader_follower if fe.ok else None),
-                           ("_noref", None if fr is None or not fr.ok else fr.T_leader_follower)):
+            row = {
+                **base,
+                "follower": k,
+                "distance_m": round(d, 3),
+                "angle_deg": round(ang, 1),
+                "ok": fe.ok,
+                "error": fe.error or None,
+                "correspondences": fe.correspondences,
+                "inliers": fe.inliers,
+                "rmse_px": fe.rmse_px,
+                "rmse_px_raw_follower": fe.rmse_px_raw,
+            }
+            for tag, T in (
+                ("", fe.T_leader_follower if fe.ok else None),
+                ("_noref", None if fr is None or not fr.ok else fr.T_leader_follower),
+            ):
                 if T is not None:
                     row["rot_deg" + tag] = rotation_error_deg(T[:3, :3], T_gt[:3, :3])
                     row["trans_pct" + tag] = float(np.linalg.norm(T[:3, 3] - T_gt[:3, 3]) / d * 100)
@@ -240,8 +264,12 @@ def _evaluate(rendered, noise_px: float, det, seed: int, leader: str = "stereo",
             rows.append(row)
 
     def failed(r, tag=""):
-        return (not r.get("ok") or ("rot_deg" + tag) not in r or r["rot_deg" + tag] > FAIL_ROT_DEG
-                or r["trans_pct" + tag] > FAIL_TRANS_PCT)
+        return (
+            not r.get("ok")
+            or ("rot_deg" + tag) not in r
+            or r["rot_deg" + tag] > FAIL_ROT_DEG
+            or r["trans_pct" + tag] > FAIL_TRANS_PCT
+        )
 
     ok_rows = [r for r in rows if "rot_deg" in r]
     within = [r for r in ok_rows if r["angle_deg"] is not None and r["angle_deg"] <= 135]
@@ -249,55 +277,87 @@ def _evaluate(rendered, noise_px: float, det, seed: int, leader: str = "stereo",
     by_angle = {}
     for lo, hi in ANGLE_BINS:
         sel = [r for r in rows if r.get("angle_deg") is not None and lo <= r["angle_deg"] < hi]
-        by_angle[f"{lo}-{hi}"] = {"n": len(sel), "failure_rate": None if not sel else round(sum(map(failed, sel)) / len(sel), 3),
-                                  "rot_deg_median": _pct([r["rot_deg"] for r in sel if "rot_deg" in r], 50),
-                                  "trans_pct_median": _pct([r["trans_pct"] for r in sel if "trans_pct" in r], 50)}
+        by_angle[f"{lo}-{hi}"] = {
+            "n": len(sel),
+            "failure_rate": None if not sel else round(sum(map(failed, sel)) / len(sel), 3),
+            "rot_deg_median": _pct([r["rot_deg"] for r in sel if "rot_deg" in r], 50),
+            "trans_pct_median": _pct([r["trans_pct"] for r in sel if "trans_pct" in r], 50),
+        }
     fin = lambda v: [x for x in v if x is not None and np.isfinite(x)]  # noqa: E731 - a one-line local formatter
-    rank1_bins = {b: {k: {"rank1": None if not v[1] else round(v[0] / v[1], 3), "queries": v[1]} for k, v in d.items()}
-                  for b, d in sorted(cue_bins.items(), key=lambda kv: int(kv[0].split("-")[0]))}
+    rank1_bins = {
+        b: {k: {"rank1": None if not v[1] else round(v[0] / v[1], 3), "queries": v[1]} for k, v in d.items()}
+        for b, d in sorted(cue_bins.items(), key=lambda kv: int(kv[0].split("-")[0]))
+    }
     tot = [sum(d.get("final_association", [0, 0])[i] for d in cue_bins.values()) for i in (0, 1)]
-    up135 = [sum(d.get("final_association", [0, 0])[i] for b, d in cue_bins.items() if int(b.split("-")[1]) <= 135)
-             for i in (0, 1)]
+    up135 = [
+        sum(d.get("final_association", [0, 0])[i] for b, d in cue_bins.items() if int(b.split("-")[1]) <= 135)
+        for i in (0, 1)
+    ]
     total_ms = stage.get("total", [])
     out = {
         "leader": leader,
         "association": "ground truth (oracle)" if oracle else est_ref.association,
         "noise_px": noise_px,
-        "keypoints": f"noisy-GT: exact GT projections + N(0, {noise_px}^2) px noise (not detected)" if det is None
-                     else "detected: BlazePose (mediapipe)",
+        "keypoints": f"noisy-GT: exact GT projections + N(0, {noise_px}^2) px noise (not detected)"
+        if det is None
+        else "detected: BlazePose (mediapipe)",
         "estimates": len(rows),
         "rotation_error_deg": _dist([r["rot_deg"] for r in ok_rows]),
         "translation_error_pct": _dist([r["trans_pct"] for r in ok_rows]),
-        "within_135deg": {"rotation_error_deg": _dist([r["rot_deg"] for r in within]),
-                          "translation_error_pct": _dist([r["trans_pct"] for r in within])},
-        "reprojection_rmse_px": {"refined": _dist(fin([r.get("rmse_px") for r in ok_rows])),
-                                 "unrefined_follower_points": _dist(fin([r.get("rmse_px_raw_follower") for r in ok_rows])),
-                                 "no_refinement_at_all": _dist(fin([r.get("rmse_px_noref") for r in rows]))},
+        "within_135deg": {
+            "rotation_error_deg": _dist([r["rot_deg"] for r in within]),
+            "translation_error_pct": _dist([r["trans_pct"] for r in within]),
+        },
+        "reprojection_rmse_px": {
+            "refined": _dist(fin([r.get("rmse_px") for r in ok_rows])),
+            "unrefined_follower_points": _dist(fin([r.get("rmse_px_raw_follower") for r in ok_rows])),
+            "no_refinement_at_all": _dist(fin([r.get("rmse_px_noref") for r in rows])),
+        },
         "failure_rate": None if not rows else round(sum(map(failed, rows)) / len(rows), 3),
         "failure_by_angle_deg": by_angle,
-        "failure_by_divers": {str(n): {"n": len(sel), "failure_rate": round(sum(map(failed, sel)) / len(sel), 3)}
-                              for n in sorted({r["divers"] for r in rows})
-                              for sel in [[r for r in rows if r["divers"] == n]]},
-        "reid": {"rank1_follower_ssim": None if not reid[1] else round(float(reid[0] / reid[1]), 3), "queries": int(reid[1]),
-                 "final_association_precision": None if not reid[3] else round(float(reid[2] / reid[3]), 3),
-                 "final_associations": int(reid[3]), "association": est_ref.association,
-                 "rank1_stereo_ssim": None if not reid_stereo[1] else round(float(reid_stereo[0] / reid_stereo[1]), 3)},
-        "stage_ms_per_estimate": {k: {"median": round(statistics.median(v), 1), "p90": round(float(np.percentile(v, 90)), 1),
-                                      "mean": round(statistics.fmean(v), 1)} for k, v in stage.items()},
-        "estimate_ms": {"median": _pct(total_ms, 50), "p90": _pct(total_ms, 90),
-                        "cpu_median": _pct(cpu, 50), "cpu_p90": _pct(cpu, 90),
-                        "per": "one leader pair + all followers of a scene (association + refinement + PnP + bundle); "
-                               "median/p90 = wall clock, cpu_* = process CPU time (less sensitive to a loaded machine)"},
+        "failure_by_divers": {
+            str(n): {"n": len(sel), "failure_rate": round(sum(map(failed, sel)) / len(sel), 3)}
+            for n in sorted({r["divers"] for r in rows})
+            for sel in [[r for r in rows if r["divers"] == n]]
+        },
+        "reid": {
+            "rank1_follower_ssim": None if not reid[1] else round(float(reid[0] / reid[1]), 3),
+            "queries": int(reid[1]),
+            "final_association_precision": None if not reid[3] else round(float(reid[2] / reid[3]), 3),
+            "final_associations": int(reid[3]),
+            "association": est_ref.association,
+            "rank1_stereo_ssim": None if not reid_stereo[1] else round(float(reid_stereo[0] / reid_stereo[1]), 3),
+        },
+        "stage_ms_per_estimate": {
+            k: {
+                "median": round(statistics.median(v), 1),
+                "p90": round(float(np.percentile(v, 90)), 1),
+                "mean": round(statistics.fmean(v), 1),
+            }
+            for k, v in stage.items()
+        },
+        "estimate_ms": {
+            "median": _pct(total_ms, 50),
+            "p90": _pct(total_ms, 90),
+            "cpu_median": _pct(cpu, 50),
+            "cpu_p90": _pct(cpu, 90),
+            "per": "one leader pair + all followers of a scene (association + refinement + PnP + bundle); "
+            "median/p90 = wall clock, cpu_* = process CPU time (less sensitive to a loaded machine)",
+        },
         "reid_rank1_by_angle_deg": rank1_bins,
-        "association_rank1": {"all": None if not tot[1] else round(tot[0] / tot[1], 3),
-                              "up_to_135deg": None if not up135[1] else round(up135[0] / up135[1], 3), "queries": tot[1]},
+        "association_rank1": {
+            "all": None if not tot[1] else round(tot[0] / tot[1], 3),
+            "up_to_135deg": None if not up135[1] else round(up135[0] / up135[1], 3),
+            "queries": tot[1],
+        },
         "per_follower": [{k: (round(v, 4) if isinstance(v, float) else v) for k, v in r.items()} for r in rows],
     }
     if compare_unrefined:
-        out["without_refinement"] = {"rotation_error_deg": _dist([r["rot_deg_noref"] for r in noref]),
-                                     "translation_error_pct": _dist([r["trans_pct_noref"] for r in noref]),
-                                     "failure_rate": None if not rows else
-                                     round(sum(failed(r, "_noref") for r in rows) / len(rows), 3)}
+        out["without_refinement"] = {
+            "rotation_error_deg": _dist([r["rot_deg_noref"] for r in noref]),
+            "translation_error_pct": _dist([r["trans_pct_noref"] for r in noref]),
+            "failure_rate": None if not rows else round(sum(failed(r, "_noref") for r in rows) / len(rows), 3),
+        }
     out["acceptance"] = {
         "median_rotation_le_1deg": _ok_le(out["rotation_error_deg"]["median"], 1.0),
         "median_translation_le_2pct": _ok_le(out["translation_error_pct"]["median"], 2.0),
@@ -308,10 +368,19 @@ def _evaluate(rendered, noise_px: float, det, seed: int, leader: str = "stereo",
     return out
 
 
-def run_bench(scenes: int = 50, followers: int = 6, size: tuple[int, int] = (640, 480), seed: int = 0,
-              noise_px: float | list[float] = 1.0, detector: str = "noisy-gt", progress: bool = False,
-              leader: str = "stereo", oracle: bool = False, compare_unrefined: bool = False,
-              association: str | None = None) -> dict[str, Any]:
+def run_bench(
+    scenes: int = 50,
+    followers: int = 6,
+    size: tuple[int, int] = (640, 480),
+    seed: int = 0,
+    noise_px: float | list[float] = 1.0,
+    detector: str = "noisy-gt",
+    progress: bool = False,
+    leader: str = "stereo",
+    oracle: bool = False,
+    compare_unrefined: bool = False,
+    association: str | None = None,
+) -> dict[str, Any]:
     """Render `scenes` multi-view scenes once, evaluate them at each key-point noise level.
 
     `leader`: "stereo" (triangulate the leader's pair), "rgbd" (the engine's exact depth map of the
@@ -330,19 +399,29 @@ def run_bench(scenes: int = 50, followers: int = 6, size: tuple[int, int] = (640
         if progress:
             typer.echo(f"rendered scene {s + 1}/{scenes}", err=True)
     results = []
-    for mode in (("stereo", "rgbd") if leader == "both" else (leader,)):
+    for mode in ("stereo", "rgbd") if leader == "both" else (leader,):
         for lv in levels:
-            results.append(_evaluate(rendered, lv, det, seed, mode, oracle and det is None, compare_unrefined, association))
+            results.append(
+                _evaluate(rendered, lv, det, seed, mode, oracle and det is None, compare_unrefined, association)
+            )
             if progress:
                 typer.echo(f"evaluated {mode} noise {lv} px", err=True)
     out = {
         "benchmark": "pose",
-        "data": {"source": "synth multiview (SampleGenerator('multiview'))", "scenes": scenes, "followers_per_scene": followers,
-                 "size": list(size), "seed": seed, "divers": "1-5", "diver_distance_m": [2.0, 8.0],
-                 "water_types": sorted({w for _, w, _ in rendered}), "render_s": round(render_s, 1)},
+        "data": {
+            "source": "synth multiview (SampleGenerator('multiview'))",
+            "scenes": scenes,
+            "followers_per_scene": followers,
+            "size": list(size),
+            "seed": seed,
+            "divers": "1-5",
+            "diver_distance_m": [2.0, 8.0],
+            "water_types": sorted({w for _, w, _ in rendered}),
+            "render_s": round(render_s, 1),
+        },
         "failure_definition": f"no pose, or rotation error > {FAIL_ROT_DEG} deg, or translation error > {FAIL_TRANS_PCT} %",
         "dissertation": "375-420 ms end-to-end per estimate on a Jetson TX2 "
-                        "(OpenPose ~180 ms/image; ReId + refinement 195-240 ms)",
+        "(OpenPose ~180 ms/image; ReId + refinement 195-240 ms)",
         "results": results,
     }
     if det is None:
@@ -365,8 +444,13 @@ def bench_detector(size: tuple[int, int] = (640, 480), images: int = 4, seed: in
         times.append((time.perf_counter() - t0) * 1000)
         found += len(kp)
         gt += int((s.keypoints_visible.sum(1) >= 4).sum())
-    return {"detector": "blazepose (mp.solutions.pose, sequential masking)", "images": images,
-            "ms_per_image_median": round(statistics.median(times), 1), "persons_found": found, "persons_visible_gt": gt}
+    return {
+        "detector": "blazepose (mp.solutions.pose, sequential masking)",
+        "images": images,
+        "ms_per_image_median": round(statistics.median(times), 1),
+        "persons_found": found,
+        "persons_visible_gt": gt,
+    }
 
 
 def register(bench_cli: typer.Typer) -> None:
@@ -383,14 +467,27 @@ def register(bench_cli: typer.Typer) -> None:
         oracle_reid: bool = typer.Option(False, "--oracle-reid", help="diagnostic: ground-truth person association"),
         detect_ms: bool = typer.Option(False, "--detect-ms", help="also time BlazePose on diver renders"),
         per_follower: bool = typer.Option(False, "--per-follower", help="keep the per-follower rows"),
-        compare_unrefined: bool = typer.Option(False, "--compare-unrefined", help="also run every estimate without refinement"),
+        compare_unrefined: bool = typer.Option(
+            False, "--compare-unrefined", help="also run every estimate without refinement"
+        ),
         association: str = typer.Option("multi-cue", help="multi-cue | reid | reid+geometry"),
     ) -> None:
         """Relative pose on synthetic multi-view scenes: errors, ReId rank-1, failure rate, ms per stage."""
         w, h = (int(v) for v in size.lower().split("x"))
         levels = [float(v) for v in noise_px.split(",") if v.strip()]
-        res = run_bench(scenes, followers, (w, h), seed, levels, detector, progress=not json_out, leader=leader,
-                        oracle=oracle_reid, compare_unrefined=compare_unrefined, association=association)
+        res = run_bench(
+            scenes,
+            followers,
+            (w, h),
+            seed,
+            levels,
+            detector,
+            progress=not json_out,
+            leader=leader,
+            oracle=oracle_reid,
+            compare_unrefined=compare_unrefined,
+            association=association,
+        )
         if detect_ms:
             try:
                 res["detector_speed"] = bench_detector((w, h))
@@ -404,6 +501,16 @@ def register(bench_cli: typer.Typer) -> None:
         else:
             for r in res["results"]:
                 typer.echo(f"{r['leader']} leader, noise {r['noise_px']} px")
-                for k in ("keypoints", "rotation_error_deg", "translation_error_pct", "failure_rate", "reid",
-                          "reid_rank1_by_angle_deg", "association_rank1", "stage_ms_per_estimate", "estimate_ms", "acceptance"):
+                for k in (
+                    "keypoints",
+                    "rotation_error_deg",
+                    "translation_error_pct",
+                    "failure_rate",
+                    "reid",
+                    "reid_rank1_by_angle_deg",
+                    "association_rank1",
+                    "stage_ms_per_estimate",
+                    "estimate_ms",
+                    "acceptance",
+                ):
                     typer.echo(f"  {k}: {r[k]}")

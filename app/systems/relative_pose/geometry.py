@@ -25,10 +25,28 @@ import cv2
 import numpy as np
 
 __all__ = [
-    "invert", "make_T", "projection", "project", "triangulate_dlt", "fundamental_from_pose", "epipolar_distance",
-    "triangulate_stereo", "backproject_depth", "PnPResult", "solve_pnp", "fundamental_8point", "fundamental_ransac",
-    "essential_from_fundamental", "decompose_essential", "pose_from_essential", "bundle_adjust", "BAResult",
-    "sfm", "SfMResult", "rotation_error_deg", "reprojection_errors",
+    "invert",
+    "make_T",
+    "projection",
+    "project",
+    "triangulate_dlt",
+    "fundamental_from_pose",
+    "epipolar_distance",
+    "triangulate_stereo",
+    "backproject_depth",
+    "PnPResult",
+    "solve_pnp",
+    "fundamental_8point",
+    "fundamental_ransac",
+    "essential_from_fundamental",
+    "decompose_essential",
+    "pose_from_essential",
+    "bundle_adjust",
+    "BAResult",
+    "sfm",
+    "SfMResult",
+    "rotation_error_deg",
+    "reprojection_errors",
 ]
 
 
@@ -72,8 +90,15 @@ def reprojection_errors(K, T_cam_frame, X, x) -> np.ndarray:
 def triangulate_dlt(P1: np.ndarray, P2: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     """Linear (DLT) triangulation of `N` correspondences `x1, x2 (N, 2)` → `(N, 3)`."""
     x1, x2 = np.asarray(x1, float).reshape(-1, 2), np.asarray(x2, float).reshape(-1, 2)
-    A = np.stack([x1[:, 0, None] * P1[2] - P1[0], x1[:, 1, None] * P1[2] - P1[1],
-                  x2[:, 0, None] * P2[2] - P2[0], x2[:, 1, None] * P2[2] - P2[1]], axis=1)  # (N, 4, 4)
+    A = np.stack(
+        [
+            x1[:, 0, None] * P1[2] - P1[0],
+            x1[:, 1, None] * P1[2] - P1[1],
+            x2[:, 0, None] * P2[2] - P2[0],
+            x2[:, 1, None] * P2[2] - P2[1],
+        ],
+        axis=1,
+    )  # (N, 4, 4)
     A = A / np.linalg.norm(A, axis=2, keepdims=True)
     _, _, vt = np.linalg.svd(A)
     Xh = vt[:, -1]
@@ -99,8 +124,9 @@ def epipolar_distance(F, x1, x2) -> np.ndarray:
     return np.abs((lines * h2).sum(1)) / np.maximum(np.linalg.norm(lines[:, :2], axis=1), 1e-12)
 
 
-def triangulate_stereo(K_l, K_r, T_left_right, pts_l, pts_r, max_epipolar_px: float = 3.0,
-                       max_depth: float = 100.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def triangulate_stereo(
+    K_l, K_r, T_left_right, pts_l, pts_r, max_epipolar_px: float = 3.0, max_depth: float = 100.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Triangulate stereo correspondences in the left camera's frame.
 
     Returns `(X (N, 3), valid (N,) bool, epipolar distance (N,) px)`; a point is valid when its
@@ -119,8 +145,9 @@ def triangulate_stereo(K_l, K_r, T_left_right, pts_l, pts_r, max_epipolar_px: fl
     return X, valid, d
 
 
-def backproject_depth(K, depth: np.ndarray, pts: np.ndarray, depth_scale: float = 1.0, window: int = 1
-                      ) -> tuple[np.ndarray, np.ndarray]:
+def backproject_depth(
+    K, depth: np.ndarray, pts: np.ndarray, depth_scale: float = 1.0, window: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
     """RGB-D: pixels `pts (N, 2)` with depth map `(H, W)` (camera Z; 0 = none) → `(X (N, 3), valid)`.
 
     The depth of a point is the median of the non-zero depths in its `(2·window+1)²` neighbourhood,
@@ -135,7 +162,7 @@ def backproject_depth(K, depth: np.ndarray, pts: np.ndarray, depth_scale: float 
         iu, iv = int(round(u)), int(round(v))
         if not (0 <= iu < w and 0 <= iv < h):
             continue
-        nb = depth[max(0, iv - window):iv + window + 1, max(0, iu - window):iu + window + 1].astype(float)
+        nb = depth[max(0, iv - window) : iv + window + 1, max(0, iu - window) : iu + window + 1].astype(float)
         nb = nb[nb > 0]
         if nb.size == 0:
             continue
@@ -160,9 +187,16 @@ class PnPResult:
         return invert(self.T_cam_frame)
 
 
-def solve_pnp(X: np.ndarray, x: np.ndarray, K: np.ndarray, dist: np.ndarray | None = None,
-              ransac_px: float = 4.0, iterations: int = 300, confidence: float = 0.999,
-              min_inliers: int = 6) -> PnPResult:
+def solve_pnp(
+    X: np.ndarray,
+    x: np.ndarray,
+    K: np.ndarray,
+    dist: np.ndarray | None = None,
+    ransac_px: float = 4.0,
+    iterations: int = 300,
+    confidence: float = 0.999,
+    min_inliers: int = 6,
+) -> PnPResult:
     """Follower pose from 3D leader points `X (N, 3)` and follower pixels `x (N, 2)`.
 
     RANSAC (SQPnP minimal solver, reprojection threshold `ransac_px`) then Levenberg–Marquardt
@@ -174,9 +208,16 @@ def solve_pnp(X: np.ndarray, x: np.ndarray, K: np.ndarray, dist: np.ndarray | No
     dist = np.zeros(5) if dist is None else np.asarray(dist, np.float64)
     if len(X) < max(4, min_inliers):
         return PnPResult(False, reason=f"{len(X)} correspondences, need at least {max(4, min_inliers)}")
-    ok, rvec, tvec, inl = cv2.solvePnPRansac(X, x, K, dist, iterationsCount=iterations,
-                                             reprojectionError=ransac_px, confidence=confidence,
-                                             flags=cv2.SOLVEPNP_SQPNP)
+    ok, rvec, tvec, inl = cv2.solvePnPRansac(
+        X,
+        x,
+        K,
+        dist,
+        iterationsCount=iterations,
+        reprojectionError=ransac_px,
+        confidence=confidence,
+        flags=cv2.SOLVEPNP_SQPNP,
+    )
     if not ok or inl is None or len(inl) < min_inliers:
         return PnPResult(False, reason=f"RANSAC found {0 if inl is None else len(inl)} inliers (need {min_inliers})")
     inl = inl.ravel()
@@ -184,7 +225,7 @@ def solve_pnp(X: np.ndarray, x: np.ndarray, K: np.ndarray, dist: np.ndarray | No
     R = cv2.Rodrigues(rvec)[0]
     T = make_T(R, tvec)
     err = reprojection_errors(K, T, X[inl], x[inl])
-    return PnPResult(True, T, inl, float(np.sqrt(np.mean(err ** 2))))
+    return PnPResult(True, T, inl, float(np.sqrt(np.mean(err**2))))
 
 
 # -- structure from motion ----------------------------------------------------------------------------
@@ -202,8 +243,20 @@ def fundamental_8point(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
         raise ValueError("the 8-point algorithm needs at least 8 correspondences")
     h1, T1 = _normalise(x1)
     h2, T2 = _normalise(x2)
-    A = np.stack([h2[:, 0] * h1[:, 0], h2[:, 0] * h1[:, 1], h2[:, 0], h2[:, 1] * h1[:, 0], h2[:, 1] * h1[:, 1],
-                  h2[:, 1], h1[:, 0], h1[:, 1], np.ones(len(h1))], axis=1)
+    A = np.stack(
+        [
+            h2[:, 0] * h1[:, 0],
+            h2[:, 0] * h1[:, 1],
+            h2[:, 0],
+            h2[:, 1] * h1[:, 0],
+            h2[:, 1] * h1[:, 1],
+            h2[:, 1],
+            h1[:, 0],
+            h1[:, 1],
+            np.ones(len(h1)),
+        ],
+        axis=1,
+    )
     F = np.linalg.svd(A)[2][-1].reshape(3, 3)
     u, s, vt = np.linalg.svd(F)
     F = u @ np.diag([s[0], s[1], 0]) @ vt
@@ -219,8 +272,9 @@ def sampson_distance(F, x1, x2) -> np.ndarray:
     return np.sqrt(num / np.maximum(den, 1e-18))
 
 
-def fundamental_ransac(x1, x2, threshold_px: float = 1.5, iterations: int = 2000, seed: int = 0,
-                       confidence: float = 0.999) -> tuple[np.ndarray, np.ndarray]:
+def fundamental_ransac(
+    x1, x2, threshold_px: float = 1.5, iterations: int = 2000, seed: int = 0, confidence: float = 0.999
+) -> tuple[np.ndarray, np.ndarray]:
     """RANSAC over 8-point samples (Sampson distance); refit on all inliers. Returns `(F, inlier mask)`.
 
     The iteration count adapts to the best inlier ratio `w` so far: `log(1 − confidence) / log(1 − w⁸)`.
@@ -245,7 +299,7 @@ def fundamental_ransac(x1, x2, threshold_px: float = 1.5, iterations: int = 2000
             w = best.mean()
             if w >= 1.0:
                 break
-            needed = int(np.ceil(np.log(1 - confidence) / np.log(max(1e-12, 1 - w ** 8))))
+            needed = int(np.ceil(np.log(1 - confidence) / np.log(max(1e-12, 1 - w**8))))
     if best.sum() < 8:
         raise ValueError("RANSAC found fewer than 8 inliers for the fundamental matrix")
     F = fundamental_8point(x1[best], x2[best])
@@ -287,16 +341,26 @@ def pose_from_essential(E, K1, K2, x1, x2) -> tuple[np.ndarray, np.ndarray, np.n
 
 @dataclass
 class BAResult:
-    T_cams: list[np.ndarray]     # extrinsics T_cam_world
-    points: np.ndarray           # (M, 3)
+    T_cams: list[np.ndarray]  # extrinsics T_cam_world
+    points: np.ndarray  # (M, 3)
     rmse_before: float
     rmse_after: float
     nfev: int
 
 
-def bundle_adjust(T_cams: list[np.ndarray], points: np.ndarray, obs_cam: np.ndarray, obs_pt: np.ndarray,
-                  obs_uv: np.ndarray, Ks: list[np.ndarray], fix_first: bool = True, loss: str = "huber",
-                  f_scale: float = 2.0, max_nfev: int = 200, n_fixed: int | None = None) -> BAResult:
+def bundle_adjust(
+    T_cams: list[np.ndarray],
+    points: np.ndarray,
+    obs_cam: np.ndarray,
+    obs_pt: np.ndarray,
+    obs_uv: np.ndarray,
+    Ks: list[np.ndarray],
+    fix_first: bool = True,
+    loss: str = "huber",
+    f_scale: float = 2.0,
+    max_nfev: int = 200,
+    n_fixed: int | None = None,
+) -> BAResult:
     """Jointly refine camera extrinsics and 3D points (reprojection error, sparse Jacobian).
 
     Args:
@@ -318,7 +382,7 @@ def bundle_adjust(T_cams: list[np.ndarray], points: np.ndarray, obs_cam: np.ndar
     def unpack(v):
         cams = cam0.reshape(nc, 6).copy()
         cams[first:] = v[: (nc - first) * 6].reshape(-1, 6)
-        return cams, v[(nc - first) * 6:].reshape(npnt, 3)
+        return cams, v[(nc - first) * 6 :].reshape(npnt, 3)
 
     def rotate(pts, rv):  # Rodrigues, vectorised
         th = np.linalg.norm(rv, axis=1, keepdims=True)
@@ -348,19 +412,20 @@ def bundle_adjust(T_cams: list[np.ndarray], points: np.ndarray, obs_cam: np.ndar
         A[2 * rows + 1, (nc - first) * 6 + obs_pt * 3 + k] = 1
     v0 = np.r_[cam0.reshape(nc, 6)[first:].ravel(), np.asarray(points, float).ravel()]
     r0 = residuals(v0).reshape(-1, 2)
-    res = least_squares(residuals, v0, jac_sparsity=A, x_scale="jac", method="trf", loss=loss, f_scale=f_scale,
-                        max_nfev=max_nfev)
+    res = least_squares(
+        residuals, v0, jac_sparsity=A, x_scale="jac", method="trf", loss=loss, f_scale=f_scale, max_nfev=max_nfev
+    )
     cams, pts = unpack(res.x)
     r1 = residuals(res.x).reshape(-1, 2)
     Ts = [make_T(cv2.Rodrigues(c[:3])[0], c[3:]) for c in cams]
-    rms = lambda r: float(np.sqrt(np.mean((r ** 2).sum(1))))  # noqa: E731 - a one-line local formatter
+    rms = lambda r: float(np.sqrt(np.mean((r**2).sum(1))))  # noqa: E731 - a one-line local formatter
     return BAResult(Ts, pts, rms(r0), rms(r1), int(res.nfev))
 
 
 @dataclass
 class SfMResult:
-    T_cams: list[np.ndarray]          # per view T_cam_world (view 0 = world, identity); unit first baseline
-    points: np.ndarray                # (M, 3) world points (NaN: not reconstructed)
+    T_cams: list[np.ndarray]  # per view T_cam_world (view 0 = world, identity); unit first baseline
+    points: np.ndarray  # (M, 3) world points (NaN: not reconstructed)
     registered: list[bool]
     rmse_before_ba: float
     rmse_after_ba: float
@@ -372,8 +437,9 @@ class SfMResult:
         return [invert(T) for T in self.T_cams]
 
 
-def sfm(tracks: np.ndarray, Ks: list[np.ndarray], ransac_px: float = 1.5, seed: int = 0,
-        bundle: bool = True) -> SfMResult:
+def sfm(
+    tracks: np.ndarray, Ks: list[np.ndarray], ransac_px: float = 1.5, seed: int = 0, bundle: bool = True
+) -> SfMResult:
     """Structure from motion over `V` views from point tracks.
 
     Args:
@@ -398,7 +464,9 @@ def sfm(tracks: np.ndarray, Ks: list[np.ndarray], ransac_px: float = 1.5, seed: 
     T_cams: list[np.ndarray | None] = [np.eye(4), make_T(R, t)] + [None] * (V - 2)
     X = np.full((M, 3), np.nan)
     good = idx[inl]
-    X[good] = triangulate_dlt(projection(Ks[0], T_cams[0]), projection(Ks[1], T_cams[1]), tracks[0, good], tracks[1, good])
+    X[good] = triangulate_dlt(
+        projection(Ks[0], T_cams[0]), projection(Ks[1], T_cams[1]), tracks[0, good], tracks[1, good]
+    )
     X[good[~front]] = np.nan
     for v in range(2, V):
         have = seen[v] & np.isfinite(X[:, 0])
@@ -410,8 +478,9 @@ def sfm(tracks: np.ndarray, Ks: list[np.ndarray], ransac_px: float = 1.5, seed: 
             views = [u for u in range(v + 1) if T_cams[u] is not None and seen[u, m]]
             if len(views) >= 2:
                 a, b = views[0], views[-1]
-                Xm = triangulate_dlt(projection(Ks[a], T_cams[a]), projection(Ks[b], T_cams[b]),
-                                     tracks[a, m][None], tracks[b, m][None])[0]
+                Xm = triangulate_dlt(
+                    projection(Ks[a], T_cams[a]), projection(Ks[b], T_cams[b]), tracks[a, m][None], tracks[b, m][None]
+                )[0]
                 if (T_cams[a][2, :3] @ Xm + T_cams[a][2, 3]) > 0 and (T_cams[b][2, :3] @ Xm + T_cams[b][2, 3]) > 0:
                     X[m] = Xm
     reg = [T is not None for T in T_cams]

@@ -28,9 +28,9 @@ __all__ = ["BAFixedResult", "bundle_adjust_fixed", "pose_from_essential_scaled",
 
 @dataclass
 class BAFixedResult:
-    T_cams: list[np.ndarray]      # T_cam_frame per camera (fixed ones unchanged)
-    points: np.ndarray            # (M, 3)
-    residuals: np.ndarray         # (O,) reprojection error (px) per observation after the fit
+    T_cams: list[np.ndarray]  # T_cam_frame per camera (fixed ones unchanged)
+    points: np.ndarray  # (M, 3)
+    residuals: np.ndarray  # (O,) reprojection error (px) per observation after the fit
     rmse_before: float
     rmse_after: float
     iterations: int
@@ -39,8 +39,10 @@ class BAFixedResult:
 def _skew_rows(v: np.ndarray) -> np.ndarray:
     """(N, 3) → (N, 3, 3) cross-product matrices."""
     z = np.zeros(len(v))
-    return np.stack([np.stack([z, -v[:, 2], v[:, 1]], 1), np.stack([v[:, 2], z, -v[:, 0]], 1),
-                     np.stack([-v[:, 1], v[:, 0], z], 1)], 1)
+    return np.stack(
+        [np.stack([z, -v[:, 2], v[:, 1]], 1), np.stack([v[:, 2], z, -v[:, 0]], 1), np.stack([-v[:, 1], v[:, 0], z], 1)],
+        1,
+    )
 
 
 def _project(Rs, ts, Ks, X, oc, op):
@@ -52,9 +54,18 @@ def _project(Rs, ts, Ks, X, oc, op):
     return np.c_[u, v], Xc
 
 
-def bundle_adjust_fixed(T_cams: list[np.ndarray], points: np.ndarray, obs_cam, obs_pt, obs_uv, Ks,
-                        n_fixed: int = 2, huber_px: float = 2.0, iterations: int = 20, tol: float = 1e-6
-                        ) -> BAFixedResult:
+def bundle_adjust_fixed(
+    T_cams: list[np.ndarray],
+    points: np.ndarray,
+    obs_cam,
+    obs_pt,
+    obs_uv,
+    Ks,
+    n_fixed: int = 2,
+    huber_px: float = 2.0,
+    iterations: int = 20,
+    tol: float = 1e-6,
+) -> BAFixedResult:
     """Reprojection bundle adjustment; cameras `[0, n_fixed)` fixed (`T_cams` are `T_cam_frame`).
 
     Levenberg–Marquardt on `[δθ, δt]` per free camera (left perturbation `R ← exp(δθ) R`) and
@@ -71,14 +82,14 @@ def bundle_adjust_fixed(T_cams: list[np.ndarray], points: np.ndarray, obs_cam, o
 
     def cost(Rs_, ts_, X_):
         pr, Xc = _project(Rs_, ts_, Kst, X_, oc, op)
-        r = (pr - uv)
+        r = pr - uv
         e = np.linalg.norm(r, axis=1)
         e = np.where(Xc[:, 2] > 1e-6, e, 1e3)
-        rho = np.where(e <= huber_px, e ** 2, 2 * huber_px * e - huber_px ** 2)
+        rho = np.where(e <= huber_px, e**2, 2 * huber_px * e - huber_px**2)
         return float(rho.sum()), r, e, Xc
 
     c0, r, e, Xc = cost(Rs, ts, X)
-    rmse0 = float(np.sqrt(np.mean(e ** 2))) if len(e) else float("nan")
+    rmse0 = float(np.sqrt(np.mean(e**2))) if len(e) else float("nan")
     lam, it, rel = 1e-3, 0, 1.0
     free = oc >= n_fixed
     cf = oc[free] - n_fixed
@@ -89,20 +100,20 @@ def bundle_adjust_fixed(T_cams: list[np.ndarray], points: np.ndarray, obs_cam, o
         z = np.maximum(Xc[:, 2], 1e-6)
         dproj = np.zeros((len(oc), 2, 3))
         dproj[:, 0, 0] = K[:, 0, 0] / z
-        dproj[:, 0, 2] = -K[:, 0, 0] * Xc[:, 0] / z ** 2
+        dproj[:, 0, 2] = -K[:, 0, 0] * Xc[:, 0] / z**2
         dproj[:, 1, 1] = K[:, 1, 1] / z
-        dproj[:, 1, 2] = -K[:, 1, 1] * Xc[:, 1] / z ** 2
+        dproj[:, 1, 2] = -K[:, 1, 1] * Xc[:, 1] / z**2
         RX = Xc - ts[oc]
         dcam = np.concatenate([-_skew_rows(RX), np.broadcast_to(np.eye(3), (len(oc), 3, 3))], axis=2)
-        jc = np.einsum("nij,njk->nik", dproj, dcam)[free]          # (Of, 2, 6)
-        jp = np.einsum("nij,njk->nik", dproj, Rs[oc])             # (O, 2, 3)
+        jc = np.einsum("nij,njk->nik", dproj, dcam)[free]  # (Of, 2, 6)
+        jp = np.einsum("nij,njk->nik", dproj, Rs[oc])  # (O, 2, 3)
         w = np.where(e <= huber_px, 1.0, huber_px / np.maximum(e, 1e-12))
         # normal equations in blocks (no large BLAS calls: they thrash on a loaded 2-core machine)
         U = np.zeros((nfree, 6, 6))
         np.add.at(U, cf, np.einsum("nai,naj->nij", jc, jc * w[free, None, None]))
         V = np.zeros((M, 3, 3))
         np.add.at(V, op, np.einsum("nai,naj->nij", jp, jp * w[:, None, None]))
-        Wcp = np.einsum("nai,naj->nij", jc, jp[free] * w[free, None, None])   # (Of, 6, 3)
+        Wcp = np.einsum("nai,naj->nij", jc, jp[free] * w[free, None, None])  # (Of, 6, 3)
         gc = np.zeros((nfree, 6))
         np.add.at(gc, cf, np.einsum("nai,na->ni", jc, r[free] * w[free, None]))
         gp = np.zeros((M, 3))
@@ -112,14 +123,14 @@ def bundle_adjust_fixed(T_cams: list[np.ndarray], points: np.ndarray, obs_cam, o
             Ud = U + lam * np.einsum("nii->ni", U)[:, :, None] * np.eye(6) + 1e-9 * np.eye(6)
             Vd = V + lam * np.einsum("nii->ni", V)[:, :, None] * np.eye(3) + 1e-9 * np.eye(3)
             Vi = np.linalg.inv(Vd)
-            dX_g = np.einsum("nij,nj->ni", Vi, gp)                  # V⁻¹ g_p
+            dX_g = np.einsum("nij,nj->ni", Vi, gp)  # V⁻¹ g_p
             if nfree:
                 S = np.zeros((nfree * 6, nfree * 6))
                 for c in range(nfree):
-                    S[6 * c:6 * c + 6, 6 * c:6 * c + 6] = Ud[c]
+                    S[6 * c : 6 * c + 6, 6 * c : 6 * c + 6] = Ud[c]
                 b = gc.reshape(-1).copy()
                 fo = np.flatnonzero(free)
-                WV = np.einsum("nij,njk->nik", Wcp, Vi[op[fo]])     # (Of, 6, 3)
+                WV = np.einsum("nij,njk->nik", Wcp, Vi[op[fo]])  # (Of, 6, 3)
                 np.add.at(b.reshape(nfree, 6), cf, -np.einsum("nij,nj->ni", WV, gp[op[fo]]))
                 # S -= Σ_p W_cp V_p⁻¹ W_c'pᵀ over every pair of observations of the same point
                 ia, ib = pair_a, pair_b
@@ -154,7 +165,7 @@ def bundle_adjust_fixed(T_cams: list[np.ndarray], points: np.ndarray, obs_cam, o
         if not improved or rel < tol:
             break
     Ts = [geo.make_T(R, t) for R, t in zip(Rs, ts)]
-    return BAFixedResult(Ts, X, e, rmse0, float(np.sqrt(np.mean(e ** 2))) if len(e) else float("nan"), it)
+    return BAFixedResult(Ts, X, e, rmse0, float(np.sqrt(np.mean(e**2))) if len(e) else float("nan"), it)
 
 
 def stereo_scale(X_unit: np.ndarray, pts_r: np.ndarray, K_r: np.ndarray, T_right_left: np.ndarray) -> float | None:
@@ -183,9 +194,17 @@ def stereo_scale(X_unit: np.ndarray, pts_r: np.ndarray, K_r: np.ndarray, T_right
     return float(np.exp(np.mean(np.log(s_i[keep])))) if keep.sum() >= 3 else s
 
 
-def pose_from_essential_scaled(pl: np.ndarray, pf: np.ndarray, K_l: np.ndarray, K_f: np.ndarray,
-                               pr: np.ndarray | None, K_r: np.ndarray, T_left_right: np.ndarray,
-                               threshold_px: float = 2.0, seed: int = 0) -> tuple[np.ndarray | None, np.ndarray]:
+def pose_from_essential_scaled(
+    pl: np.ndarray,
+    pf: np.ndarray,
+    K_l: np.ndarray,
+    K_f: np.ndarray,
+    pr: np.ndarray | None,
+    K_r: np.ndarray,
+    T_left_right: np.ndarray,
+    threshold_px: float = 2.0,
+    seed: int = 0,
+) -> tuple[np.ndarray | None, np.ndarray]:
     """Follower extrinsics `T_follower_leader` from leader-left ↔ follower pixels, scaled by stereo.
 
     `pr`: right-image points of the same key-points (NaN rows: not seen on the right).

@@ -30,25 +30,78 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
-    "OPENPOSE_18", "OPENPOSE_PAIRS", "BLAZEPOSE_TO_OPENPOSE", "MISSING", "MediapipeMissing",
-    "blazepose_to_openpose", "sort_left_to_right", "valid_mask", "empty_keypoints", "BlazePoseDetector",
+    "OPENPOSE_18",
+    "OPENPOSE_PAIRS",
+    "BLAZEPOSE_TO_OPENPOSE",
+    "MISSING",
+    "MediapipeMissing",
+    "blazepose_to_openpose",
+    "sort_left_to_right",
+    "valid_mask",
+    "empty_keypoints",
+    "BlazePoseDetector",
 ]
 
-OPENPOSE_18 = ("nose", "neck", "r_shoulder", "r_elbow", "r_wrist", "l_shoulder", "l_elbow", "l_wrist",
-               "r_hip", "r_knee", "r_ankle", "l_hip", "l_knee", "l_ankle", "r_eye", "l_eye", "r_ear", "l_ear")
+OPENPOSE_18 = (
+    "nose",
+    "neck",
+    "r_shoulder",
+    "r_elbow",
+    "r_wrist",
+    "l_shoulder",
+    "l_elbow",
+    "l_wrist",
+    "r_hip",
+    "r_knee",
+    "r_ankle",
+    "l_hip",
+    "l_knee",
+    "l_ankle",
+    "r_eye",
+    "l_eye",
+    "r_ear",
+    "l_ear",
+)
 #: limb pairs drawn as skeleton bones (indices into OPENPOSE_18)
-OPENPOSE_PAIRS = ((1, 2), (1, 5), (2, 3), (3, 4), (5, 6), (6, 7), (1, 8), (8, 9), (9, 10), (1, 11),
-                  (11, 12), (12, 13), (1, 0), (0, 14), (14, 16), (0, 15), (15, 17))
+OPENPOSE_PAIRS = (
+    (1, 2),
+    (1, 5),
+    (2, 3),
+    (3, 4),
+    (5, 6),
+    (6, 7),
+    (1, 8),
+    (8, 9),
+    (9, 10),
+    (1, 11),
+    (11, 12),
+    (12, 13),
+    (1, 0),
+    (0, 14),
+    (14, 16),
+    (0, 15),
+    (15, 17),
+)
 #: OpenPose index -> BlazePose landmark index (a tuple = mean of those landmarks)
 BLAZEPOSE_TO_OPENPOSE: tuple[int | tuple[int, int], ...] = (
-    0,          # nose
-    (11, 12),   # neck = mid-shoulders
-    12, 14, 16,  # right shoulder, elbow, wrist
-    11, 13, 15,  # left shoulder, elbow, wrist
-    24, 26, 28,  # right hip, knee, ankle
-    23, 25, 27,  # left hip, knee, ankle
-    5, 2,       # right eye, left eye
-    8, 7,       # right ear, left ear
+    0,  # nose
+    (11, 12),  # neck = mid-shoulders
+    12,
+    14,
+    16,  # right shoulder, elbow, wrist
+    11,
+    13,
+    15,  # left shoulder, elbow, wrist
+    24,
+    26,
+    28,  # right hip, knee, ankle
+    23,
+    25,
+    27,  # left hip, knee, ankle
+    5,
+    2,  # right eye, left eye
+    8,
+    7,  # right ear, left ear
 )
 MISSING = -1.0
 
@@ -67,8 +120,13 @@ def valid_mask(kp: np.ndarray) -> np.ndarray:
     return np.all(kp >= 0, axis=-1)
 
 
-def blazepose_to_openpose(landmarks: np.ndarray, visibility: np.ndarray | None = None, width: int | None = None,
-                          height: int | None = None, min_visibility: float = 0.5) -> np.ndarray:
+def blazepose_to_openpose(
+    landmarks: np.ndarray,
+    visibility: np.ndarray | None = None,
+    width: int | None = None,
+    height: int | None = None,
+    min_visibility: float = 0.5,
+) -> np.ndarray:
     """One person's 33 BlazePose landmarks → `(18, 2)` OpenPose joints in pixels.
 
     Args:
@@ -135,11 +193,19 @@ class BlazePoseDetector:
         mask_margin: fraction of the landmark box added on each side before masking it out.
     """
 
-    def __init__(self, max_people: int = 5, model_complexity: int = 1, min_detection_confidence: float = 0.5,
-                 min_visibility: float = 0.5, min_joints: int = 4, mask_margin: float = 0.15) -> None:
+    def __init__(
+        self,
+        max_people: int = 5,
+        model_complexity: int = 1,
+        min_detection_confidence: float = 0.5,
+        min_visibility: float = 0.5,
+        min_joints: int = 4,
+        mask_margin: float = 0.15,
+    ) -> None:
         mp = import_mediapipe()
-        self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=model_complexity,
-                                            min_detection_confidence=min_detection_confidence)
+        self._pose = mp.solutions.pose.Pose(
+            static_image_mode=True, model_complexity=model_complexity, min_detection_confidence=min_detection_confidence
+        )
         self.max_people, self.min_visibility = int(max_people), float(min_visibility)
         self.min_joints, self.mask_margin = int(min_joints), float(mask_margin)
         self._lock = threading.Lock()
@@ -169,7 +235,7 @@ class BlazePoseDetector:
             bx0, by0, bx1, by1 = (int(round(v)) for v in box)
             if bx1 <= bx0 or by1 <= by0:
                 break
-            work[by0:by1 + 1, bx0:bx1 + 1] = fill
+            work[by0 : by1 + 1, bx0 : bx1 + 1] = fill
         return found
 
     def __call__(self, image: np.ndarray) -> np.ndarray:

@@ -35,13 +35,15 @@ def _detector(max_people: int, complexity: int, min_visibility: float):
     key = (max_people, complexity, round(min_visibility, 3))
     with _lock:
         if key not in _detectors:
-            _detectors[key] = BlazePoseDetector(max_people=max_people, model_complexity=complexity,
-                                                min_visibility=min_visibility)
+            _detectors[key] = BlazePoseDetector(
+                max_people=max_people, model_complexity=complexity, min_visibility=min_visibility
+            )
         return _detectors[key]
 
 
-def body_pose_18(image: np.ndarray, max_people: int = 5, model_complexity: int = 1,
-                 min_visibility: float = 0.5) -> dict[str, Any]:
+def body_pose_18(
+    image: np.ndarray, max_people: int = 5, model_complexity: int = 1, min_visibility: float = 0.5
+) -> dict[str, Any]:
     if not 1 <= max_people <= 20:
         raise ValueError("max_people must be in [1, 20]")
     if model_complexity not in (0, 1):
@@ -49,8 +51,9 @@ def body_pose_18(image: np.ndarray, max_people: int = 5, model_complexity: int =
     if not 0.0 <= min_visibility <= 1.0:
         raise ValueError("min_visibility must be in [0, 1]")
     kp = _detector(max_people, model_complexity, min_visibility)(image)
-    return {"keypoints": {"keypoints": np.round(kp, 2).tolist(), "joint_names": list(OPENPOSE_18),
-                          "persons": int(len(kp))}}
+    return {
+        "keypoints": {"keypoints": np.round(kp, 2).tolist(), "joint_names": list(OPENPOSE_18), "persons": int(len(kp))}
+    }
 
 
 def models():
@@ -62,14 +65,21 @@ def models():
         kind="classical",
         architecture="BlazePose detector + pose_landmark_full (mediapipe 0.10.14 legacy solution) → OpenPose-18 map",
         inputs=[TensorSpec(name="image", shape="(H, W, 3)", dtype="uint8", color_order="RGB")],
-        outputs=[OutputSpec(name="keypoints", kind="keypoints", dtype="json", shape="(N, 18, 2)",
-                            description="pixel (x, y) per OpenPose-18 joint, [-1, -1] = missing; rows sorted "
-                                        "left-most person first; joint order: " + ", ".join(OPENPOSE_18))],
+        outputs=[
+            OutputSpec(
+                name="keypoints",
+                kind="keypoints",
+                dtype="json",
+                shape="(N, 18, 2)",
+                description="pixel (x, y) per OpenPose-18 joint, [-1, -1] = missing; rows sorted "
+                "left-most person first; joint order: " + ", ".join(OPENPOSE_18),
+            )
+        ],
         params={"max_people": 5, "model_complexity": 1, "min_visibility": 0.5},
         references=REFERENCES,
         dissertation="Chapter 3, 'Human Body-Pose Detection' (OpenPose there; BlazePose here)",
         notes="Multiple people by sequential masking of each detected person (mediapipe's legacy pose solution "
-              "tracks one person per image). Needs mediapipe 0.10.14.",
+        "tracks one person per image). Needs mediapipe 0.10.14.",
         license="Apache-2.0 (MediaPipe models)",
     )
 

@@ -47,8 +47,15 @@ from app.systems.relative_pose.keypoints import empty_keypoints, valid_mask
 from app.systems.relative_pose.refine import refine_keypoints
 from app.systems.relative_pose.reid import DELTA_MIN, Match, match_persons, similarity_matrix
 
-__all__ = ["CalibrationError", "NoPersonError", "StereoCalibration", "FollowerEstimate", "RelativePoseResult",
-           "RelativePoseEstimator", "parse_K"]
+__all__ = [
+    "CalibrationError",
+    "NoPersonError",
+    "StereoCalibration",
+    "FollowerEstimate",
+    "RelativePoseResult",
+    "RelativePoseEstimator",
+    "parse_K",
+]
 
 STAGES = ("detect", "reid", "refine", "triangulate", "pnp")
 #: stages of the multi-cue path (`association="multi-cue"`): SSIM, geometric cues + Hungarian, …
@@ -152,34 +159,42 @@ class StereoCalibration:
 class FollowerEstimate:
     index: int
     ok: bool
-    T_leader_follower: np.ndarray | None = None   # follower camera pose in the leader-left frame
+    T_leader_follower: np.ndarray | None = None  # follower camera pose in the leader-left frame
     matches: list[Match] = field(default_factory=list)
     correspondences: int = 0
     inliers: int = 0
-    rmse_px: float = float("nan")                 # PnP reprojection RMSE with refined points
-    rmse_px_raw: float = float("nan")             # same with the raw (unrefined) points
+    rmse_px: float = float("nan")  # PnP reprojection RMSE with refined points
+    rmse_px_raw: float = float("nan")  # same with the raw (unrefined) points
     points_raw: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     points_refined: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    point_ids: list[tuple[int, int]] = field(default_factory=list)   # (leader person, joint) per point
+    point_ids: list[tuple[int, int]] = field(default_factory=list)  # (leader person, joint) per point
     T_leader_follower_raw: np.ndarray | None = None
     error: str = ""
-    cues: dict[str, np.ndarray] = field(default_factory=dict)   # multi-cue: (N_f, N_l) cost per cue + "combined"
+    cues: dict[str, np.ndarray] = field(default_factory=dict)  # multi-cue: (N_f, N_l) cost per cue + "combined"
 
     def as_dict(self) -> dict:
         T = self.T_leader_follower
         r = lambda v: None if v is None or not np.isfinite(v) else round(float(v), 4)  # noqa: E731 - a one-line local formatter
         return {
-            "index": self.index, "ok": self.ok, "error": self.error or None,
+            "index": self.index,
+            "ok": self.ok,
+            "error": self.error or None,
             "T_leader_follower": None if T is None else np.round(T, 6).tolist(),
             "rotation_rodrigues": None if T is None else np.round(geo.cv2.Rodrigues(T[:3, :3])[0].ravel(), 6).tolist(),
             "translation": None if T is None else np.round(T[:3, 3], 6).tolist(),
             "matches": [m.as_dict() for m in self.matches],
-            "association_cues": {k: [[None if not np.isfinite(v) else round(float(v), 4) for v in row] for row in c]
-                                 for k, c in self.cues.items()},
-            "correspondences": self.correspondences, "inliers": self.inliers,
-            "reprojection_rmse_px": r(self.rmse_px), "reprojection_rmse_px_unrefined": r(self.rmse_px_raw),
-            "keypoints": [{"leader_person": a, "joint": j, "raw": np.round(p, 2).tolist(), "refined": np.round(q, 2).tolist()}
-                          for (a, j), p, q in zip(self.point_ids, self.points_raw, self.points_refined)],
+            "association_cues": {
+                k: [[None if not np.isfinite(v) else round(float(v), 4) for v in row] for row in c]
+                for k, c in self.cues.items()
+            },
+            "correspondences": self.correspondences,
+            "inliers": self.inliers,
+            "reprojection_rmse_px": r(self.rmse_px),
+            "reprojection_rmse_px_unrefined": r(self.rmse_px_raw),
+            "keypoints": [
+                {"leader_person": a, "joint": j, "raw": np.round(p, 2).tolist(), "refined": np.round(q, 2).tolist()}
+                for (a, j), p, q in zip(self.point_ids, self.points_raw, self.points_refined)
+            ],
         }
 
 
@@ -188,7 +203,7 @@ class RelativePoseResult:
     keypoints_left: np.ndarray
     keypoints_right: np.ndarray | None
     stereo_matches: list[Match]
-    points_3d: np.ndarray          # (N_left, 18, 3) leader-left frame, NaN where not reconstructed
+    points_3d: np.ndarray  # (N_left, 18, 3) leader-left frame, NaN where not reconstructed
     followers: list[FollowerEstimate]
     stage_ms: dict[str, float]
     keypoints_followers: list[np.ndarray] = field(default_factory=list)
@@ -212,8 +227,9 @@ Detector = Callable[[np.ndarray], np.ndarray]
 ASSOCIATIONS = ("multi-cue", "reid", "reid+geometry")
 
 
-def _depth_leader_points(cal: StereoCalibration, leader_depth: np.ndarray, kl: np.ndarray, P3: np.ndarray,
-                         ms: dict) -> None:
+def _depth_leader_points(
+    cal: StereoCalibration, leader_depth: np.ndarray, kl: np.ndarray, P3: np.ndarray, ms: dict
+) -> None:
     """RGB-D leader: back-project each person's valid key-points through the depth image into `P3`
     (in place; the depth-camera variant of the leader's 3-D reconstruction, Ch. 3)."""
     t0 = time.perf_counter()
@@ -232,7 +248,7 @@ def _require_leader_points(P3: np.ndarray) -> None:
 def epipolar_project(cal: StereoCalibration, pts_l: np.ndarray, pts_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Right points moved onto the epipolar lines of their left partners, and the lines' unit directions."""
     F = geo.fundamental_from_pose(cal.K_left, cal.K_right, geo.invert(cal.T_left_right))
-    lines = np.c_[pts_l, np.ones(len(pts_l))] @ F.T                      # a x + b y + c = 0
+    lines = np.c_[pts_l, np.ones(len(pts_l))] @ F.T  # a x + b y + c = 0
     n = np.linalg.norm(lines[:, :2], axis=1, keepdims=True)
     lines = lines / np.maximum(n, 1e-12)
     dist = (np.c_[pts_r, np.ones(len(pts_r))] * lines).sum(1, keepdims=True)
@@ -286,12 +302,26 @@ class RelativePoseEstimator:
             `top`, `keep_best`, `refine_rounds`, tolerances); the second round uses top 2, best 3.
     """
 
-    def __init__(self, detector: Detector | None = None, delta_min: float = DELTA_MIN, refine: bool = True,
-                 max_epipolar_px: float = 3.0, ransac_px: float = 4.0, refine_iters: int = 100,
-                 min_correspondences: int = 6, smooth_sigma: float = 1.5, association: str = "multi-cue",
-                 stereo_scan_px: float = 8.0, joint_ba: bool = False, weights: dict[str, float] | None = None,
-                 max_cost: float = asc.MAX_COST, ssim_max_side: int | None = 48, track: bool = False,
-                 uncertain_px: float = 3.0, assoc_options: dict | None = None) -> None:
+    def __init__(
+        self,
+        detector: Detector | None = None,
+        delta_min: float = DELTA_MIN,
+        refine: bool = True,
+        max_epipolar_px: float = 3.0,
+        ransac_px: float = 4.0,
+        refine_iters: int = 100,
+        min_correspondences: int = 6,
+        smooth_sigma: float = 1.5,
+        association: str = "multi-cue",
+        stereo_scan_px: float = 8.0,
+        joint_ba: bool = False,
+        weights: dict[str, float] | None = None,
+        max_cost: float = asc.MAX_COST,
+        ssim_max_side: int | None = 48,
+        track: bool = False,
+        uncertain_px: float = 3.0,
+        assoc_options: dict | None = None,
+    ) -> None:
         self.assoc_options = dict(assoc_options or {})
         self.stereo_scan_px = float(stereo_scan_px)
         self.joint_ba = bool(joint_ba)
@@ -333,9 +363,15 @@ class RelativePoseEstimator:
         ms["detect"] += (time.perf_counter() - t0) * 1000
         return kp if len(kp) else empty_keypoints()
 
-    def estimate(self, leader_left: np.ndarray, calibration: StereoCalibration, followers: Sequence[np.ndarray],
-                 leader_right: np.ndarray | None = None, leader_depth: np.ndarray | None = None,
-                 keypoints: dict[str, Any] | None = None) -> RelativePoseResult:
+    def estimate(
+        self,
+        leader_left: np.ndarray,
+        calibration: StereoCalibration,
+        followers: Sequence[np.ndarray],
+        leader_right: np.ndarray | None = None,
+        leader_depth: np.ndarray | None = None,
+        keypoints: dict[str, Any] | None = None,
+    ) -> RelativePoseResult:
         """One estimate.
 
         Args:
@@ -380,12 +416,14 @@ class RelativePoseEstimator:
             if self.refine and len(pr):
                 t0 = time.perf_counter()
                 pr, dirs = epipolar_project(calibration, pl, pr)
-                pr = refine_keypoints(sl, pl, sr, pr, max_iters=self.refine_iters, directions=dirs,
-                                      scan=self.stereo_scan_px).points
+                pr = refine_keypoints(
+                    sl, pl, sr, pr, max_iters=self.refine_iters, directions=dirs, scan=self.stereo_scan_px
+                ).points
                 ms["refine"] += (time.perf_counter() - t0) * 1000
             t0 = time.perf_counter()
-            X, valid, _ = geo.triangulate_stereo(calibration.K_left, calibration.K_right, calibration.T_left_right,
-                                                 pl, pr, self.max_epipolar_px)
+            X, valid, _ = geo.triangulate_stereo(
+                calibration.K_left, calibration.K_right, calibration.T_left_right, pl, pr, self.max_epipolar_px
+            )
             for (i, j), x, v, r_ in zip(ids, X, valid, pr):
                 if v:
                     P3[i, j] = x
@@ -423,7 +461,9 @@ class RelativePoseEstimator:
         ms["reid"] += (time.perf_counter() - t0) * 1000
         t0 = time.perf_counter()
         prev = self._prev.get(fi) if self.track else None
-        a = asc.associate_follower(kf, kl, P3, K, K_l, 1.0 - sim, self.weights, prev, self.max_cost, **self.assoc_options)
+        a = asc.associate_follower(
+            kf, kl, P3, K, K_l, 1.0 - sim, self.weights, prev, self.max_cost, **self.assoc_options
+        )
         a.cues["combined"] = a.cost
         a.sim, a.parts = sim, parts
         ms["association"] += (time.perf_counter() - t0) * 1000
@@ -436,8 +476,18 @@ class RelativePoseEstimator:
             j = a.pairs.get(i)
             cand = [None if not np.isfinite(v) else float(v) for v in sim[i]]
             best = int(np.nanargmax(sim[i])) if np.isfinite(sim[i]).any() else None
-            out.append(Match(i, j, None if j is None else cand[j], parts[i][j] if j is not None else {}, cand,
-                             ssim_leader=best, verified=j is not None, parts_all=parts[i]))
+            out.append(
+                Match(
+                    i,
+                    j,
+                    None if j is None else cand[j],
+                    parts[i][j] if j is not None else {},
+                    cand,
+                    ssim_leader=best,
+                    verified=j is not None,
+                    parts_all=parts[i],
+                )
+            )
         return out
 
     def _estimate_multi(self, leader_left, cal: StereoCalibration, followers, leader_right, leader_depth, keypoints):
@@ -460,16 +510,25 @@ class RelativePoseEstimator:
             t0 = time.perf_counter()
             F = geo.fundamental_from_pose(cal.K_left, cal.K_right, geo.invert(cal.T_left_right))
             cues = {"ssim": 1.0 - sim, "geometry": asc.epipolar_cost(kr, kl, F, self.max_epipolar_px)}
-            a = asc.Association(*asc.hungarian(asc.combine(cues, self.weights), self.max_cost)[:1],
-                                asc.combine(cues, self.weights), cues)
+            a = asc.Association(
+                *asc.hungarian(asc.combine(cues, self.weights), self.max_cost)[:1],
+                asc.combine(cues, self.weights),
+                cues,
+            )
             stereo_matches = self._matches(a, sim, parts)
             ms["association"] += (time.perf_counter() - t0) * 1000
             t0 = time.perf_counter()
             for i, j in a.pairs.items():
                 ok = valid_mask(kl[j]) & valid_mask(kr[i])
                 js = np.flatnonzero(ok)
-                X, v, _ = geo.triangulate_stereo(cal.K_left, cal.K_right, cal.T_left_right, kl[j, js].astype(float),
-                                                 kr[i, js].astype(float), self.max_epipolar_px)
+                X, v, _ = geo.triangulate_stereo(
+                    cal.K_left,
+                    cal.K_right,
+                    cal.T_left_right,
+                    kl[j, js].astype(float),
+                    kr[i, js].astype(float),
+                    self.max_epipolar_px,
+                )
                 P3[j, js[v]] = X[v]
                 right_uv[j, js[v]] = kr[i, js[v]]
             ms["triangulate"] += (time.perf_counter() - t0) * 1000
@@ -497,8 +556,19 @@ class RelativePoseEstimator:
                         t0 = time.perf_counter()
                         prev = self._prev.get(fi) if self.track else None
                         a0 = assoc[fi]
-                        a = asc.associate_follower(kf, kl, P3b, Ks[fi], cal.K_left, a0.cues.get("ssim"), self.weights,
-                                                   prev, self.max_cost, top=2, keep_best=3)
+                        a = asc.associate_follower(
+                            kf,
+                            kl,
+                            P3b,
+                            Ks[fi],
+                            cal.K_left,
+                            a0.cues.get("ssim"),
+                            self.weights,
+                            prev,
+                            self.max_cost,
+                            top=2,
+                            keep_best=3,
+                        )
                         a.cues["combined"] = a.cost
                         a.sim, a.parts = a0.sim, a0.parts
                         assoc[fi] = self._reassociate_hook(fi, a)
@@ -520,17 +590,24 @@ class RelativePoseEstimator:
                 if len(ids) < self.min_corr:
                     continue
                 X = np.array([P3b[j, jt] for j, jt in ids])
-                r = geo.solve_pnp(X, pf, Ks[fi], ransac_px=self.ransac_px * (1.5 if rnd else 3), min_inliers=self.min_corr)
+                r = geo.solve_pnp(
+                    X, pf, Ks[fi], ransac_px=self.ransac_px * (1.5 if rnd else 3), min_inliers=self.min_corr
+                )
                 if rnd == 0 and leader_right is not None:
                     # depth-free start: essential matrix leader-left ↔ follower, scale from the stereo pair
                     pr_ = np.array([right_uv[j, jt] for j, jt in ids])
-                    Te, inl_e = pose_from_essential_scaled(pl, pf, cal.K_left, Ks[fi], pr_, cal.K_right, cal.T_left_right)
-                    if Te is not None and inl_e.sum() >= max(self.min_corr, 0.6 * len(ids)) and \
-                            (not r.ok or inl_e.sum() >= len(r.inliers)):
+                    Te, inl_e = pose_from_essential_scaled(
+                        pl, pf, cal.K_left, Ks[fi], pr_, cal.K_right, cal.T_left_right
+                    )
+                    if (
+                        Te is not None
+                        and inl_e.sum() >= max(self.min_corr, 0.6 * len(ids))
+                        and (not r.ok or inl_e.sum() >= len(r.inliers))
+                    ):
                         T_f[fi] = Te
                         obs_f[fi] = ([p_ for p_, k_ in zip(ids, inl_e) if k_], pf[inl_e], pl[inl_e])
                         continue
-                if r.ok:   # only the RANSAC inliers enter the bundle (a wrong pair must not bend it)
+                if r.ok:  # only the RANSAC inliers enter the bundle (a wrong pair must not bend it)
                     T_f[fi] = r.T_cam_frame
                     keep = np.zeros(len(ids), bool)
                     keep[r.inliers] = True
@@ -553,7 +630,9 @@ class RelativePoseEstimator:
                 unc = np.flatnonzero((resid[fi] > self.uncertain_px) & (resid[fi] < 8 * self.uncertain_px))
                 if len(unc):
                     pf = pf.copy()
-                    pf[unc] = refine_keypoints(sl, pl[unc], imgs[fi], pf[unc], max_iters=min(self.refine_iters, 30)).points
+                    pf[unc] = refine_keypoints(
+                        sl, pl[unc], imgs[fi], pf[unc], max_iters=min(self.refine_iters, 30)
+                    ).points
                     obs_f[fi] = (ids, pf, pl)
                     changed = True
             ms["refine"] += (time.perf_counter() - t0) * 1000
@@ -568,10 +647,23 @@ class RelativePoseEstimator:
                 outs.append(FollowerEstimate(fi, False, error="no person found in this follower image"))
                 continue
             ids, pf, _ = obs_f[fi]
-            est = FollowerEstimate(fi, False, matches=self._matches(a, a.sim, a.parts), correspondences=len(ids),
-                                   points_raw=np.asarray([kf[i, jt] for i, j in a.pairs.items() for jt in np.flatnonzero(
-                                       valid_mask(kf[i]) & np.all(np.isfinite(P3b[j]), axis=1))], float).reshape(-1, 2),
-                                   points_refined=pf, point_ids=list(ids), cues=a.cues)
+            est = FollowerEstimate(
+                fi,
+                False,
+                matches=self._matches(a, a.sim, a.parts),
+                correspondences=len(ids),
+                points_raw=np.asarray(
+                    [
+                        kf[i, jt]
+                        for i, j in a.pairs.items()
+                        for jt in np.flatnonzero(valid_mask(kf[i]) & np.all(np.isfinite(P3b[j]), axis=1))
+                    ],
+                    float,
+                ).reshape(-1, 2),
+                points_refined=pf,
+                point_ids=list(ids),
+                cues=a.cues,
+            )
             if not a.pairs:
                 est.error = "no follower person could be associated with a leader person (combined cost > max_cost)"
             elif len(ids) < self.min_corr:
@@ -579,16 +671,24 @@ class RelativePoseEstimator:
             elif T_f[fi] is None:
                 est.error = "no pose: PnP / bundle adjustment failed"
             else:
-                e = resid[fi] if len(resid[fi]) == len(ids) else geo.reprojection_errors(
-                    Ks[fi], T_f[fi], np.array([P3b[j, jt] for j, jt in ids]), pf)
+                e = (
+                    resid[fi]
+                    if len(resid[fi]) == len(ids)
+                    else geo.reprojection_errors(Ks[fi], T_f[fi], np.array([P3b[j, jt] for j, jt in ids]), pf)
+                )
                 inl = e < self.ransac_px
-                est.inliers, est.rmse_px = int(inl.sum()), float(np.sqrt(np.mean(e[inl] ** 2))) if inl.any() else float("nan")
+                est.inliers, est.rmse_px = (
+                    int(inl.sum()),
+                    float(np.sqrt(np.mean(e[inl] ** 2))) if inl.any() else float("nan"),
+                )
                 est.T_leader_follower = geo.invert(T_f[fi])
                 if est.inliers >= self.min_corr:
                     est.ok = True
                 else:
-                    est.error = (f"{est.inliers} key-points within {self.ransac_px} px after the bundle adjustment; "
-                                 f"need {self.min_corr}")
+                    est.error = (
+                        f"{est.inliers} key-points within {self.ransac_px} px after the bundle adjustment; "
+                        f"need {self.min_corr}"
+                    )
             outs.append(est)
             if self.track:
                 self._prev[fi] = {"kf": kf.copy(), "kl": kl.copy(), "pairs": dict(a.pairs)}
@@ -608,9 +708,13 @@ class RelativePoseEstimator:
         for _ in range(3):
             oc, op, uv = [], [], []
             for (j, jt), n in pts.items():
-                oc.append(0); op.append(n); uv.append(kl[j, jt])  # noqa: E702 - one observation: camera, point, pixel
+                oc.append(0)
+                op.append(n)
+                uv.append(kl[j, jt])
                 if np.all(np.isfinite(right_uv[j, jt])):
-                    oc.append(1); op.append(n); uv.append(right_uv[j, jt])  # noqa: E702 - one observation: camera, point, pixel
+                    oc.append(1)
+                    op.append(n)
+                    uv.append(right_uv[j, jt])
             Ts, Kc, cam_of = [np.eye(4), geo.invert(cal.T_left_right)], [cal.K_left, cal.K_right], {}
             for fi in use:
                 ids, pf, _ = obs_f[fi]
@@ -618,12 +722,14 @@ class RelativePoseEstimator:
                 Ts.append(T_f[fi])
                 Kc.append(Ks[fi])
                 for pid, x in zip(ids, pf):
-                    oc.append(cam_of[fi]); op.append(pts[pid]); uv.append(x)  # noqa: E702 - one observation: camera, point, pixel
+                    oc.append(cam_of[fi])
+                    op.append(pts[pid])
+                    uv.append(x)
             if len(X0) == 0:
                 return P3, T_f, [np.zeros(0)] * len(T_f)
             oc_a, op_a, uv_a = np.array(oc), np.array(op), np.array(uv).reshape(-1, 2)
             keep = np.ones(len(oc_a), bool)
-            for _r in range(2):   # drop follower observations far off the first fit, refit
+            for _r in range(2):  # drop follower observations far off the first fit, refit
                 ba = ba_fn(Ts, X0, oc_a[keep], op_a[keep], uv_a[keep], Kc, n_fixed=2)
                 res_all = np.full(len(oc_a), np.inf)
                 res_all[keep] = ba.residuals
@@ -631,8 +737,12 @@ class RelativePoseEstimator:
                 if not out.any():
                     break
                 keep &= ~out
-            bad = [fi for fi in use if not np.any(keep & (oc_a == cam_of[fi]))
-                   or np.median(res_all[oc_a == cam_of[fi]]) > 3 * self.ransac_px]
+            bad = [
+                fi
+                for fi in use
+                if not np.any(keep & (oc_a == cam_of[fi]))
+                or np.median(res_all[oc_a == cam_of[fi]]) > 3 * self.ransac_px
+            ]
             if not bad:
                 break
             use = [fi for fi in use if fi not in bad]
@@ -647,7 +757,7 @@ class RelativePoseEstimator:
                 ids, pf, _ = obs_f[fi]
                 X = np.array([P3b[j, jt] for j, jt in ids]).reshape(-1, 3)
                 res[fi] = geo.reprojection_errors(Ks[fi], T_out[fi], X, pf)
-            elif T_f[fi] is not None:   # dropped: keep its own PnP on the refined points
+            elif T_f[fi] is not None:  # dropped: keep its own PnP on the refined points
                 ids, pf, _ = obs_f[fi]
                 X = np.array([P3b[j, jt] for j, jt in ids])
                 r = geo.solve_pnp(X, pf, Ks[fi], ransac_px=self.ransac_px, min_inliers=self.min_corr)
@@ -703,8 +813,16 @@ class RelativePoseEstimator:
                     oc.append(1)
                     op.append(n)
                     uv.append(right_obs[pid])
-            ba = geo.bundle_adjust([np.eye(4), T_r, T0], X0, np.array(oc), np.array(op), np.array(uv),
-                                   [cal.K_left, cal.K_right, K], n_fixed=2, max_nfev=100)
+            ba = geo.bundle_adjust(
+                [np.eye(4), T_r, T0],
+                X0,
+                np.array(oc),
+                np.array(op),
+                np.array(uv),
+                [cal.K_left, cal.K_right, K],
+                n_fixed=2,
+                max_nfev=100,
+            )
             if best is None or ba.rmse_after < best.rmse_after:
                 best = ba
         if best is not None and np.isfinite(best.rmse_after) and best.rmse_after < 4 * self.ransac_px:
@@ -724,11 +842,14 @@ class RelativePoseEstimator:
                 ok = valid_mask(kr[m.follower]) & valid_mask(kl[j])
                 if ok.sum() == 0:
                     continue
-                _, valid, _ = geo.triangulate_stereo(cal.K_left, cal.K_right, cal.T_left_right, kl[j][ok],
-                                                     kr[m.follower][ok], self.max_epipolar_px)
+                _, valid, _ = geo.triangulate_stereo(
+                    cal.K_left, cal.K_right, cal.T_left_right, kl[j][ok], kr[m.follower][ok], self.max_epipolar_px
+                )
                 counts[(m.follower, j)] = int(valid.sum())
         used_f, used_l, assign = set(), set(), {}
-        for (i, j), n in sorted(counts.items(), key=lambda kv: (-kv[1], -(matches[kv[0][0]].candidates[kv[0][1]] or 0))):
+        for (i, j), n in sorted(
+            counts.items(), key=lambda kv: (-kv[1], -(matches[kv[0][0]].candidates[kv[0][1]] or 0))
+        ):
             if n < 3 or i in used_f or j in used_l:
                 continue
             used_f.add(i)
@@ -795,8 +916,9 @@ class RelativePoseEstimator:
                 pf.append(kf[m.follower, j])
                 X.append(P3[m.leader, j])
         pl, pf, X = (np.array(a, float).reshape(-1, d) for a, d in ((pl, 2), (pf, 2), (X, 3)))
-        est = FollowerEstimate(fi, False, matches=matches, correspondences=len(pf), points_raw=pf, points_refined=pf,
-                               point_ids=ids)
+        est = FollowerEstimate(
+            fi, False, matches=matches, correspondences=len(pf), points_raw=pf, points_refined=pf, point_ids=ids
+        )
         if not any(m.leader is not None for m in matches):
             est.error = f"no follower person matched a leader person (SSIM < δmin = {self.delta_min})"
             return est
@@ -823,9 +945,16 @@ class RelativePoseEstimator:
         return est
 
 
-def sfm_from_images(images: Sequence[np.ndarray], K: np.ndarray | Sequence[np.ndarray], detector: Detector | None = None,
-                    keypoints: Sequence[np.ndarray] | None = None, delta_min: float = DELTA_MIN, refine: bool = True,
-                    smooth_sigma: float = 1.5, bundle: bool = True) -> dict[str, Any]:
+def sfm_from_images(
+    images: Sequence[np.ndarray],
+    K: np.ndarray | Sequence[np.ndarray],
+    detector: Detector | None = None,
+    keypoints: Sequence[np.ndarray] | None = None,
+    delta_min: float = DELTA_MIN,
+    refine: bool = True,
+    smooth_sigma: float = 1.5,
+    bundle: bool = True,
+) -> dict[str, Any]:
     """Structure from motion with body-pose key-points as the only features (dissertation §3.4.1).
 
     Image 0 is the reference: every other image's people are associated with image 0's by ReId,
@@ -839,8 +968,11 @@ def sfm_from_images(images: Sequence[np.ndarray], K: np.ndarray | Sequence[np.nd
     V = len(images)
     if V < 2:
         raise ValueError("SfM needs at least two images")
-    Ks = [parse_K(k, f"K[{i}]") for i, k in enumerate(K)] if np.asarray(K, dtype=object).ndim == 1 and len(K) == V \
-        and np.asarray(K[0]).ndim == 2 else [parse_K(K)] * V
+    Ks = (
+        [parse_K(k, f"K[{i}]") for i, k in enumerate(K)]
+        if np.asarray(K, dtype=object).ndim == 1 and len(K) == V and np.asarray(K[0]).ndim == 2
+        else [parse_K(K)] * V
+    )
     kps = []
     for i, img in enumerate(images):
         if keypoints is not None:
@@ -885,11 +1017,22 @@ def sfm_from_images(images: Sequence[np.ndarray], K: np.ndarray | Sequence[np.nd
     t0 = time.perf_counter()
     res = geo.sfm(tracks, Ks, bundle=bundle)
     ms["sfm"] = (time.perf_counter() - t0) * 1000
-    pts = [{"person": int(m // 18), "joint": int(m % 18), "xyz": np.round(X, 5).tolist()}
-           for m, X in enumerate(res.points) if np.all(np.isfinite(X))]
-    cams = [{"index": i, "registered": bool(r), "T_world_cam": np.round(T, 6).tolist() if r else None}
-            for i, (T, r) in enumerate(zip(res.poses, res.registered))]
+    pts = [
+        {"person": int(m // 18), "joint": int(m % 18), "xyz": np.round(X, 5).tolist()}
+        for m, X in enumerate(res.points)
+        if np.all(np.isfinite(X))
+    ]
+    cams = [
+        {"index": i, "registered": bool(r), "T_world_cam": np.round(T, 6).tolist() if r else None}
+        for i, (T, r) in enumerate(zip(res.poses, res.registered))
+    ]
     f = lambda v: None if not np.isfinite(v) else round(float(v), 4)  # noqa: E731 - a one-line local formatter
-    return {"cameras": cams, "points_3d": pts, "matches": all_matches, "fundamental_inliers": res.inliers_f,
-            "reprojection_rmse_px": {"before_ba": f(res.rmse_before_ba), "after_ba": f(res.rmse_after_ba)},
-            "scale": "unit baseline between cameras 0 and 1", "stage_ms": {k: round(v, 2) for k, v in ms.items()}}
+    return {
+        "cameras": cams,
+        "points_3d": pts,
+        "matches": all_matches,
+        "fundamental_inliers": res.inliers_f,
+        "reprojection_rmse_px": {"before_ba": f(res.rmse_before_ba), "after_ba": f(res.rmse_after_ba)},
+        "scale": "unit baseline between cameras 0 and 1",
+        "stage_ms": {k: round(v, 2) for k, v in ms.items()},
+    }

@@ -57,8 +57,9 @@ def _remap(chunks: list[np.ndarray], xs: np.ndarray, ys: np.ndarray) -> np.ndarr
     k, a, b = xs.shape
     mx = np.ascontiguousarray(xs.reshape(k * a, b), np.float32)
     my = np.ascontiguousarray(ys.reshape(k * a, b), np.float32)
-    parts = [cv2.remap(c, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(k, a, b, -1)
-             for c in chunks]
+    parts = [
+        cv2.remap(c, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(k, a, b, -1) for c in chunks
+    ]
     return np.concatenate(parts, axis=3)
 
 
@@ -77,30 +78,46 @@ def sample_patches(img: np.ndarray, points: np.ndarray, size: int = PATCH) -> np
 
 @dataclass
 class RefineResult:
-    points: np.ndarray        # (K, 2) refined follower points
-    loss_before: np.ndarray   # (K,) 1 - SSIM (mean over windows) at the initial points
-    loss_after: np.ndarray    # (K,) same at the refined points
+    points: np.ndarray  # (K, 2) refined follower points
+    loss_before: np.ndarray  # (K,) 1 - SSIM (mean over windows) at the initial points
+    loss_after: np.ndarray  # (K,) same at the refined points
     iterations: int
 
 
-def _loss_grad(ref: FixedSSIM, idx: np.ndarray, stack: list[np.ndarray], c: int, p: np.ndarray, size: int,
-               win: int) -> tuple[np.ndarray, np.ndarray]:
+def _loss_grad(
+    ref: FixedSSIM, idx: np.ndarray, stack: list[np.ndarray], c: int, p: np.ndarray, size: int, win: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Loss (1 − mean SSIM) and dL/dp of points `p (K, 2)`; `stack` = image ‖ d/dx ‖ d/dy channels."""
     xs, ys = _grid(p, size)
-    smp = np.moveaxis(_remap(stack, xs, ys), -1, 1).astype(np.float64)                    # (K, 3C, s, s)
-    yf, gx, gy = smp[:, :c], smp[:, c:2 * c], smp[:, 2 * c:]
-    s_sum, g = ref.sum_and_grad(yf, idx)                                    # (K, C), (K, C, s, s)
+    smp = np.moveaxis(_remap(stack, xs, ys), -1, 1).astype(np.float64)  # (K, 3C, s, s)
+    yf, gx, gy = smp[:, :c], smp[:, c : 2 * c], smp[:, 2 * c :]
+    s_sum, g = ref.sum_and_grad(yf, idx)  # (K, C), (K, C, s, s)
     # L = 1 - mean_c sum_windows SSIM  →  dL/dp = -(1/C) Σ_c Σ_pixels g · ∇I
     dp = -np.stack([(g * gx).sum(axis=(1, 2, 3)), (g * gy).sum(axis=(1, 2, 3))], axis=1) / c
     n_win = (size - win + 1) ** 2
     return 1.0 - s_sum.mean(axis=1) / n_win, dp
 
 
-def refine_keypoints(img_l: np.ndarray, pts_l: np.ndarray, img_f: np.ndarray, pts_f: np.ndarray,
-                     eta: float = ETA, max_iters: int = MAX_ITERS, radius: float = RADIUS, size: int = PATCH,
-                     win: int = 8, max_step: float = 1.0, tol: float = 0.01, patience: int = 5,
-                     min_delta: float = 2e-4, directions: np.ndarray | None = None, scan: float = 0.0,
-                     scan_step: float = 0.5, coarse_radius: float = 0.0, coarse_step: float = 2.0) -> RefineResult:
+def refine_keypoints(
+    img_l: np.ndarray,
+    pts_l: np.ndarray,
+    img_f: np.ndarray,
+    pts_f: np.ndarray,
+    eta: float = ETA,
+    max_iters: int = MAX_ITERS,
+    radius: float = RADIUS,
+    size: int = PATCH,
+    win: int = 8,
+    max_step: float = 1.0,
+    tol: float = 0.01,
+    patience: int = 5,
+    min_delta: float = 2e-4,
+    directions: np.ndarray | None = None,
+    scan: float = 0.0,
+    scan_step: float = 0.5,
+    coarse_radius: float = 0.0,
+    coarse_step: float = 2.0,
+) -> RefineResult:
     """Refine follower points `pts_f (K, 2)` against fixed leader points `pts_l (K, 2)`.
 
     Args:

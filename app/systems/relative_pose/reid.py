@@ -36,8 +36,9 @@ MIN_AREA = 600.0
 DELTA_MIN = 0.4
 
 
-def part_boxes(kp: np.ndarray, image_size: tuple[int, int], margin: float = MARGIN,
-               min_area: float = MIN_AREA) -> dict[str, tuple[int, int, int, int]]:
+def part_boxes(
+    kp: np.ndarray, image_size: tuple[int, int], margin: float = MARGIN, min_area: float = MIN_AREA
+) -> dict[str, tuple[int, int, int, int]]:
     """Boxes `(x0, y0, x1, y1)` (inclusive-exclusive ints, clipped to the image) of one person's parts.
 
     Args:
@@ -65,9 +66,16 @@ def part_boxes(kp: np.ndarray, image_size: tuple[int, int], margin: float = MARG
     return out
 
 
-def person_similarity(img_f: np.ndarray, kp_f: np.ndarray, img_l: np.ndarray, kp_l: np.ndarray,
-                      win: int = 8, boxes_f: dict | None = None, boxes_l: dict | None = None,
-                      max_side: int | None = None) -> tuple[float | None, dict[str, float]]:
+def person_similarity(
+    img_f: np.ndarray,
+    kp_f: np.ndarray,
+    img_l: np.ndarray,
+    kp_l: np.ndarray,
+    win: int = 8,
+    boxes_f: dict | None = None,
+    boxes_l: dict | None = None,
+    max_side: int | None = None,
+) -> tuple[float | None, dict[str, float]]:
     """Mean SSIM over the mutually visible parts of one follower and one leader person.
 
     `max_side`: when set, a follower patch longer than this is first shrunk to it (and the leader
@@ -89,16 +97,18 @@ def person_similarity(img_f: np.ndarray, kp_f: np.ndarray, img_l: np.ndarray, kp
             k = max_side / max(pf.shape[:2])
             size = (max(win, int(round(pf.shape[1] * k))), max(win, int(round(pf.shape[0] * k))))
             pf = cv2.resize(np.ascontiguousarray(pf), size, interpolation=cv2.INTER_AREA)
-        pl = cv2.resize(np.ascontiguousarray(img_l[ly0:ly1, lx0:lx1]), (pf.shape[1], pf.shape[0]),
-                        interpolation=cv2.INTER_LINEAR)
+        pl = cv2.resize(
+            np.ascontiguousarray(img_l[ly0:ly1, lx0:lx1]), (pf.shape[1], pf.shape[0]), interpolation=cv2.INTER_LINEAR
+        )
         scores[name] = ssim_rgb(pf, pl, win=win)
     if not scores:
         return None, scores
     return float(np.mean(list(scores.values()))), scores
 
 
-def similarity_matrix(img_f: np.ndarray, kps_f: np.ndarray, img_l: np.ndarray, kps_l: np.ndarray,
-                      max_side: int | None = None) -> tuple[np.ndarray, list[list[dict[str, float]]]]:
+def similarity_matrix(
+    img_f: np.ndarray, kps_f: np.ndarray, img_l: np.ndarray, kps_l: np.ndarray, max_side: int | None = None
+) -> tuple[np.ndarray, list[list[dict[str, float]]]]:
     """`(N_f, N_l)` person scores (NaN: no mutually visible part) and the per-part scores."""
     nf, nl = len(kps_f), len(kps_l)
     bf = [part_boxes(k, (img_f.shape[1], img_f.shape[0])) for k in kps_f]
@@ -123,18 +133,26 @@ class Match:
     score: float | None
     parts: dict[str, float] = field(default_factory=dict)
     candidates: list[float | None] = field(default_factory=list)
-    ssim_leader: int | None = None   # the SSIM-only association (before any geometric verification)
-    verified: bool | None = None     # set by the pipeline's geometric verification (None: not run)
+    ssim_leader: int | None = None  # the SSIM-only association (before any geometric verification)
+    verified: bool | None = None  # set by the pipeline's geometric verification (None: not run)
     parts_all: list[dict[str, float]] = field(default_factory=list, repr=False)  # per leader person
 
     def as_dict(self) -> dict:
         r = lambda v: None if v is None else round(float(v), 4)  # noqa: E731 - a one-line local formatter
-        return {"follower": self.follower, "leader": self.leader, "score": r(self.score),
-                "ssim_leader": self.ssim_leader, "verified": self.verified,
-                "parts": {k: r(v) for k, v in self.parts.items()}, "candidates": [r(c) for c in self.candidates]}
+        return {
+            "follower": self.follower,
+            "leader": self.leader,
+            "score": r(self.score),
+            "ssim_leader": self.ssim_leader,
+            "verified": self.verified,
+            "parts": {k: r(v) for k, v in self.parts.items()},
+            "candidates": [r(c) for c in self.candidates],
+        }
 
 
-def assign(sim: np.ndarray, delta_min: float = DELTA_MIN, exclusive: bool = True) -> list[tuple[int | None, float | None]]:
+def assign(
+    sim: np.ndarray, delta_min: float = DELTA_MIN, exclusive: bool = True
+) -> list[tuple[int | None, float | None]]:
     """Per follower row: (leader column or None, its score) from an `(N_f, N_l)` score matrix."""
     nf = sim.shape[0]
     s = np.where(np.isfinite(sim), sim, -np.inf)
@@ -143,14 +161,17 @@ def assign(sim: np.ndarray, delta_min: float = DELTA_MIN, exclusive: bool = True
         for i in range(nf):
             j = int(np.argmax(s[i])) if s.shape[1] else -1
             ok = j >= 0 and np.isfinite(s[i, j]) and s[i, j] >= delta_min
-            out.append((j, float(s[i, j])) if ok else (None, float(s[i, j]) if j >= 0 and np.isfinite(s[i, j]) else None))
+            out.append(
+                (j, float(s[i, j])) if ok else (None, float(s[i, j]) if j >= 0 and np.isfinite(s[i, j]) else None)
+            )
         return out
     res: list[tuple[int | None, float | None]] = [(None, None)] * nf
     for i in range(nf):  # rejected rows still report their best score
         if s.shape[1] and np.isfinite(s[i]).any():
             res[i] = (None, float(s[i].max()))
-    order = sorted(((s[i, j], i, j) for i in range(nf) for j in range(s.shape[1]) if s[i, j] >= delta_min),
-                   reverse=True)
+    order = sorted(
+        ((s[i, j], i, j) for i in range(nf) for j in range(s.shape[1]) if s[i, j] >= delta_min), reverse=True
+    )
     used_f, used_l = set(), set()
     for v, i, j in order:
         if i in used_f or j in used_l:
@@ -161,8 +182,15 @@ def assign(sim: np.ndarray, delta_min: float = DELTA_MIN, exclusive: bool = True
     return res
 
 
-def match_persons(img_f: np.ndarray, kps_f: np.ndarray, img_l: np.ndarray, kps_l: np.ndarray,
-                  delta_min: float = DELTA_MIN, exclusive: bool = True, max_side: int | None = None) -> list[Match]:
+def match_persons(
+    img_f: np.ndarray,
+    kps_f: np.ndarray,
+    img_l: np.ndarray,
+    kps_l: np.ndarray,
+    delta_min: float = DELTA_MIN,
+    exclusive: bool = True,
+    max_side: int | None = None,
+) -> list[Match]:
     """Associate every person of `KP(I_follower)` with a person of `KP(I_leader)`.
 
     Args:
@@ -173,6 +201,5 @@ def match_persons(img_f: np.ndarray, kps_f: np.ndarray, img_l: np.ndarray, kps_l
     out = []
     for i, (j, score) in enumerate(assign(sim, delta_min, exclusive)):
         cand = [None if not np.isfinite(v) else float(v) for v in sim[i]]
-        out.append(Match(i, j, score, parts[i][j] if j is not None else {}, cand, ssim_leader=j,
-                         parts_all=parts[i]))
+        out.append(Match(i, j, score, parts[i][j] if j is not None else {}, cand, ssim_leader=j, parts_all=parts[i]))
     return out

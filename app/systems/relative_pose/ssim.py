@@ -55,8 +55,15 @@ def _check(x: np.ndarray, y: np.ndarray, win: int) -> None:
         raise ValueError(f"SSIM window {win} larger than the patch {x.shape[-2:]}")
 
 
-def ssim_map(x: np.ndarray, y: np.ndarray, win: int = 8, k1: float = 0.01, k2: float = 0.03,
-             data_range: float = 255.0, sample_covariance: bool = True) -> np.ndarray:
+def ssim_map(
+    x: np.ndarray,
+    y: np.ndarray,
+    win: int = 8,
+    k1: float = 0.01,
+    k2: float = 0.03,
+    data_range: float = 255.0,
+    sample_covariance: bool = True,
+) -> np.ndarray:
     """Per-window SSIM of two `(..., H, W)` single-channel arrays → `(..., H-win+1, W-win+1)`."""
     x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
     _check(x, y, win)
@@ -78,9 +85,16 @@ def ssim_rgb(x: np.ndarray, y: np.ndarray, **kw) -> float:
     return float(ssim_map(np.moveaxis(x, -1, 0), np.moveaxis(y, -1, 0), **kw).mean())
 
 
-def ssim_and_grad(x: np.ndarray, y: np.ndarray, win: int = 8, k1: float = 0.01, k2: float = 0.03,
-                  data_range: float = 255.0, sample_covariance: bool = True,
-                  reduce: str = "mean") -> tuple[np.ndarray, np.ndarray]:
+def ssim_and_grad(
+    x: np.ndarray,
+    y: np.ndarray,
+    win: int = 8,
+    k1: float = 0.01,
+    k2: float = 0.03,
+    data_range: float = 255.0,
+    sample_covariance: bool = True,
+    reduce: str = "mean",
+) -> tuple[np.ndarray, np.ndarray]:
     """SSIM of `x` and `y` over the last two axes and its gradient with respect to `y`.
 
     Args:
@@ -103,8 +117,9 @@ def ssim_and_grad(x: np.ndarray, y: np.ndarray, win: int = 8, k1: float = 0.01, 
     d_vxy = s * 2 / b1
     # chain rule: dmu_y/dy_j = 1/n, dvar_y/dy_j = cn 2 (y_j - mu_y)/n, dcov/dy_j = cn (x_j - mu_x)/n
     const = d_my - 2 * cn * d_vy * my - cn * d_vxy * mx
-    g = (box_sum_adjoint(const, win) + 2 * cn * y * box_sum_adjoint(d_vy, win)
-         + cn * x * box_sum_adjoint(d_vxy, win)) / n
+    g = (
+        box_sum_adjoint(const, win) + 2 * cn * y * box_sum_adjoint(d_vy, win) + cn * x * box_sum_adjoint(d_vxy, win)
+    ) / n
     m = s.shape[-1] * s.shape[-2]
     if reduce == "mean":
         return s.mean(axis=(-1, -2)), g / m
@@ -121,15 +136,22 @@ class FixedSSIM:
     `ssim_and_grad(x[idx], y, reduce="sum")` with two box sums fewer per call.
     """
 
-    def __init__(self, x: np.ndarray, win: int = 8, k1: float = 0.01, k2: float = 0.03, data_range: float = 255.0,
-                 sample_covariance: bool = True) -> None:
+    def __init__(
+        self,
+        x: np.ndarray,
+        win: int = 8,
+        k1: float = 0.01,
+        k2: float = 0.03,
+        data_range: float = 255.0,
+        sample_covariance: bool = True,
+    ) -> None:
         self.x = np.asarray(x, np.float64)
         _check(self.x, self.x, win)
         self.win, n = win, win * win
         self.cn = n / (n - 1) if sample_covariance else 1.0
         self.c1, self.c2 = (k1 * data_range) ** 2, (k2 * data_range) ** 2
         self.mx = box_sum(self.x, win) / n
-        self.vx = self.cn * (box_sum(self.x * self.x, win) / n - self.mx ** 2)
+        self.vx = self.cn * (box_sum(self.x * self.x, win) / n - self.mx**2)
 
     def sum_and_grad(self, y: np.ndarray, idx: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         sl = slice(None) if idx is None else idx
@@ -145,6 +167,9 @@ class FixedSSIM:
         d_my = s * (2 * mx / a1 - 2 * my / a2)
         d_vy = -s / b2
         d_vxy = s * 2 / b1
-        g = (box_sum_adjoint(d_my - 2 * cn * d_vy * my - cn * d_vxy * mx, win)
-             + 2 * cn * y * box_sum_adjoint(d_vy, win) + cn * x * box_sum_adjoint(d_vxy, win)) / n
+        g = (
+            box_sum_adjoint(d_my - 2 * cn * d_vy * my - cn * d_vxy * mx, win)
+            + 2 * cn * y * box_sum_adjoint(d_vy, win)
+            + cn * x * box_sum_adjoint(d_vxy, win)
+        ) / n
         return s.sum(axis=(-1, -2)), g

@@ -77,7 +77,9 @@ class _Base:
         self.params = {**self.defaults, **spec.params}
         unknown = set(spec.params) - set(self.defaults)
         if unknown:
-            raise ParamError(f"stage {self.name!r} has no parameter(s) {sorted(unknown)}; known: {sorted(self.defaults)}")
+            raise ParamError(
+                f"stage {self.name!r} has no parameter(s) {sorted(unknown)}; known: {sorted(self.defaults)}"
+            )
 
     def output_specs(self) -> dict[str, OutputSpec]:
         return dict(self.outputs)
@@ -98,14 +100,24 @@ class _Base:
 
 
 class RoiEnhance(_Base):
-    defaults = {"saliency": "auto", "enhancer": "auto", "max_rois": 3, "threshold": 0.5, "pad": 0.15,
-                "patch": 256, "saliency_size": 256}
+    defaults = {
+        "saliency": "auto",
+        "enhancer": "auto",
+        "max_rois": 3,
+        "threshold": 0.5,
+        "pad": 0.15,
+        "patch": 256,
+        "saliency_size": 256,
+    }
     outputs = {
-        "enhanced": OutputSpec(name="enhanced", kind="image", value_range=(0, 255),
-                               description="RoIs enhanced over a gray-world frame"),
+        "enhanced": OutputSpec(
+            name="enhanced", kind="image", value_range=(0, 255), description="RoIs enhanced over a gray-world frame"
+        ),
         "saliency": OutputSpec(name="saliency", kind="score_map", value_range=(0, 1)),
         "rois": OutputSpec(name="rois", kind="boxes", description="[{'label','score','box'}] enhanced RoIs"),
-        "enhanced_share": OutputSpec(name="enhanced_share", kind="scalar", description="fraction of pixels sent to the enhancer"),
+        "enhanced_share": OutputSpec(
+            name="enhanced_share", kind="scalar", description="fraction of pixels sent to the enhancer"
+        ),
     }
 
     def __call__(self, frame: Frame, ctx: dict[str, Any]) -> dict[str, Any]:
@@ -130,14 +142,20 @@ class RoiEnhance(_Base):
             out[y : y + h, x : x + w] = a * enh + (1 - a) * out[y : y + h, x : x + w]
             area += w * h
             boxes.append({"label": "salient", "score": float(sal[y : y + h, x : x + w].mean()), "box": [x, y, w, h]})
-        return {"enhanced": np.clip(out, 0, 255).astype(np.uint8), "saliency": sal, "rois": boxes,
-                "enhanced_share": min(1.0, area / float(H * W))}
+        return {
+            "enhanced": np.clip(out, 0, 255).astype(np.uint8),
+            "saliency": sal,
+            "rois": boxes,
+            "enhanced_share": min(1.0, area / float(H * W)),
+        }
 
 
 class RoiSesr(_Base):
     defaults = {"saliency": "auto", "threshold": 0.5, "pad": 0.1, "target": 256, "saliency_size": 256}
     outputs = {
-        "sesr": OutputSpec(name="sesr", kind="image", value_range=(0, 255), description="the super-resolved salient RoI"),
+        "sesr": OutputSpec(
+            name="sesr", kind="image", value_range=(0, 255), description="the super-resolved salient RoI"
+        ),
         "saliency": OutputSpec(name="saliency", kind="score_map", value_range=(0, 1)),
         "roi": OutputSpec(name="roi", kind="json", description="{'box': [x,y,w,h], 'model', 'scale'}"),
     }
@@ -152,8 +170,11 @@ class RoiSesr(_Base):
         x, y, w, h = box
         model_id, scale = pick_zoom_model(self.registry.ids(), w, h, p["target"])
         res = self._run(model_id, np.ascontiguousarray(img[y : y + h, x : x + w]))
-        return {"sesr": res.get("sesr", res.get("sr")), "saliency": cv2.resize(sal_small, (W, H)),
-                "roi": {"box": [x, y, w, h], "model": model_id, "scale": scale}}
+        return {
+            "sesr": res.get("sesr", res.get("sr")),
+            "saliency": cv2.resize(sal_small, (W, H)),
+            "roi": {"box": [x, y, w, h], "model": model_id, "scale": scale},
+        }
 
 
 def card_threshold(registry, model_id: str) -> float | None:
@@ -207,8 +228,11 @@ class OnDemandEnhance(_Base):
             self.on = True
         elif q > high:
             self.on = False
-        img = self._run(_pick(self.registry, p["enhancer"], ENHANCER_ORDER, "enhancement"), frame.image)["enhanced"] \
-            if self.on else frame.image
+        img = (
+            self._run(_pick(self.registry, p["enhancer"], ENHANCER_ORDER, "enhancement"), frame.image)["enhanced"]
+            if self.on
+            else frame.image
+        )
         return {"enhanced": img, "quality": q, "enhancing": int(self.on)}
 
 
@@ -216,13 +240,23 @@ class OnDemandEnhance(_Base):
 STAGES = {"roi-enhance": RoiEnhance, "roi-sesr": RoiSesr, "on-demand-enhance": OnDemandEnhance}
 
 PIPELINES = [
-    PipelineSpec(id="roi-enhance", name="Salient-RoI enhancement",
-                 description="saliency → mean-shift RoIs → enhance only the RoIs over a gray-world frame",
-                 stages=[StageSpec(model="roi-enhance")]),
-    PipelineSpec(id="roi-sesr", name="Salient-RoI super-resolution",
-                 description="saliency → most salient RoI → SR/SESR with the scale chosen from the RoI size",
-                 stages=[StageSpec(model="roi-sesr")]),
-    PipelineSpec(id="on-demand-enhance", name="On-demand enhancement",
-                 description="quality score gates the enhancer per frame with hysteresis", stateful=True,
-                 stages=[StageSpec(model="on-demand-enhance")]),
+    PipelineSpec(
+        id="roi-enhance",
+        name="Salient-RoI enhancement",
+        description="saliency → mean-shift RoIs → enhance only the RoIs over a gray-world frame",
+        stages=[StageSpec(model="roi-enhance")],
+    ),
+    PipelineSpec(
+        id="roi-sesr",
+        name="Salient-RoI super-resolution",
+        description="saliency → most salient RoI → SR/SESR with the scale chosen from the RoI size",
+        stages=[StageSpec(model="roi-sesr")],
+    ),
+    PipelineSpec(
+        id="on-demand-enhance",
+        name="On-demand enhancement",
+        description="quality score gates the enhancer per frame with hysteresis",
+        stateful=True,
+        stages=[StageSpec(model="on-demand-enhance")],
+    ),
 ]

@@ -25,8 +25,15 @@ def _salient_points(sal: np.ndarray, thr: float, max_points: int, seed: int = 0)
     return pts, w
 
 
-def meanshift_rois(sal: np.ndarray, bandwidth: float | None = None, thr: float = 0.5, max_rois: int = 5,
-                   min_area: int = 64, max_points: int = 4000, iters: int = 30) -> list[tuple[int, int, int, int]]:
+def meanshift_rois(
+    sal: np.ndarray,
+    bandwidth: float | None = None,
+    thr: float = 0.5,
+    max_rois: int = 5,
+    min_area: int = 64,
+    max_points: int = 4000,
+    iters: int = 30,
+) -> list[tuple[int, int, int, int]]:
     """RoIs around the modes of the saliency density (see module docstring). `sal` in [0, 1]."""
     h, w = sal.shape
     bw = float(bandwidth or max(8.0, 0.15 * max(h, w)))
@@ -65,8 +72,9 @@ def meanshift_rois(sal: np.ndarray, bandwidth: float | None = None, thr: float =
     return [b for _, b in sorted(boxes, key=lambda t: -t[0])[:max_rois]]
 
 
-def contour_rois(sal: np.ndarray, k: float = 1.0, otsu: bool = False, min_area: int = 64,
-                 max_rois: int = 5) -> list[tuple[int, int, int, int]]:
+def contour_rois(
+    sal: np.ndarray, k: float = 1.0, otsu: bool = False, min_area: int = 64, max_rois: int = 5
+) -> list[tuple[int, int, int, int]]:
     """Bounding boxes of external contours of the thresholded map, largest saliency mass first."""
     s8 = np.clip(sal * 255.0, 0, 255).astype(np.uint8)
     if otsu:

@@ -43,11 +43,22 @@ def models():
         task="saliency",
         kind="classical",
         architecture="log-amplitude spectral residual + phase, inverse FFT, Gaussian smoothing (64 px scale)",
-        outputs=[OutputSpec(name="saliency", kind="score_map", shape="(H, W)", dtype="float32", value_range=(0, 1),
-                            description="saliency map at the input size (8-bit when written as PNG)")],
+        outputs=[
+            OutputSpec(
+                name="saliency",
+                kind="score_map",
+                shape="(H, W)",
+                dtype="float32",
+                value_range=(0, 1),
+                description="saliency map at the input size (8-bit when written as PNG)",
+            )
+        ],
         params={"size": 64, "sigma": 8.0},
         training={"data": "none (non-learned)"},
         references=["Hou & Zhang, Saliency detection: a spectral residual approach, CVPR 2007"],
         dissertation="Ch. 7 (SVAM-Net) — classical saliency baseline",
     )
-    yield card, (lambda: FunctionModel(card, lambda img, size, sigma: {"saliency": spectral_residual(img, size, sigma)}))
+    yield (
+        card,
+        (lambda: FunctionModel(card, lambda img, size, sigma: {"saliency": spectral_residual(img, size, sigma)})),
+    )

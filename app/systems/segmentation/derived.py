@@ -84,8 +84,9 @@ def decode_saliency(raw: list[np.ndarray], card: ModelCard, inp: DecodeInput) ->
 # -- boxes ----------------------------------------------------------------------------------------
 
 
-def boxes_from_probs8(probs8: np.ndarray, size: tuple[int, int], min_area: float = 0.005,
-                      score_threshold: float = 0.5) -> Boxes:
+def boxes_from_probs8(
+    probs8: np.ndarray, size: tuple[int, int], min_area: float = 0.005, score_threshold: float = 0.5
+) -> Boxes:
     """`(8, h, w)` softmax → diver / robot `Boxes` in pixels of an input of ``size = (W, H)``."""
     p = np.asarray(probs8, np.float32)
     labels = np.argmax(p, axis=0)
@@ -119,8 +120,9 @@ def prepare_boxes(image: np.ndarray, card: ModelCard, params: dict[str, Any]) ->
 
 def decode_boxes(raw: list[np.ndarray], card: ModelCard, inp: DecodeInput) -> dict[str, Any]:
     H, W = inp.image.shape[:2]
-    boxes = boxes_from_probs8(_probs8(raw), (W, H), float(inp.params["min_area"]),
-                              float(inp.params["score_threshold"])).sorted_by_confidence(decimals=4)
+    boxes = boxes_from_probs8(
+        _probs8(raw), (W, H), float(inp.params["min_area"]), float(inp.params["score_threshold"])
+    ).sorted_by_confidence(decimals=4)
     return {"boxes": boxes.to_json(box_decimals=1, score_decimals=4)}
 
 

@@ -84,5 +84,12 @@ def class_shares(labels: np.ndarray, classes: int = 8) -> list[dict]:
     counts = np.bincount(lab.ravel().astype(np.int64), minlength=8)[:8]
     total = max(1, int(lab.size))
     keep = FIVE_LABELS if classes == 5 else range(8)
-    return [{"code": SUIM_CLASSES[i].code, "name": SUIM_CLASSES[i].name, "rgb": list(SUIM_CLASSES[i].rgb),
-             "share": round(float(counts[i]) / total, 6)} for i in keep]
+    return [
+        {
+            "code": SUIM_CLASSES[i].code,
+            "name": SUIM_CLASSES[i].name,
+            "rgb": list(SUIM_CLASSES[i].rgb),
+            "share": round(float(counts[i]) / total, 6),
+        }
+        for i in keep
+    ]

@@ -27,8 +27,15 @@ def models():
             task="superres",
             kind="classical",
             architecture="bicubic interpolation (OpenCV INTER_CUBIC, a = -0.75)",
-            outputs=[OutputSpec(name="sr", kind="image", shape=f"({s}H, {s}W, 3)", value_range=(0, 255),
-                                description=f"{s}× up-sampled image")],
+            outputs=[
+                OutputSpec(
+                    name="sr",
+                    kind="image",
+                    shape=f"({s}H, {s}W, 3)",
+                    value_range=(0, 255),
+                    description=f"{s}× up-sampled image",
+                )
+            ],
             training={"data": "none (interpolation)"},
             references=["Keys, Cubic convolution interpolation for digital image processing, IEEE TASSP 1981"],
             dissertation="baseline of the SR comparisons (Ch. 6 and Ch. 8)",
