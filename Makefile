@@ -28,6 +28,7 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check app tests training synth
+	$(BIN)/ruff format --check app tests training synth
 	$(BIN)/mypy app
 
 sample-media: $(STAMP)

@@ -164,7 +164,7 @@ def serve(
     if no_dashboard:
         overrides["dashboard"] = False
     settings = Settings(**overrides)
-    from app.views.access import bind_refusal, is_loopback
+    from app.core.access_policy import bind_refusal, is_loopback
 
     refusal = bind_refusal(settings.host, settings.api_token, allow_unauthenticated)
     if refusal:
@@ -174,7 +174,7 @@ def serve(
             f"warning: serving on {settings.host} without a token (--allow-unauthenticated)", err=True, fg="yellow"
         )
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    from app.views.access import public_host
+    from app.core.access_policy import public_host
 
     shown = public_host(None, settings.host)  # a URL one can open: never http://0.0.0.0
     typer.echo(

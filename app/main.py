@@ -75,7 +75,7 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
     def root(request: Request):
         dash = getattr(app.state, "dashboard", None)
         if dash is not None:  # the host the client used, never the bind address (0.0.0.0)
-            from app.views.access import public_host
+            from app.core.access_policy import public_host
 
             return RedirectResponse(f"http://{public_host(request.url.hostname, settings.host)}:{dash.port}/")
         return RedirectResponse("/docs")

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from app.core.config import Settings
 from app.core.paths import SAMPLE_MEDIA_DIR
@@ -14,6 +15,10 @@ from app.pipeline.registry import Pipelines
 from app.pipeline.streams import StreamManager
 from app.store.db import Database
 from app.store.media import MediaStore
+
+if TYPE_CHECKING:
+    from app.pipeline.recording import RecordingService
+    from app.systems.diver_following.service import FollowService
 
 log = logging.getLogger(__name__)
 
@@ -29,8 +34,19 @@ class Services:
     media: MediaStore
     jobs: JobService
     streams: StreamManager
-    recorders: dict
+    recorders: dict  #: stream id → running Recorder (the table `recordings` owns)
     annotations: object | None = None  #: app.annotation.AnnotationService
+    recordings: RecordingService = field(init=False, repr=False)  #: stream recordings (app.pipeline.recording)
+    follow: FollowService = field(init=False, repr=False)  #: diver following + its sessions (`/v1/follow`)
+
+    def __post_init__(self) -> None:
+        from app.pipeline.recording import RecordingService
+        from app.systems.diver_following.service import FollowService
+
+        self.recordings = RecordingService(
+            self.streams, self.db, self.settings.data_dir / "recordings", self.media, recorders=self.recorders
+        )
+        self.follow = FollowService(self.registry)
 
     @classmethod
     def create(cls, settings: Settings, start_jobs: bool = True) -> Services:
@@ -75,25 +91,16 @@ class Services:
             row = self.media.ingest_file(Path(path))
         return row.id
 
-    def start_recording(self, stream_id: str, overlay: bool = True):
-        from app.pipeline.recording import Recorder
-
-        st = self.streams.get(stream_id)
-        if st is None:
-            return None
-        if stream_id in self.recorders:
-            return self.recorders[stream_id]
-        rec = Recorder(st, self.settings.data_dir / "recordings", self.db, overlay=overlay)
-        self.recorders[stream_id] = rec
-        return rec
+    def start_recording(self, stream_id: str, overlay: bool = True):  # -> Recorder | None (callers predate it)
+        """The stream's running recorder, started if none runs (None: no such stream); see `recordings`."""
+        return self.recordings.ensure(stream_id, overlay)
 
     def stop_recording(self, stream_id: str) -> dict | None:
-        rec = self.recorders.pop(stream_id, None)
-        return None if rec is None else rec.stop(self.media)
+        """Finish the stream's recording (None: it was not recording); see `recordings`."""
+        return self.recordings.stop_if_recording(stream_id)
 
     def close(self) -> None:
-        for sid in list(self.recorders):
-            self.stop_recording(sid)
+        self.recordings.stop_all()
         self.streams.shutdown()
         self.jobs.shutdown()
         self.db.dispose()

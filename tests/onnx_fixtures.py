@@ -10,7 +10,6 @@ import numpy as np
 
 def invert_upsample_model(path: Path, size: int | None = 32, scale: int = 2) -> Path:
     """y = nearest_upsample(1 - x, scale); fixed input size `size` (None = dynamic)."""
-    import onnx
     from onnx import TensorProto, helper
 
     dim = size if size else "H"
@@ -23,7 +22,14 @@ def invert_upsample_model(path: Path, size: int | None = 32, scale: int = 2) -> 
         helper.make_node("Sub", ["one", "image"], ["inv"]),
         helper.make_node("Resize", ["inv", "", "scales"], ["out"], mode="nearest"),
     ]
-    graph = helper.make_graph(nodes, "invert_upsample", [x], [y], initializer=[one, scales])
+    return save_graph(helper.make_graph(nodes, "invert_upsample", [x], [y], initializer=[one, scales]), path)
+
+
+def save_graph(graph, path: Path) -> Path:
+    """Wrap an onnx.helper graph as an opset-17 / IR-8 model, check it and write it to `path`."""
+    import onnx
+    from onnx import helper
+
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
     onnx.checker.check_model(model)

@@ -54,6 +54,10 @@ def validation_set(
         from .euvp_real import read_pairs
 
         return [(n, x, y, None) for n, x, y in read_pairs("val", limit=limit)]
+    if family == "srdrm" and data == "sr-real":  # the held-out real frames (training.sr_real)
+        from .sr_real import validation_triples
+
+        return validation_triples(scale, limit=limit)
     if family in ("funie", "funie-up"):
         for p in list_images(REAL_DEV / "euvp" / "distorted")[:limit]:
             out.append((p.name, read_rgb(p), read_rgb(REAL_DEV / "euvp" / "reference" / p.name), None))
@@ -144,7 +148,9 @@ def train(
     data: str = typer.Option(
         "mix",
         help="synth | mix (real-dev training split + synthetic) | euvp-real "
-        "(FUnIE-GAN: the real EUVP pairs, training.euvp_real) | DIR",
+        "(FUnIE-GAN: the real EUVP pairs, training.euvp_real) | euvp-real-broad | "
+        "euvp-real-scenes (+ SUIM frames degraded) | sr-real (SRDRM: "
+        "SUIM + EUVP-reference HR frames, training.sr_real) | DIR",
     ),
     out: Path = typer.Option(Path("runs/train"), help="run directory (checkpoints, logs, plots)"),
     seed: int = typer.Option(0, help="random seed (data, init, augmentation)"),
@@ -376,7 +382,9 @@ def train(
             (out / f).unlink(missing_ok=True)
     (out / "config.json").write_text(json.dumps(cfg, indent=2, default=str))
 
-    vset = validation_set(fam, sp.scale, limit=32 if data.startswith("euvp-real") else 4, data=data)
+    vset = validation_set(
+        fam, sp.scale, limit=32 if data.startswith("euvp-real") or data == "sr-real" else 4, data=data
+    )
     log_f = open(out / "log.csv", "a", newline="")
     log_w = None
     val_rows: list[dict] = []

@@ -377,14 +377,28 @@ def training_items(
     family = model_family(model)
     items: list[Item] = []
     desc: dict = {"data": data}
-    if data in ("euvp-real", "euvp-real-broad"):  # the real EUVP pairs, no renders (see training.euvp_real)
+    if data in ("euvp-real", "euvp-real-broad", "euvp-real-scenes"):  # real pairs, no renders (training.euvp_real)
         if family not in ("funie", "funie-up"):
             raise ValueError(f"--data {data} is a FUnIE-GAN training mix")
-        from .euvp_real import BROAD_WEIGHTS, training_mix
+        from .euvp_real import BROAD_WEIGHTS, SCENE_WEIGHTS, training_mix
 
         return training_mix(
-            shallow if shallow != "mild" else "shallow", weights=BROAD_WEIGHTS if data == "euvp-real-broad" else None
+            shallow if shallow != "mild" else "shallow",
+            weights={"euvp-real-broad": BROAD_WEIGHTS, "euvp-real-scenes": SCENE_WEIGHTS}.get(data),
         )
+    if data == "sr-real":  # real HR frames from ../shared/data/train (see training.sr_real)
+        if family != "srdrm":
+            raise ValueError("--data sr-real is an SRDRM training mix")
+        from .sr_real import training_items_sr
+
+        rd = REAL_DEV
+        dev = (
+            _clean_folder(rd / "ufo120" / "hr", "ufo120")
+            + _clean_folder(rd / "euvp" / "reference", "euvp")
+            + _clean_folder(rd / "usod_mixed", "usod")
+            + _clean_folder(rd / "divers" / "sequence", "divers")[::4]
+        )
+        return training_items_sr(dev)
     if data not in ("synth", "mix"):
         folder = Path(data)
         if not folder.is_dir():

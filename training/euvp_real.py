@@ -30,6 +30,10 @@ IDENTITY_WEIGHT = 0.05
 # shallow-range degradation, 10 % identity — the EUVP-dark pairs alone (``euvp-real``) lifted the
 # held-out split by 2.3 dB but lost 1.2 dB on the real-dev EUVP test pairs (other EUVP subsets)
 BROAD_WEIGHTS = (1.0, 0.8, 0.2)
+# ``--data euvp-real-scenes``: scene variety from the SUIM training frames (reefs, divers, wrecks, fish,
+# open water; never the held-out split) under the shallow-range degraders, ≈ 45 % of the samples; the
+# EUVP pairs ≈ 40 %, their references degraded ≈ 10 %, identity ≈ 5 % (pair, degraded, identity, SUIM)
+SCENE_WEIGHTS = (1.0, 0.25, 0.125, 1.125)
 
 
 def euvp_pairs(split: str, root: Path | None = None) -> list[tuple[Path, Path]]:
@@ -62,13 +66,20 @@ def read_pairs(split: str, root: Path | None = None, limit: int = 0) -> list[tup
 
 
 def training_mix(
-    shallow: str = "shallow", root: Path | None = None, weights: tuple[float, float, float] | None = None
+    shallow: str = "shallow",
+    root: Path | None = None,
+    weights: tuple[float, ...] | None = None,
+    suim_dir: Path | None = None,
 ) -> tuple[list, dict]:
     """The ``--data euvp-real`` items for FUnIE-GAN (see the module docstring) and their description;
-    `weights` = (pair, degraded reference, identity) sampling weights (``euvp-real-broad``: BROAD_WEIGHTS)."""
-    from .data import Item
+    `weights` = (pair, degraded reference, identity[, SUIM scenes]) sampling weights (``euvp-real-broad``:
+    BROAD_WEIGHTS; ``euvp-real-scenes``: SCENE_WEIGHTS, which adds the SUIM training frames of `suim_dir`
+    under the `shallow` degrader as a fourth group)."""
+    from .data import Item, read_rgb
 
-    w_pair, w_deg, w_id = weights or (PAIR_WEIGHT, DEGRADED_WEIGHT, IDENTITY_WEIGHT)
+    weights = tuple(weights or (PAIR_WEIGHT, DEGRADED_WEIGHT, IDENTITY_WEIGHT))
+    w_pair, w_deg, w_id = weights[:3]
+    w_scene = weights[3] if len(weights) > 3 else 0.0
 
     pairs = read_pairs("train", root)
     if not pairs:
@@ -76,14 +87,32 @@ def training_mix(
     items = [Item(y, x, None, w_pair, f"euvp:{n}") for n, x, y in pairs]
     items += [Item(y, None, None, w_deg, f"euvp:{n}:degraded", shallow) for n, _x, y in pairs]
     items += [Item(y, y, None, w_id, f"euvp:{n}:identity") for n, _x, y in pairs]
-    tot = w_pair + w_deg + w_id
+    scenes: list = []
+    if w_scene > 0:
+        from .suim_real import suim_pairs
+
+        scenes = [p for p, _m in suim_pairs("train", suim_dir)]
+        if not scenes:
+            raise FileNotFoundError(f"no SUIM images under {suim_dir}: the real training data is missing")
+        # one group's weight is shared by its frames, so the mix proportions do not depend on the counts
+        items += [
+            Item(read_rgb(p), None, None, w_scene * len(pairs) / len(scenes), f"suim:{p.name}:{shallow}", shallow)
+            for p in scenes
+        ]
+    tot = w_pair + w_deg + w_id + w_scene
+    name = {BROAD_WEIGHTS: "euvp-real-broad", SCENE_WEIGHTS: "euvp-real-scenes"}.get(weights, "euvp-real")
     desc = {
-        "data": "euvp-real" if weights is None else "euvp-real-broad",
+        "data": name,
         "real": (
             f"EUVP underwater_dark training pairs ({len(pairs)} of {len(euvp_pairs('all', root))}; "
             f"validation = md5(stem) % 10 == 0, {len(euvp_pairs('val', root))} pairs held out): real pairs "
             f"{w_pair / tot:.0%} of samples, their references under the '{shallow}' degradation "
             f"{w_deg / tot:.0%}, identity pairs {w_id / tot:.0%}"
+            + (
+                f", SUIM training frames ({len(scenes)}) under the '{shallow}' degradation {w_scene / tot:.0%}"
+                if scenes
+                else ""
+            )
         ),
         "licence": "EUVP (Islam et al. 2020) research dataset terms",
         "n_items": len(items),

@@ -34,10 +34,14 @@ def card_file(model_id: str, models_dir: Path = MODELS_DIR) -> Path:
 def write_validation(model_id: str, validation: dict, models_dir: Path = MODELS_DIR) -> Path:
     """Set ``metrics.validation`` of one card file (atomically). A card that runs another model's
     weights (``weights_from``) also takes that model's current ``weights`` record (sha256, bytes), so the
-    score and the file it was measured with stay together."""
+    score and the file it was measured with stay together. A card with ``tta`` is measured with it (its
+    default); the ``tta`` / ``no_tta`` keys that ``training.suim_tta --ship`` wrote are kept."""
     p = card_file(model_id, models_dir)
     meta = json.loads(p.read_text(encoding="utf-8"))
-    meta.setdefault("metrics", {})["validation"] = validation
+    old = meta.setdefault("metrics", {}).get("validation") or {}
+    if meta.get("tta"):  # measured with the card's test-time augmentation: keep its record and the one without
+        validation = {**validation, **{k: old[k] for k in ("tta", "no_tta") if k in old}}
+    meta["metrics"]["validation"] = validation
     if meta.get("weights_from"):
         base = json.loads(card_file(meta["weights_from"], models_dir).read_text(encoding="utf-8"))["weights"]
         meta["weights"] = {**base, "file": f"../{meta['weights_from']}/{base['file']}"}

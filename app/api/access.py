@@ -91,7 +91,7 @@ class WritePolicyMiddleware:
             return True
         if headers.get("authorization"):
             return False
-        from app.views.access import cookie_authorizes  # the dashboard's session cookie, same-origin only
+        from app.core.access_policy import cookie_authorizes  # the dashboard's session cookie, same-origin only
 
         return cookie_authorizes(headers, settings.api_token, settings.cors_origins, settings.ui_port)
 
@@ -100,7 +100,7 @@ class WritePolicyMiddleware:
         assert settings.api_token  # (only called when a token is set)
         if bearer_ok(headers.get("authorization"), settings.api_token):
             return True
-        from app.views.access import cookie_from_header, valid_session
+        from app.core.access_policy import cookie_from_header, valid_session
 
         return valid_session(cookie_from_header(headers.get("cookie")), settings.api_token)
 

@@ -28,7 +28,7 @@ def require_token(request: Request) -> None:
         return
     header = request.headers.get("authorization", "")
     if not bearer_ok(header, token):
-        from app.views.access import cookie_authorizes  # the dashboard's session cookie (same host)
+        from app.core.access_policy import cookie_authorizes  # the dashboard's session cookie (same host)
 
         settings = request.app.state.services.settings
         if not header and cookie_authorizes(request.headers, token, settings.cors_origins, settings.ui_port):

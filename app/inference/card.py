@@ -13,7 +13,16 @@ from __future__ import annotations
 
 from typing import Any, ClassVar, Literal
 
-from pydantic import AliasChoices, BaseModel, ConfigDict, Field, SerializerFunctionWrapHandler, model_serializer
+from pydantic import (
+    AliasChoices,
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    field_validator,
+    model_serializer,
+    model_validator,
+)
 
 TASKS = (
     "enhance",
@@ -106,6 +115,30 @@ class OperatingThreshold(_Spec):
     OMIT_IF_NONE: ClassVar[frozenset[str]] = frozenset({"youden_j", "dissertation_range", "note"})
 
 
+class TtaSpec(_Spec):
+    """Test-time augmentation of a decoder card (`app.inference.tta`): the network outputs of every view
+    are averaged before the decoder. Runs only while the card's boolean param ``tta`` is on (the card
+    sets its default; live per-frame runs turn it off, `app.pipeline.registry.Pipelines.build`)."""
+
+    flip: bool = Field(default=False, description="also run every scale on the horizontally mirrored image")
+    scales: list[float] = Field(
+        default_factory=lambda: [1.0],
+        min_length=1,
+        max_length=6,
+        description="input scales relative to the network size (1 = the plain run); "
+        "> 1 runs network-size windows, < 1 pads by reflection",
+    )
+
+    @field_validator("scales")
+    @classmethod
+    def _check_scales(cls, v: list[float]) -> list[float]:
+        if any(not 0.5 <= s <= 2.0 for s in v):
+            raise ValueError(f"tta scales must be in [0.5, 2], got {v}")
+        if len(set(v)) != len(v):
+            raise ValueError(f"tta scales must not repeat, got {v}")
+        return v
+
+
 class WeightsInfo(BaseModel):
     file: str
     sha256: str
@@ -135,6 +168,7 @@ _CARD_OPTIONALS = frozenset(
         "parameters_published_architecture",
         "parameters_single_head",
         "weights_from",
+        "tta",
     }
 )
 
@@ -187,6 +221,11 @@ class ModelCard(_Spec):
         "network, no copy): `weights.file` is then `../<that id>/<its file>`, the only file "
         "outside the card's folder a card may name",
     )
+    tta: TtaSpec | None = Field(
+        default=None,
+        description="test-time augmentation averaged before the decoder (app.inference.tta); needs "
+        "a decoder, a network_size and the boolean param `tta` that switches it",
+    )
 
     # -- provenance (descriptive; written by training/export, shown to users) ---------------------
     precision_choice: str | None = None
@@ -197,6 +236,18 @@ class ModelCard(_Spec):
     parameters_published: dict[str, Any] | None = None
     parameters_published_architecture: int | None = None
     parameters_single_head: dict[str, int] | None = None
+
+    @model_validator(mode="after")
+    def _check_tta(self) -> ModelCard:
+        if self.tta is None:
+            if "tta" in self.params:
+                raise ValueError("param `tta` switches test-time augmentation: the card needs a `tta` field")
+            return self
+        if self.kind != "onnx" or not self.decoder or not self.inputs[0].network_size:
+            raise ValueError("`tta` needs an onnx card with a decoder and a fixed inputs[0].network_size")
+        if not isinstance(self.params.get("tta"), bool):
+            raise ValueError("a card with `tta` needs the boolean param `tta` (its default; false turns TTA off)")
+        return self
 
     def output(self, name: str) -> OutputSpec:
         for spec in self.outputs:

@@ -291,7 +291,9 @@ class OnnxModel:
 
     def _predict_decoded(self, image: np.ndarray, params: dict[str, Any]) -> dict[str, Any]:
         """A card with a named decoder (`app.inference.decoders`): its `prepare` builds the network
-        input (default: the card's resize + value range), the runner runs it, its `decode` gives the outputs."""
+        input (default: the card's resize + value range), the runner runs it, its `decode` gives the outputs.
+        A card with `tta` whose param ``tta`` is on runs every augmentation (`app.inference.tta`, one
+        run each: batch 1) and hands the decoder the mean of the outputs instead of one run's."""
         from app.inference.decoders import DecodeInput, get_decoder
 
         dec = get_decoder(self.card.decoder or "")
@@ -302,9 +304,15 @@ class OnnxModel:
             img = image if spec.color_order == "RGB" else image[..., ::-1]
             size = spec.network_size
             x, context = pp.to_tensor(pp.resize(img, size) if size else img, spec.value_range), {}
-        return dec.decode(
-            self.run_tensor(np.ascontiguousarray(x, np.float32)), self.card, DecodeInput(image, params, context)
-        )
+        x = np.ascontiguousarray(x, np.float32)
+        tta = self.card.tta
+        if tta is not None and params.get("tta"):
+            from app.inference.tta import augmented
+
+            raw = augmented(self.run_tensor, x, tta.flip, tta.scales)
+        else:
+            raw = self.run_tensor(x)
+        return dec.decode(raw, self.card, DecodeInput(image, params, context))
 
     def _decode(self, raw: list[np.ndarray]) -> dict[str, Any]:
         outputs: dict[str, Any] = {}

@@ -128,7 +128,11 @@ class PlayerLoop:
         key = (self.state.pipeline,)
         if key != self._run_key:
             self._run_key = key
-            self._run = None if self.state.pipeline == NONE else self.svc.pipelines.build(self.state.pipeline)
+            self._run = (
+                None
+                if self.state.pipeline == NONE  # live: no TTA
+                else self.svc.pipelines.build(self.state.pipeline, live=True)
+            )
             self.view.outputs_changed({n: s.kind for n, s in (self._run.specs.items() if self._run else [])})
         return self._run
 

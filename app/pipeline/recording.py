@@ -4,6 +4,10 @@ Frame i of the MP4 is shown at t = i / fps; sidecar entry i carries the same `fr
 plus the stream sequence number, the capture time, the latency and every non-image result, so
 replay aligns results with frames by timestamp. Encoding runs in the recorder's own thread behind a
 bounded queue (the stream's processing thread never waits on the encoder).
+
+`RecordingService` owns the running recorders (one per stream, a thread-safe table) and the
+saved recordings (rows + their files); the REST routes and the player only call it. Its errors
+are `RecordingError`s carrying the HTTP-style `status` the API answers with (404 / 409).
 """
 
 from __future__ import annotations
@@ -17,8 +21,10 @@ import threading
 from pathlib import Path
 from typing import Any, cast
 
+from sqlalchemy import select
+
 from app.media import VideoWriter
-from app.pipeline.streams import Processed, Stream
+from app.pipeline.streams import Processed, Stream, StreamManager
 from app.render.compare import as_rgb
 from app.render.overlay import burn
 from app.store.db import Database, RecordingRow, utcnow
@@ -155,3 +161,153 @@ class Recorder:
             "media_id": media_id,
             "folder": str(self.folder),
         }
+
+
+#: the files of a saved recording and their media types
+RECORDING_FILES = {"recording.mp4": "video/mp4", "sidecar.json": "application/json", "results.csv": "text/csv"}
+
+
+class RecordingError(Exception):
+    """A recording request that cannot be served; `status` is the HTTP status the API answers with."""
+
+    status = 409
+
+
+class StreamNotFound(RecordingError):
+    status = 404
+
+    def __init__(self, stream_id: str) -> None:
+        super().__init__(f"stream {stream_id!r} not found")
+
+
+class AlreadyRecording(RecordingError):
+    def __init__(self, stream_id: str, recording_id: str) -> None:
+        self.recording_id = recording_id
+        super().__init__(f"stream {stream_id!r} is already recording ({recording_id})")
+
+
+class NotRecording(RecordingError):
+    def __init__(self, stream_id: str) -> None:
+        super().__init__(f"stream {stream_id!r} is not recording")
+
+
+class RecordingNotFound(RecordingError):
+    status = 404
+
+    def __init__(self, recording_id: str) -> None:
+        super().__init__(f"recording {recording_id!r} not found")
+
+
+class NoSuchRecordingFile(RecordingError):
+    status = 404
+
+    def __init__(self, name: str) -> None:
+        super().__init__(f"no file {name!r}")
+
+
+class RecordingFileNotWritten(RecordingError):
+    def __init__(self, name: str, status: str) -> None:
+        super().__init__(f"{name} is not written yet (status {status})")
+
+
+class RecordingService:
+    """Start/stop the recording of a stream and read the saved recordings.
+
+    `recorders` (stream id → running `Recorder`) is the live table; pass a dict to share it."""
+
+    def __init__(
+        self,
+        streams: StreamManager,
+        db: Database,
+        folder: Path,
+        media_store: Any = None,
+        recorders: dict[str, Recorder] | None = None,
+    ) -> None:
+        self.streams = streams
+        self.db = db
+        self.folder = Path(folder)
+        self.media_store = media_store
+        self.recorders: dict[str, Recorder] = {} if recorders is None else recorders
+        self._lock = threading.Lock()
+
+    # -- running recordings ------------------------------------------------------------------------
+
+    def start(self, stream_id: str, overlay: bool = True) -> Recorder:
+        """Start recording `stream_id`; StreamNotFound, AlreadyRecording."""
+        with self._lock:
+            st = self.streams.get(stream_id)
+            if st is None:
+                raise StreamNotFound(stream_id)
+            running = self.recorders.get(stream_id)
+            if running is not None:
+                raise AlreadyRecording(stream_id, running.id)
+            rec = Recorder(st, self.folder, self.db, overlay=overlay)
+            self.recorders[stream_id] = rec
+            return rec
+
+    def ensure(self, stream_id: str, overlay: bool = True) -> Recorder | None:
+        """The running recorder of `stream_id`, started if none runs; None for an unknown stream."""
+        try:
+            return self.start(stream_id, overlay)
+        except StreamNotFound:
+            return None
+        except AlreadyRecording:
+            with self._lock:
+                rec = self.recorders.get(stream_id)
+            return rec if rec is not None else self.ensure(stream_id, overlay)  # stopped meanwhile
+
+    def stop(self, stream_id: str) -> dict[str, Any]:
+        """Finish the recording of `stream_id` (its MP4 becomes media); NotRecording."""
+        with self._lock:
+            rec = self.recorders.pop(stream_id, None)
+        if rec is None:
+            raise NotRecording(stream_id)
+        return rec.stop(self.media_store)
+
+    def stop_if_recording(self, stream_id: str) -> dict[str, Any] | None:
+        try:
+            return self.stop(stream_id)
+        except NotRecording:
+            return None
+
+    def stop_all(self) -> None:
+        with self._lock:
+            ids = list(self.recorders)
+        for sid in ids:
+            self.stop_if_recording(sid)
+
+    def active(self, stream_id: str) -> dict[str, Any] | None:
+        """`{"id", "frames"}` of the running recording of `stream_id`, or None."""
+        with self._lock:
+            rec = self.recorders.get(stream_id)
+        return None if rec is None else {"id": rec.id, "frames": len(rec.entries)}
+
+    def is_recording(self, stream_id: str) -> bool:
+        with self._lock:
+            return stream_id in self.recorders
+
+    # -- saved recordings --------------------------------------------------------------------------
+
+    def recordings(self) -> list[RecordingRow]:
+        """Every recording, newest first."""
+        with self.db.session() as s:
+            return list(s.scalars(select(RecordingRow).order_by(RecordingRow.created_at.desc())))
+
+    def recording(self, recording_id: str) -> RecordingRow:
+        """One recording's row; RecordingNotFound."""
+        with self.db.session() as s:
+            row = s.get(RecordingRow, recording_id)
+        if row is None:
+            raise RecordingNotFound(recording_id)
+        return row
+
+    def file(self, recording_id: str, name: str) -> tuple[Path, str]:
+        """(path, media type) of `name` (one of RECORDING_FILES) of a recording;
+        NoSuchRecordingFile, RecordingNotFound, RecordingFileNotWritten (not written yet)."""
+        if name not in RECORDING_FILES:
+            raise NoSuchRecordingFile(name)
+        row = self.recording(recording_id)
+        path = Path(row.folder) / name
+        if not path.is_file():
+            raise RecordingFileNotWritten(name, row.status)
+        return path, RECORDING_FILES[name]

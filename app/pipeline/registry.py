@@ -81,12 +81,16 @@ class Pipelines:
             return PipelineSpec(id=pid, name=card.name, description=f"model {pid}", stages=[StageSpec(model=pid)])
         raise UnknownPipeline(pid, self.ids())
 
-    def build(self, pid: str, params: dict | None = None) -> PipelineRun:
+    def build(self, pid: str, params: dict | None = None, live: bool = False) -> PipelineRun:
         """A fresh run of pipeline `pid`.
 
         `params` are passed to the stages: for a one-model pipeline they are the model's params;
         for a named pipeline, `{"<stage name>": {...}}` sets a stage's params and the special key
         `enhancer` swaps the model of the stage named `enhance`.
+
+        `live` (streams, the dashboard player, `seascope run` on a video: one run per frame) turns a
+        card's test-time augmentation off (model param ``tta=False``, card field `tta`) unless `params`
+        set ``tta``: TTA multiplies a frame's network runs, so it is for still images, REST and batch runs.
         """
         spec = self.spec(pid).model_copy(deep=True)
         params = dict(params or {})
@@ -119,6 +123,9 @@ class Pipelines:
                 card = self.registry.card(st.model)
             except UnknownModel as exc:
                 raise UnknownPipeline(st.model, self.ids()) from exc
+
+            if live and card.tta is not None and "tta" not in st.params:
+                st.params = {**st.params, "tta": False}
 
             def load(m: str = st.model) -> Any:  # this stage's model, loaded on first use
                 return self.registry.get(m)

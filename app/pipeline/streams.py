@@ -106,7 +106,7 @@ class Stream:
     overlap: bool = True  #: overlap the stages of multi-stage, stateless pipelines across frames
 
     def start(self) -> Stream:
-        self._run = self.pipelines.build(self.pipeline, self.params)
+        self._run = self.pipelines.build(self.pipeline, self.params, live=True)  # live: no TTA
         self.source.start()
         self._thread = threading.Thread(target=self._loop, name=f"stream-{self.id}", daemon=True)
         self._thread.start()

@@ -1,4 +1,7 @@
-"""Jobs tab: start a job for the player's media + pipeline, and live progress bars of recent jobs."""
+"""Jobs tab: start a job for the player's media + pipeline, and live progress bars of recent jobs.
+
+`build(client, services, player)` adds the tab's controls and returns a `JobsPanel` (named handles
+`gui_start`, `gui_msg`, `bars`); the dashboard calls its `refresh()` once a second."""
 
 from __future__ import annotations
 
@@ -52,17 +55,19 @@ class JobsPanel:
             bar = gui.add_progress_bar(0.0, visible=False, animated=True)
             self.bars.append((md, bar))
 
-        @self.gui_start.on_click
-        def _(_e) -> None:
-            st = player.state
-            try:
-                if not st.media_id or st.pipeline == "(none)":
-                    raise JobError("choose media and a pipeline in the Player tab first")
-                row = self.svc.jobs.create(st.media_id, st.pipeline, {})
-                self.gui_msg.content = f"Started job `{row.id}`."
-            except (JobError, ValueError, KeyError) as exc:
-                self.gui_msg.content = f"⚠️ {exc}"
-            self.refresh()
+        self.gui_start.on_click(lambda _e: self.start())
+
+    def start(self) -> None:
+        """Start a job for the player's media and pipeline (or say why not)."""
+        st = self.player.state
+        try:
+            if not st.media_id or st.pipeline == "(none)":
+                raise JobError("choose media and a pipeline in the Player tab first")
+            row = self.svc.jobs.create(st.media_id, st.pipeline, {})
+            self.gui_msg.content = f"Started job `{row.id}`."
+        except (JobError, ValueError, KeyError) as exc:
+            self.gui_msg.content = f"⚠️ {exc}"
+        self.refresh()
 
     def refresh(self) -> None:
         jobs = self.svc.jobs.list(self.MAX_BARS)
@@ -77,3 +82,8 @@ class JobsPanel:
             bar.animated = j.status == "running"
             bar.color = {"done": "green", "failed": "red", "cancelled": "gray"}.get(j.status, "blue")
             md.visible = bar.visible = True
+
+
+def build(client, services, player) -> JobsPanel:
+    """Add the Jobs controls to `client`'s GUI (inside the current tab)."""
+    return JobsPanel(client, services, player)

@@ -17,86 +17,40 @@ time, never as inference.
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from app.metrics.segmentation import SUIM_CLASSES
 from app.pipeline.live_look import LiveLook, choose
+from app.pipeline.player_controls import (
+    LIVE,  # noqa: F401 - re-exported: it lived here
+    STEPS,
+    cancel_target,
+    parse_source,
+    source_hint,
+    source_options,
+    step_index,
+)
 from app.pipeline.player_loop import BUSY_AFTER_S, NONE, FrameResult, PlayerLoop, PlayerState, results_for_media  # noqa: F401 - re-exported: the loop lived here
 from app.render.attention import legend_html
-from app.render.compare import as_rgb, fit_to_aspect, label, side_by_side, split_view
-from app.views.frame_view import banner, processed_view, short_source, timing_table
-from app.views.timeline import Timeline
+from app.render.compare import fit_to_aspect, label
+from app.render.hud import (
+    banner,
+    class_shares,
+    frame_status,
+    live_info,
+    live_status,
+    live_table,
+    preparing_banner,
+    preparing_status,
+    timing_table,
+)
+from app.render.processed import processed_view
+from app.render.viewport import VIEWS, ViewGeometry, compose, draw_roi  # (these lived here)
+from app.views import timeline as timeline_view
 
-VIEWS = ("split", "side-by-side", "processed", "original")
-LIVE = "● live"
 SPEEDS = ("0.25", "0.5", "1", "2", "4")
-
-
-def compose(
-    original: np.ndarray,
-    processed: np.ndarray | None,
-    view: str,
-    split: float,
-    names: tuple[str, str] = ("original", "processed"),
-) -> np.ndarray:
-    """What the viewport shows for a view mode (pure; tested). Labels sit in the bottom corners,
-    clear of the control panel and notifications."""
-    h = original.shape[0]
-    bottom = h - 10
-    if processed is None or view == "original":
-        return label(original, names[0], org=(8, bottom))
-    if view == "processed":
-        p = as_rgb(processed)
-        return label(p, names[1], org=(8, p.shape[0] - 10))
-    if view == "side-by-side":
-        sbs = label(side_by_side(original, processed), names[0], org=(8, bottom))
-        return label(sbs, names[1], org=(original.shape[1] + 12, bottom))
-    out = label(split_view(original, processed, split), names[0], org=(8, bottom))
-    return label(out, names[1], org=(max(8, out.shape[1] - 11 * len(names[1]) - 8), bottom))
-
-
-def draw_roi(shown: np.ndarray, box: tuple[int, int, int, int], view: str, frame_w: int, gap: int = 4) -> np.ndarray:
-    """Outline the zoomed RoI (frame pixels) on the shown image; both halves in side-by-side."""
-    import cv2
-
-    out = shown.copy()
-    x, y, w, h = box
-    offsets = [0, frame_w + gap] if view == "side-by-side" else [0]
-    for dx in offsets:
-        cv2.rectangle(out, (x + dx, y), (x + dx + w, y + h), (255, 220, 0), 2)
-    return out
-
-
-@dataclass(frozen=True)
-class ViewGeometry:
-    """How the shown frame maps onto the viewport (for pointer → frame-pixel mapping)."""
-
-    framed_w: int
-    framed_h: int
-    x0: int
-    y0: int
-    view: str
-    frame_w: int
-    frame_h: int
-    gap: int = 4
-
-    def to_frame(self, u: float, v: float) -> tuple[float, float]:
-        """Viewport position (0..1, OpenCV convention) → frame pixel (x, y), clipped to the frame."""
-        x = u * self.framed_w - self.x0
-        y = v * self.framed_h - self.y0
-        if self.view == "side-by-side" and x >= self.frame_w + self.gap:
-            x -= self.frame_w + self.gap  # the right half shows the same pixels, processed
-        return float(np.clip(x, 0, self.frame_w)), float(np.clip(y, 0, self.frame_h))
-
-    def box(self, a: tuple[float, float], b: tuple[float, float]) -> tuple[int, int, int, int]:
-        """Viewport rectangle corners → `(x, y, w, h)` in frame pixels."""
-        (x0, y0), (x1, y1) = self.to_frame(*a), self.to_frame(*b)
-        xa, xb = sorted((x0, x1))
-        ya, yb = sorted((y0, y1))
-        return int(round(xa)), int(round(ya)), max(1, int(round(xb - xa))), max(1, int(round(yb - ya)))
 
 
 class Player:
@@ -144,9 +98,9 @@ class Player:
     def max_display_fps(self, v: float) -> None:
         self.loop.max_display_fps = v
 
-    # -- GUI ---------------------------------------------------------------------------------
+    # -- GUI: the named handles --------------------------------------------------------------
     def build(self) -> None:
-        gui = self.client.gui
+        """Add the Player and Live folders and the timeline, and wire their callbacks."""
         st = self.state
         media_opts = self._source_options()
         initial = next((o for o in media_opts if o.startswith(str(st.media_id))), media_opts[0])
@@ -154,7 +108,11 @@ class Player:
         pipelines = [NONE] + [p for p in self.svc.pipelines.ids()]
         self.look = choose(self.svc.registry, pipelines)
         st.pipeline = self.look.pipeline if self.look is not None else NONE
+        self._add_handles(media_opts, initial, pipelines)
+        self._wire()
 
+    def _add_handles(self, media_opts: list[str], initial: str, pipelines: list[str]) -> None:
+        gui, st = self.client.gui, self.state
         with gui.add_folder("Player"):
             self.gui_media = gui.add_dropdown(
                 "Source", media_opts, initial_value=initial, hint=self._source_hint(initial)
@@ -173,7 +131,7 @@ class Player:
             n = self._frame_count()
             self.gui_frame = gui.add_slider("Frame", 0, max(1, n - 1), 1, 0)
             self.gui_play = gui.add_button("Play", icon="player-play")
-            self.gui_steps = gui.add_button_group("Step", ["First", "Prev", "Next", "Last"])
+            self.gui_steps = gui.add_button_group("Step", list(STEPS))
             self.gui_speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1")
             self.gui_uiqm = gui.add_checkbox("UIQM readout", st.uiqm)
             self.gui_status = gui.add_markdown("…")
@@ -207,148 +165,137 @@ class Player:
                 hint="frames sent to this browser per second (processing is not affected)",
             )
             self.gui_live = gui.add_markdown("_Select a ● live source to see its state and latency._")
-        self.timeline = Timeline(gui, self.seek)
+        self.timeline = timeline_view.build(gui, self.seek)
 
-        @self.gui_media.on_update
-        def _(_e) -> None:
-            self._select(self.gui_media.value)
-            self.gui_media.hint = self._source_hint(self.gui_media.value)
-            self.roi_box = None  # the zoomed RoI belongs to the previous source's frame
-            self.reset_results()
-            self.gui_frame.max = max(1, self._frame_count() - 1)
-            self.gui_frame.value = 0
-            for h in (self.gui_frame, self.gui_play, self.gui_steps, self.gui_speed):
-                h.visible = st.live_id is None  # a live source has no seekable timeline
-            self.load_timeline()
+    def _wire(self) -> None:
+        """Callbacks only change the loop's state (under its lock) or call a method below."""
+        st = self.state
 
-        @self.gui_fps_cap.on_update
-        def _(_e) -> None:
-            self.max_display_fps = float(self.gui_fps_cap.value)
-
-        @self.gui_add.on_click
-        def _(_e) -> None:
-            url = self.gui_url.value.strip()
-            try:
-                if st.pipeline == NONE:
-                    raise ValueError("choose a pipeline first")
-                stream = self.svc.streams.create(url, st.pipeline, {})
-            except (ValueError, KeyError) as exc:
-                self.gui_live.content = f"⚠️ {exc}"
-                return
-            self.refresh_media()
-            self.gui_media.value = next(o for o in self.gui_media.options if stream.id in o)
-
-        @self.gui_snapshot.on_click
-        def _(event) -> None:
-            shown = self.last_shown.get("image")
-            if shown is None:
-                return
-            from app.media import encode_png
-
-            name = f"seascope-{self.last_shown.get('index', 0):06d}.png"
-            event.client.send_file_download(name, encode_png(shown))
-
-        @self.gui_record.on_click
-        def _(_e) -> None:
-            sid = st.live_id
-            if sid is None:
-                self.gui_live.content = "⚠️ recording needs a ● live source"
-                return
-            if sid in self.svc.recorders:
-                out = self.svc.stop_recording(sid)
-                self.gui_record.label = "Record"
-                self.gui_live.content = (
-                    f"Saved recording `{out['id']}` ({out['frames']} frames) as media `{out['media_id']}`."
-                )
-                self.refresh_media()
-            else:
-                rec = self.svc.start_recording(sid)
-                self.gui_record.label = f"Stop recording {rec.id}"
-
-        @self.gui_pipeline.on_update
-        def _(_e) -> None:
+        def locked(**changes) -> None:
             with st.lock:
-                self._previous = st.pipeline
-                st.pipeline, st.output, st.dirty = self.gui_pipeline.value, None, True
-            self.reset_results()
-            self._announce_preparation(st.pipeline)
-            cur = self.current
-            if cur is not None and st.live_id is None:  # at once: no picture of the previous pipeline's results
-                self._show(
-                    cur[0], banner(cur[1], f"switching to {st.pipeline}..."), None, None, overlays=False, raw=cur[1]
-                )
+                for k, v in changes.items():
+                    setattr(st, k, v)
 
-        @self.gui_cancel.on_click
-        def _(_e) -> None:
-            self.loop.cancel.set()
-            prev = self._previous
-            back = prev if prev != self.state.pipeline and prev in self.gui_pipeline.options else NONE
-            self.gui_pipeline.value = back
-
+        self.gui_media.on_update(lambda _e: self.set_source(self.gui_media.value))
+        self.gui_fps_cap.on_update(lambda _e: setattr(self, "max_display_fps", float(self.gui_fps_cap.value)))
+        self.gui_add.on_click(lambda _e: self.add_stream(self.gui_url.value.strip()))
+        self.gui_snapshot.on_click(lambda event: self.snapshot(event.client))
+        self.gui_record.on_click(lambda _e: self.toggle_recording())
+        self.gui_pipeline.on_update(lambda _e: self.set_pipeline(self.gui_pipeline.value))
+        self.gui_cancel.on_click(lambda _e: self.cancel_preparation())
         try:
-
-            @self.client.camera.on_update
-            def _(cam) -> None:  # the panel was collapsed / resized: refit the frame to the new viewport
-                a = float(cam.aspect)
-                if self._aspect is None or abs(a - self._aspect) > 0.01:
-                    with st.lock:
-                        st.dirty = True
+            self.client.camera.on_update(lambda cam: self._refit(float(cam.aspect)))
         except AttributeError:  # a test double without a camera
             pass
-
-        @self.gui_output.on_update
-        def _(_e) -> None:
-            with st.lock:
-                st.output = None if self.gui_output.value == "(auto)" else self.gui_output.value
-                st.dirty = True
+        self.gui_output.on_update(
+            lambda _e: locked(output=None if self.gui_output.value == "(auto)" else self.gui_output.value, dirty=True)
+        )
 
         @self.gui_view.on_update
         def _(_e) -> None:
-            with st.lock:
-                st.view, st.dirty = self.gui_view.value, True
+            locked(view=self.gui_view.value, dirty=True)
             self.gui_split.visible = st.view == "split"
 
-        @self.gui_split.on_update
-        def _(_e) -> None:
-            with st.lock:
-                st.split, st.dirty = float(self.gui_split.value), True
-
-        @self.gui_frame.on_update
-        def _(_e) -> None:
-            with st.lock:
-                if int(self.gui_frame.value) != st.index:
-                    st.index, st.dirty = int(self.gui_frame.value), True
-
-        @self.gui_play.on_click
-        def _(_e) -> None:
-            with st.lock:
-                st.playing = not st.playing
-            self.gui_play.label = "Pause" if st.playing else "Play"
-            self.gui_play.icon = "player-pause" if st.playing else "player-play"
-
-        @self.gui_steps.on_click
-        def _(_e) -> None:
-            n = self._frame_count()
-            with st.lock:
-                st.playing = False
-                st.index = {"First": 0, "Prev": st.index - 1, "Next": st.index + 1, "Last": n - 1}[self.gui_steps.value]
-                st.index = int(np.clip(st.index, 0, max(0, n - 1)))
-                st.dirty = True
-            self.gui_play.label, self.gui_play.icon = "Play", "player-play"
-            self.gui_frame.value = st.index
-
-        @self.gui_speed.on_update
-        def _(_e) -> None:
-            with st.lock:
-                st.speed = float(self.gui_speed.value)
-
-        @self.gui_uiqm.on_update
-        def _(_e) -> None:
-            with st.lock:
-                st.uiqm, st.dirty = bool(self.gui_uiqm.value), True
-
+        self.gui_split.on_update(lambda _e: locked(split=float(self.gui_split.value), dirty=True))
+        self.gui_frame.on_update(lambda _e: self.set_index(int(self.gui_frame.value)))
+        self.gui_play.on_click(lambda _e: self.toggle_play())
+        self.gui_steps.on_click(lambda _e: self.step(self.gui_steps.value))
+        self.gui_speed.on_update(lambda _e: locked(speed=float(self.gui_speed.value)))
+        self.gui_uiqm.on_update(lambda _e: locked(uiqm=bool(self.gui_uiqm.value), dirty=True))
         for box in self.gui_classes.values():
             box.on_update(lambda _e: self.set_hidden_classes())
+
+    # -- callbacks ---------------------------------------------------------------------------
+    def set_source(self, option: str) -> None:
+        """Another source chosen: select it, drop the previous one's results, reset the transport."""
+        self._select(option)
+        self.gui_media.hint = self._source_hint(option)
+        self.roi_box = None  # the zoomed RoI belongs to the previous source's frame
+        self.reset_results()
+        self.gui_frame.max = max(1, self._frame_count() - 1)
+        self.gui_frame.value = 0
+        for h in (self.gui_frame, self.gui_play, self.gui_steps, self.gui_speed):
+            h.visible = self.state.live_id is None  # a live source has no seekable timeline
+        self.load_timeline()
+
+    def add_stream(self, url: str) -> None:
+        """Open a live stream with the selected pipeline and switch to it."""
+        try:
+            if self.state.pipeline == NONE:
+                raise ValueError("choose a pipeline first")
+            stream = self.svc.streams.create(url, self.state.pipeline, {})
+        except (ValueError, KeyError) as exc:
+            self.gui_live.content = f"⚠️ {exc}"
+            return
+        self.refresh_media()
+        self.gui_media.value = next(o for o in self.gui_media.options if stream.id in o)
+
+    def snapshot(self, client) -> None:
+        """Send the shown image to `client` as a PNG download."""
+        shown = self.last_shown.get("image")
+        if shown is None:
+            return
+        from app.media import encode_png
+
+        client.send_file_download(f"seascope-{self.last_shown.get('index', 0):06d}.png", encode_png(shown))
+
+    def toggle_recording(self) -> None:
+        """Start / stop recording the live source (the recording becomes media)."""
+        sid = self.state.live_id
+        if sid is None:
+            self.gui_live.content = "⚠️ recording needs a ● live source"
+            return
+        if sid in self.svc.recorders:
+            out = self.svc.stop_recording(sid)
+            self.gui_record.label = "Record"
+            self.gui_live.content = (
+                f"Saved recording `{out['id']}` ({out['frames']} frames) as media `{out['media_id']}`."
+            )
+            self.refresh_media()
+        else:
+            self.gui_record.label = f"Stop recording {self.svc.start_recording(sid).id}"
+
+    def set_pipeline(self, pid: str) -> None:
+        """Another pipeline chosen: nothing of the previous one stays on screen."""
+        st = self.state
+        with st.lock:
+            self._previous = st.pipeline
+            st.pipeline, st.output, st.dirty = pid, None, True
+        self.reset_results()
+        self._announce_preparation(st.pipeline)
+        cur = self.current
+        if cur is not None and st.live_id is None:  # at once: no picture of the previous pipeline's results
+            self._show(cur[0], banner(cur[1], f"switching to {st.pipeline}..."), None, None, overlays=False, raw=cur[1])
+
+    def cancel_preparation(self) -> None:
+        self.loop.cancel.set()
+        self.gui_pipeline.value = cancel_target(self._previous, self.state.pipeline, self.gui_pipeline.options)
+
+    def _refit(self, aspect: float) -> None:
+        """The panel was collapsed / resized: refit the frame to the new viewport."""
+        if self._aspect is None or abs(aspect - self._aspect) > 0.01:
+            with self.state.lock:
+                self.state.dirty = True
+
+    def set_index(self, index: int) -> None:
+        with self.state.lock:
+            if index != self.state.index:
+                self.state.index, self.state.dirty = index, True
+
+    def toggle_play(self) -> None:
+        with self.state.lock:
+            self.state.playing = not self.state.playing
+        self.gui_play.label = "Pause" if self.state.playing else "Play"
+        self.gui_play.icon = "player-pause" if self.state.playing else "player-play"
+
+    def step(self, which: str) -> None:
+        """A step button: pause and go to the first / previous / next / last frame."""
+        n = self._frame_count()
+        with self.state.lock:
+            self.state.playing = False
+            self.state.index, self.state.dirty = step_index(which, self.state.index, n), True
+        self.gui_play.label, self.gui_play.icon = "Play", "player-play"
+        self.gui_frame.value = self.state.index
 
     def set_hidden_classes(self) -> None:
         """A mask class checkbox changed: unchecked classes are not drawn (redraw the frame)."""
@@ -373,7 +320,7 @@ class Player:
         except Exception:  # noqa: BLE001 - an unknown pipeline is reported by the player thread
             return
         if todo:
-            self.gui_status.content = f"⏳ **Preparing model** `{'`, `'.join(todo)}` (measuring backends…) · **0.0 s**"
+            self.gui_status.content = preparing_status(todo)
 
     def reset_results(self) -> None:
         """The pipeline or source changed: nothing shown may belong to the previous one."""
@@ -388,31 +335,21 @@ class Player:
                 pass
 
     def _source_options(self) -> list[str]:
-        live = [f"{LIVE} · {s.id} · {short_source(s.url)}" for s in self.svc.streams.list()]
-        media = [f"{m.id} · {short_source(m.filename)}" for m in self.svc.media.list()]
-        return live + media or [NONE]
+        return source_options(self.svc.streams, self.svc.media)
 
     def _source_hint(self, option: str) -> str:
-        """The full name of a source option (its label may be shortened)."""
-        if option.startswith(LIVE):
-            sid = option.split(" · ")[1]
-            s = self.svc.streams.get(sid)
-            return f"live stream {sid}: {s.url}" if s is not None else option
-        m = self.svc.media.get(option.split(" · ")[0]) if option != NONE else None
-        return (
-            f"{m.filename} ({m.id}, {m.kind}, {m.frame_count} frames)"
-            if m is not None
-            else "recorded media, or a live stream (● live)"
-        )
+        return source_hint(option, self.svc.streams, self.svc.media)
 
     def _select(self, option: str) -> None:
         st = self.state
         with st.lock:
-            if option.startswith(LIVE):
-                st.live_id, st.media_id = option.split(" · ")[1], None
-            else:
-                st.live_id, st.media_id = None, (None if option == NONE else option.split(" · ")[0])
+            st.live_id, st.media_id = parse_source(option)
             st.index, st.dirty = 0, True
+
+    def refresh_media_if_changed(self) -> None:
+        """Offer new uploads, recordings and streams (only when the list of sources changed)."""
+        if self.gui_media.options != tuple(self._source_options()):
+            self.refresh_media()
 
     def refresh_media(self) -> None:
         opts = self._source_options()
@@ -450,14 +387,9 @@ class Player:
         if not self.gui_cancel.visible:
             self.gui_cancel.visible = True
             self.gui_timings.content = ""
-        self.gui_status.content = (
-            f"⏳ **Preparing model** `{'`, `'.join(models)}` (measuring backends…) · "
-            f"**{elapsed:.1f} s** · frame {index + 1}/{count} · first use of this model on "
-            "this machine; later uses start at once"
-        )
+        self.gui_status.content = preparing_status(models, elapsed, index, count)
         if frame_too:  # the frame itself says so too (the panel may be collapsed)
-            text = f"preparing model {', '.join(models)} (measuring backends…) {elapsed:.1f} s"
-            self._show(index, banner(image, text), None, None, raw=image)
+            self._show(index, banner(image, preparing_banner(models, elapsed)), None, None, raw=image)
 
     def preparing_done(self) -> None:
         self.gui_cancel.visible = False
@@ -476,11 +408,7 @@ class Player:
         if r.outputs is not None:
             self._notify(r.outputs)
         shown = self._show(r.index, r.image, r.processed, r.pname, tag=r.pipeline)
-        shares = {}
-        if r.outputs is not None and isinstance(r.outputs.get("classes"), list):
-            shares = {
-                str(c.get("code")): float(c.get("share", 0.0)) for c in r.outputs["classes"] if isinstance(c, dict)
-            }
+        shares = class_shares(r.outputs)
         self.last_shown = {
             "index": r.index,
             "image": shown,
@@ -555,37 +483,32 @@ class Player:
         shown = self._show(p.seq, raw, processed, pname)
         self.last_shown = {"index": p.seq, "image": shown, "timings": p.result.timings_ms, "live": True}
         s = stream.status()
-        lat = s["latency_ms"]
         rec = self.svc.recorders.get(stream.id)
-        self.gui_status.content = (
-            f"**{s['state']}** · {s['kind']} · in {s['fps_in']:.1f} fps · processed "
-            f"**{s['fps']:.1f} fps** · dropped {s['frames_dropped']}"
-            + (f" · ⏺ recording {len(rec.entries)} frames" if rec else "")
-        )
-        rows = [f"| capture→processed p50/p95/p99 | {lat['p50']} / {lat['p95']} / {lat['p99']} ms |"]
-        rows += [f"| {k} | {v:.1f} ms |" for k, v in p.result.timings_ms.items()]
-        rows += [
-            f"| {k} | {v:.4g} |" for k, v in p.data.items() if isinstance(v, (int, float)) and not isinstance(v, bool)
-        ]
-        self.gui_timings.content = "| stage | value |\n|---|---|\n" + "\n".join(rows)
-        self.gui_live.content = f"`{s['url']}` · reconnects {s['reconnects']}" + (
-            f" · last error: {s['last_error']}" if s["last_error"] else ""
-        )
+        self.gui_status.content = live_status(s, len(rec.entries) if rec else None)
+        self.gui_timings.content = live_table(s["latency_ms"], p.result.timings_ms, p.data)
+        self.gui_live.content = live_info(s)
 
     render_live = show_live
 
     def _hud(self, r: FrameResult) -> None:
         info = r.info
-        status = (
-            f"**Frame** {r.index + 1}/{r.count} · t = {r.timestamp:.2f} s · {info.width}×{info.height} "
-            f"· source {info.fps:.2f} fps"
+        self.gui_status.content = frame_status(
+            r.index,
+            r.count,
+            r.timestamp,
+            info.width,
+            info.height,
+            info.fps,
+            self.loop.measured_fps if self.state.playing else None,
         )
-        if self.state.playing:  # a rate only means something while frames are being played
-            status += f" · shown **{self.loop.measured_fps:.1f} fps**"
-        self.gui_status.content = status
         self.gui_timings.content = timing_table(
             r.timings, r.uiqm, r.decode_ms, r.scalars, self.loop.prep_times, r.first_use
         )
 
     def close(self) -> None:
         self.loop.close()
+
+
+def build(client, services, default_media: str | None) -> Player:
+    """Add the player (its folders, the timeline) to `client`'s GUI and start its loop."""
+    return Player(client, services, default_media)

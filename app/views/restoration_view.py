@@ -4,172 +4,34 @@ learned enhancers with UIQM, + PSNR/SSIM when the frame has a paired reference; 
 `seascope eval-restoration enhance`) and the SESR view (Ch. 6: LR-enhanced image, 2×/3×/4× SESR
 output and the AAN saliency map of Deep SESR).
 
-All run on demand on the player's current raw frame. The pure functions (`compare_enhancers`,
-`compare_all`, `sesr_outputs`) take the pipelines service and a frame, so they are usable without a
-browser.
+All run on demand on the player's current raw frame; the work is GUI-free in
+`app.pipeline.restoration_compare` (`compare_enhancers`, `compare_all`, `sesr_outputs`, …, re-exported
+here), the panel's callbacks start it and show the result. `build(client, services, player,
+results)` adds the panel and returns a `RestorationPanel` (its named handles `gui_a`, `gui_cmp`, …).
 """
 
 from __future__ import annotations
 
 import threading
-import time
 from contextlib import nullcontext
-from pathlib import Path
-from typing import Any
 
-import cv2
 import numpy as np
 
-from app.frames import Frame
-from app.metrics.uiqm import uiqm
-from app.render.compare import as_rgb, label, side_by_side
-
-LEARNED_ENHANCERS = ("funie-gan", "funie-gan-up")
-CLASSICAL_ENHANCERS = ("gw-clahe", "ms-fusion", "rghs", "ucm", "ms-retinex")
-
-
-def enhancers(registry) -> tuple[list[str], list[str]]:
-    """(learned, classical) enhancement model ids that are registered, learned first."""
-    ids = registry.ids()
-    learned = [m for m in LEARNED_ENHANCERS if m in ids]
-    learned += sorted(
-        m for m in ids if registry.card(m).task == "enhance" and m not in learned and m not in CLASSICAL_ENHANCERS
-    )
-    classical = [m for m in CLASSICAL_ENHANCERS if m in ids]
-    return learned, classical
-
-
-def sesr_models(registry) -> list[str]:
-    return sorted(
-        (m for m in registry.ids() if registry.card(m).task == "sesr"),
-        key=lambda m: int(getattr(registry.card(m), "scale", 0) or 0),
-    )
-
-
-def _run(pipelines, model_id: str, frame: np.ndarray, idx: int = 0) -> tuple[dict, float]:
-    t0 = time.perf_counter()
-    res = pipelines.build(model_id).process(Frame(np.ascontiguousarray(frame), idx))
-    return res.outputs, (time.perf_counter() - t0) * 1000.0
-
-
-def compare_enhancers(pipelines, frame: np.ndarray, a: str, b: str, idx: int = 0) -> dict:
-    """Enhance `frame` with models `a` and `b`; returns the labelled `[a | b]` image and, per model,
-    ms and UIQM (with the raw frame's UIQM for reference)."""
-    rows = {}
-    outs = []
-    for mid in (a, b):
-        out, ms = _run(pipelines, mid, frame, idx)
-        img = as_rgb(out["enhanced"])
-        rows[mid] = {"ms": round(ms, 1), "uiqm": round(float(uiqm(img)["uiqm"]), 3)}
-        outs.append(label(img, mid))
-    return {"image": side_by_side(outs[0], outs[1]), "models": rows, "input_uiqm": round(float(uiqm(frame)["uiqm"]), 3)}
-
-
-#: paired-folder layouts: a frame in `<dir>/<a>/name` has its reference in `<dir>/<b>/name` (EUVP, UFO-120)
-REFERENCE_LAYOUTS = (("distorted", "reference"), ("lrd", "hr"), ("input", "reference"))
-
-
-def reference_for(path: str | Path | None) -> Path | None:
-    """The paired reference of a media file laid out like EUVP (`distorted/` → `reference/`) or
-    UFO-120 (`lrd/` → `hr/`), else None."""
-    if not path:
-        return None
-    p = Path(path)
-    for a, b in REFERENCE_LAYOUTS:
-        if p.parent.name == a:
-            ref = p.parent.parent / b / p.name
-            if ref.is_file():
-                return ref
-    return None
-
-
-def compare_all(
-    pipelines,
-    frame: np.ndarray,
-    reference: np.ndarray | None = None,
-    sesr: bool = False,
-    idx: int = 0,
-    thumb: int = 160,
-) -> dict:
-    """The input, every classical and every learned enhancer (+ Deep SESR's LR-enhanced output when
-    `sesr`) on `frame`: rows ``{id: {kind, ms, uiqm[, psnr, ssim]}}`` (UIQM of the output, Appendix
-    Eq. UIQM; PSNR/SSIM on RGB against `reference`, resized to the frame, as in
-    `eval-restoration enhance`), a markdown table and a labelled contact sheet of all outputs."""
-    from app.metrics.image_quality import psnr, ssim
-
-    learned, classical = enhancers(pipelines.registry)
-    todo = [("input", "input", None, None)] + [(m, "classical", m, "enhanced") for m in classical]
-    todo += [(m, "learned", m, "enhanced") for m in learned]
-    if sesr:
-        todo += [(f"{m}:enhanced_lr", "learned", m, "enhanced_lr") for m in sesr_models(pipelines.registry)]
-    h, w = frame.shape[:2]
-    ref = None
-    if reference is not None:
-        ref = as_rgb(reference)
-        if ref.shape[:2] != (h, w):
-            ref = cv2.resize(ref, (w, h), interpolation=cv2.INTER_AREA if ref.shape[0] > h else cv2.INTER_CUBIC)
-    rows: dict[str, dict[str, Any]] = {}
-    tiles: list[np.ndarray] = []
-    for rid, kind, mid, key in todo:
-        if mid is None:
-            img, ms = np.ascontiguousarray(frame), 0.0
-        else:
-            out, ms = _run(pipelines, mid, frame, idx)
-            img = as_rgb(out[key])
-        if img.shape[:2] != (h, w):
-            img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
-        r = {"kind": kind, "ms": round(ms, 1), "uiqm": round(float(uiqm(img)["uiqm"]), 3)}
-        if ref is not None:
-            r.update(psnr=round(min(100.0, psnr(img, ref)), 2), ssim=round(float(ssim(img, ref)), 3))
-        rows[rid] = r
-        tw = max(1, round(w * thumb / max(h, 1)))
-        tiles.append(
-            label(
-                cv2.resize(img, (tw, thumb), interpolation=cv2.INTER_AREA),
-                rid.replace(":enhanced_lr", " LR"),
-                scale=0.4,
-            )
-        )
-    cols = ["uiqm"] + (["psnr", "ssim"] if ref is not None else [])
-    best = {c: max(v[c] for k, v in rows.items() if k != "input") if len(rows) > 1 else None for c in cols}
-    lines = [
-        "| method | kind | " + " | ".join(c.upper() for c in cols) + " | ms |",
-        "|---|---|" + "---|" * (len(cols) + 1),
-    ]
-    for rid, v in rows.items():
-        cells = [(f"**{v[c]}**" if rid != "input" and v[c] == best[c] else f"{v[c]}") for c in cols]
-        lines.append(f"| {rid} | {v['kind']} | " + " | ".join(cells) + f" | {v['ms']:.0f} |")
-    per_row = 4
-    sheet_rows = []
-    for i in range(0, len(tiles), per_row):
-        chunk = tiles[i : i + per_row]
-        chunk += [np.zeros_like(tiles[0])] * (per_row - len(chunk))
-        sheet_rows.append(np.concatenate([np.pad(t, ((2, 2), (2, 2), (0, 0))) for t in chunk], axis=1))
-    return {
-        "rows": rows,
-        "table": "\n".join(lines),
-        "image": np.concatenate(sheet_rows, axis=0),
-        "reference": ref is not None,
-    }
-
-
-def saliency_heat(sal: np.ndarray) -> np.ndarray:
-    """A [0, 1] (or 8-bit) saliency map as a colour image (JET) for display."""
-    s = np.asarray(sal)
-    u8 = s if s.dtype == np.uint8 else np.clip(np.rint(s.astype(np.float32) * 255.0), 0, 255).astype(np.uint8)
-    return cv2.cvtColor(cv2.applyColorMap(u8, cv2.COLORMAP_JET), cv2.COLOR_BGR2RGB)
-
-
-def sesr_outputs(pipelines, frame: np.ndarray, model_id: str, idx: int = 0) -> dict:
-    """Deep SESR on `frame`: `enhanced_lr` (input size), `sesr` (scale × input size), `saliency`
-    (heat map at input size) and the run time."""
-    out, ms = _run(pipelines, model_id, frame, idx)
-    return {
-        "enhanced_lr": as_rgb(out["enhanced_lr"]),
-        "sesr": as_rgb(out["sesr"]),
-        "saliency": saliency_heat(out["saliency"]),
-        "ms": round(ms, 1),
-    }
+from app.pipeline.restoration_compare import (  # noqa: F401 - re-exported: they lived here
+    CLASSICAL_ENHANCERS,
+    LEARNED_ENHANCERS,
+    REFERENCE_LAYOUTS,
+    compare_all,
+    compare_all_summary,
+    compare_enhancers,
+    compare_summary,
+    enhancers,
+    reference_for,
+    saliency_heat,
+    sesr_models,
+    sesr_outputs,
+    sesr_summary,
+)
 
 
 class RestorationPanel:
@@ -212,9 +74,12 @@ class RestorationPanel:
                 self.gui_hr = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="SESR", visible=False)
                 self.gui_sal = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="saliency (AAN)", visible=False)
 
-        self.gui_cmp.on_click(lambda _e: threading.Thread(target=self.compare, daemon=True).start())
-        self.gui_all.on_click(lambda _e: threading.Thread(target=self.compare_all, daemon=True).start())
-        self.gui_sesr.on_click(lambda _e: threading.Thread(target=self.sesr, daemon=True).start())
+        for button, work in (
+            (self.gui_cmp, self.compare),
+            (self.gui_all, self.compare_all),
+            (self.gui_sesr, self.sesr),
+        ):
+            button.on_click(lambda _e, work=work: threading.Thread(target=work, daemon=True).start())
 
     def _dock(self):
         return self.results.container() if self.results is not None else nullcontext()
@@ -251,9 +116,7 @@ class RestorationPanel:
             self.gui_cmp_img.image = r["image"]
             self.gui_cmp_img.visible = True
             self._reveal()
-            self.gui_cmp_info.content = f"frame {idx} · input UIQM {r['input_uiqm']:.2f} · " + " · ".join(
-                f"**{m}** UIQM {v['uiqm']:.2f} ({v['ms']:.0f} ms)" for m, v in r["models"].items()
-            )
+            self.gui_cmp_info.content = compare_summary(idx, r)
             self.last["compare"] = r
         return r
 
@@ -285,8 +148,7 @@ class RestorationPanel:
             self.gui_all_img.image = r["image"]
             self.gui_all_img.visible = True
             self._reveal()
-            src = "PSNR/SSIM vs the paired reference" if r["reference"] else "no reference: UIQM only"
-            self.gui_all_info.content = f"frame {idx} · {src}\n\n" + r["table"]
+            self.gui_all_info.content = compare_all_summary(idx, r)
             self.last["compare_all"] = r
         return r
 
@@ -303,7 +165,11 @@ class RestorationPanel:
             for g in (self.gui_lr, self.gui_hr, self.gui_sal):
                 g.visible = True
             self._reveal()
-            h, w = r["sesr"].shape[:2]
-            self.gui_sesr_info.content = f"frame {idx} · **{self.gui_sesr_model.value}** → {w}×{h} in {r['ms']:.0f} ms"
+            self.gui_sesr_info.content = sesr_summary(idx, self.gui_sesr_model.value, r)
             self.last["sesr"] = r
         return r
+
+
+def build(client, services, player, results=None) -> RestorationPanel:
+    """Add the Restoration folder to `client`'s GUI (inside the current tab); images go to `results`."""
+    return RestorationPanel(client, services, player, results)

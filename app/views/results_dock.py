@@ -39,3 +39,9 @@ class ResultsDock:
         if not self.shown:
             self.shown = True
             self.panel.visible = True
+
+
+def build(client, width: int = PANEL_WIDTH) -> ResultsDock:
+    """Dock the control panel right (`dock_controls`) and add the hidden Results dock under it."""
+    dock_controls(client, width)
+    return ResultsDock(client)

@@ -78,7 +78,9 @@ def run_on_path(
 
     with open_media(src) as media:
         info = media.info
-        run = pipelines.build(pid, params)
+        # a video runs the network once per frame, like a live stream: no test-time augmentation unless
+        # `params` ask for it (Pipelines.build); a still image keeps the card's TTA
+        run = pipelines.build(pid, params, live=info.kind != "image")
         if info.kind == "image":
             res = run.process(Frame(media.read(0), 0, 0.0, str(src)))
             rec = _write_image_result(res, src.stem, out_dir, only_outputs)

@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 from conftest import underwater_image
+from onnx_fixtures import save_graph
 
 from app.inference import backends as bk
 from app.inference import selection as sl
@@ -24,7 +25,6 @@ SIZE = 32
 
 def conv_net(path, seed: int = 0, size: int = SIZE):
     """conv3x3(3→8) → relu → conv3x3(8→3) → sigmoid: a small image-to-image net, fixed input size."""
-    import onnx
     from onnx import TensorProto, helper, numpy_helper
 
     rng = np.random.default_rng(seed)
@@ -49,12 +49,7 @@ def conv_net(path, seed: int = 0, size: int = SIZE):
         [helper.make_tensor_value_info("out", TensorProto.FLOAT, [1, 3, size, size])],
         inits,
     )
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
-    model.ir_version = 8
-    onnx.checker.check_model(model)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    onnx.save(model, str(path))
-    return path
+    return save_graph(graph, path)
 
 
 def card(model_id: str = "tiny", **extra) -> ModelCard:

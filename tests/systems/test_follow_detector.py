@@ -150,8 +150,10 @@ def test_real_diver_frame_follow_best_and_pinned_ddd(diver_frame, shipped):
     for params, want in ((None, best.id), ({"detect": {"detector": "ddd"}}, "ddd")):
         out = pl.build("follow", params).process(Frame(img, index=0, timestamp=0.0)).outputs
         assert out["detector"]["id"] == want
-        # the stage's boxes are the detector's own output on the frame (format unchanged)
-        assert out["boxes"] == shipped.get(want).predict(img)["boxes"]
+        # the stage's boxes are the detector's own output on the frame (format unchanged); following
+        # runs a card's test-time augmentation off (one network run per frame of the control loop)
+        no_tta = {"tta": False} if shipped.card(want).tta is not None else {}
+        assert out["boxes"] == shipped.get(want).predict(img, **no_tta)["boxes"]
         assert all(set(b) == {"label", "score", "box"} and b["label"] in ("diver", "robot") for b in out["boxes"])
         target = out["follow"]["target"]
         assert target["label"] == "diver" and _iou(target["box"], hand) >= 0.3, (want, target, hand)

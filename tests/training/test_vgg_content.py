@@ -141,3 +141,27 @@ def test_euvp_mix_without_data_is_a_clear_error(tmp_path):
 def test_real_euvp_split_sizes():
     root = shared_path("data", "train", "euvp_dark")
     assert (len(euvp_real.euvp_pairs("train", root)), len(euvp_real.euvp_pairs("val", root))) == (1071, 129)
+
+
+def test_euvp_scenes_mix_adds_suim_training_frames_at_a_fixed_share(tmp_path):
+    names = [f"im_{i:03d}" for i in range(30)]
+    _fake_euvp(tmp_path / "euvp", names)
+    suim = tmp_path / "suim"
+    (suim / "images").mkdir(parents=True)
+    (suim / "masks").mkdir()
+    stems = [f"s_{i:03d}" for i in range(25)]
+    for i, n in enumerate(stems):
+        cv2.imwrite(str(suim / "images" / f"{n}.jpg"), underwater_image(320, 240, seed=50 + i)[..., ::-1])
+        cv2.imwrite(str(suim / "masks" / f"{n}.png"), np.zeros((240, 320, 3), np.uint8))
+    items, desc = euvp_real.training_mix(root=tmp_path / "euvp", weights=euvp_real.SCENE_WEIGHTS, suim_dir=suim)
+    assert desc["data"] == "euvp-real-scenes" and "SUIM training frames" in desc["real"]
+    scene = [i for i in items if i.name.startswith("suim:")]
+    assert {i.name.split(":")[1][:-4] for i in scene} == {n for n in stems if not euvp_real.is_validation(n)}
+    assert all(i.input is None and i.degrade == "shallow" for i in scene)  # degraded on the fly
+    w = np.array([i.weight for i in items])
+    share = sum(i.weight for i in scene) / w.sum()
+    assert share == pytest.approx(euvp_real.SCENE_WEIGHTS[3] / sum(euvp_real.SCENE_WEIGHTS))
+    from training.data import Sampler
+
+    x, y = Sampler(scene, 0).enhance_batch(2, 128)
+    assert x.shape == y.shape == (2, 3, 128, 128) and not np.array_equal(x, y)

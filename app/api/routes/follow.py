@@ -10,7 +10,11 @@
   state to send next time).
 - `POST /v1/follow/sessions` → `{"id"}`; `POST /v1/follow/sessions/{id}/step` (multipart `file`,
   optional `timestamp`): server-side state, so the MDPM tracker (which needs the frame sequence)
-  can run over REST; `DELETE /v1/follow/sessions/{id}`. At most 16 sessions (oldest dropped).
+  can run over REST; `DELETE /v1/follow/sessions/{id}`. At most 16 sessions (least recently used
+  dropped).
+
+The routes only parse and answer: detector choice, servo, sessions and their table are
+`app.systems.diver_following.service.FollowService` (`svc.follow`).
 
 The same pipelines run over videos via the jobs API (`pipeline`: `mdpm`, `follow`, `follow-ddd`,
 `follow-mdpm`).
@@ -18,10 +22,6 @@ The same pipelines run over videos via the jobs API (`pipeline`: `mdpm`, `follow
 
 from __future__ import annotations
 
-import threading
-import time
-import uuid
-from collections import OrderedDict
 from typing import Any, Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request
@@ -33,9 +33,15 @@ from app.api.input_images import decode_for_detection
 from app.api.openapi_bodies import multipart_body
 from app.api.upload import read_file_field
 from app.inference.base import ParamError
+from app.systems.diver_following.service import (
+    DetectorUnavailable,
+    FollowDetector,
+    FollowSession,
+    SessionNotFound,
+    step_payload,
+)
 
 router = APIRouter(prefix="/v1/follow", tags=["follow"])
-MAX_SESSIONS = 16
 
 
 class Box(BaseModel):
@@ -115,34 +121,18 @@ def _float(raw, what: str) -> float:
     return v
 
 
-def _controller(params: dict[str, Any], state: dict[str, Any] | None):
-    from app.systems.diver_following.servo import ServoConfig, ServoController, load_controller_state
-
+def _detector(svc, detector: str, mode: str | None, score_threshold: float | None = None) -> FollowDetector:
     try:
-        return load_controller_state(ServoController(ServoConfig.from_params(params)), state)
-    except ValueError as exc:
-        raise ParamError(str(exc)) from None
-
-
-def _detector(svc, detector: str, mode: str | None, score_threshold: float | None = None):
-    """(model, choice, predict params) of `detector` (see app.systems.diver_following.detector)."""
-    from app.systems.diver_following.detector import detector_params, resolve_detector
-
-    choice = resolve_detector(svc.registry, detector)
-    given = {k: v for k, v in (("mode", mode), ("score_threshold", score_threshold)) if v is not None}
-    kw = detector_params(svc.registry.card(choice.id), given, set(given))
-    try:
-        return svc.registry.get(choice.id), choice, kw
-    except RuntimeError as exc:
+        return svc.follow.detector(detector, mode, score_threshold)
+    except DetectorUnavailable as exc:
         raise HTTPException(503, str(exc)) from None
 
 
-def _command(ctrl, target: dict | None, width: int, height: int, ts: float | None) -> dict[str, Any]:
-    from app.systems.diver_following.servo import controller_state
-
-    out = ctrl.step(target, width, height, t=ts)
-    out["controller"] = controller_state(ctrl)
-    return out
+def _session(svc, sid: str) -> FollowSession:
+    try:
+        return svc.follow.session(sid)
+    except SessionNotFound as exc:
+        raise HTTPException(404, str(exc)) from None
 
 
 @router.post(
@@ -160,18 +150,20 @@ async def detect(
     mode: Literal["single", "multi"] | None = MODE_QUERY,
     score_threshold: float | None = Query(None, ge=0, le=1, description="default: the detector card's (0.5)"),
 ) -> DetectPublic:
-    model, choice, kw = _detector(svc, detector, mode, score_threshold)
+    det = _detector(svc, detector, mode, score_threshold)
     data, _, _ = await read_file_field(request, "file", svc.settings.max_upload_bytes)
 
     def work():
         image = decode_for_detection(data, "diver detection")
-        return image.shape, model.predict(image, **kw)
+        return image.shape, det.predict(image)
 
     try:
         shape, out = await heavy.run(work)
     except RuntimeError as exc:
         raise HTTPException(503, str(exc)) from None
-    return DetectPublic(model=choice.id, chosen=choice.chosen, width=shape[1], height=shape[0], boxes=out["boxes"])
+    return DetectPublic(
+        model=det.choice.id, chosen=det.choice.chosen, width=shape[1], height=shape[0], boxes=out["boxes"]
+    )
 
 
 @router.post(
@@ -180,10 +172,10 @@ async def detect(
     response_model=CommandPublic,
     dependencies=[WriteGuard],
 )
-def command(body: CommandRequest) -> CommandPublic:
-    ctrl = _controller(body.params, body.controller)
+def command(body: CommandRequest, svc: ServicesDep) -> CommandPublic:
+    ctrl = svc.follow.controller(body.params, body.controller)
     target = body.target.model_dump() if body.target else None
-    return CommandPublic(**_command(ctrl, target, body.width, body.height, body.timestamp))
+    return CommandPublic(**svc.follow.command(ctrl, target, body.width, body.height, body.timestamp))
 
 
 @router.post(
@@ -210,33 +202,27 @@ async def step(
     detector: str = DETECTOR_QUERY,
     mode: Literal["single", "multi"] | None = MODE_QUERY,
 ) -> CommandPublic:
-    model, choice, kw = _detector(svc, detector, mode)
+    det = _detector(svc, detector, mode)
     data, _, fields = await read_file_field(request, "file", svc.settings.max_upload_bytes)
     controller = controller or fields.get("controller")
     params = params or fields.get("params")
     if timestamp is None and fields.get("timestamp"):
         timestamp = _float(fields["timestamp"], "timestamp")
-    ctrl = _controller(_json(params, "params"), _json(controller, "controller") or None)
+    ctrl = svc.follow.controller(_json(params, "params"), _json(controller, "controller") or None)
 
     def work():
         image = decode_for_detection(data, "diver detection")
-        return image.shape, model.predict(image, **kw)["boxes"]
+        return image.shape, det.boxes(image)
 
     try:
         shape, boxes = await heavy.run(work)
     except RuntimeError as exc:
         raise HTTPException(503, str(exc)) from None
-    from app.systems.diver_following.servo import pick_target
-
-    target = pick_target(boxes, ctrl.cfg.label)
-    out = _command(ctrl, target, shape[1], shape[0], timestamp)
-    return CommandPublic(**out, boxes=boxes, detector=choice.id)
+    out = svc.follow.follow(ctrl, boxes, shape[1], shape[0], timestamp)
+    return CommandPublic(**out, boxes=boxes, detector=det.choice.id)
 
 
-# -- server-side sessions (MDPM needs the sequence) --------------------------------------------------
-
-_sessions: OrderedDict[str, Any] = OrderedDict()
-_slock = threading.Lock()
+# -- server-side sessions (MDPM needs the sequence; state lives in `svc.follow`) ---------------------
 
 
 @router.post(
@@ -247,29 +233,8 @@ _slock = threading.Lock()
     dependencies=[WriteGuard],
 )
 def create_session(body: SessionCreate, svc: ServicesDep) -> SessionPublic:
-    from app.pipeline.core import PipelineSpec, StageSpec
-
-    spec = PipelineSpec(
-        id="follow-session",
-        name="follow session",
-        stateful=True,
-        stages=[
-            StageSpec(model="follow-detect", name="detect", params={**body.detect, "detector": body.detector}),
-            StageSpec(model="follow-servo", name="servo", params=body.servo),
-        ],
-    )
-    from app.pipeline.core import PipelineRun
-    from app.systems.diver_following.stage import FollowDetectStage, FollowServoStage
-
-    detect = FollowDetectStage(spec.stages[0], svc.registry)
-    run = PipelineRun(spec, [detect, FollowServoStage(spec.stages[1])])
-    detector = detect.choice.id if detect.choice is not None else body.detector
-    sid = uuid.uuid4().hex[:12]
-    with _slock:
-        _sessions[sid] = {"run": run, "lock": threading.Lock(), "n": 0, "t0": time.monotonic(), "detector": detector}
-        while len(_sessions) > MAX_SESSIONS:
-            _sessions.popitem(last=False)
-    return SessionPublic(id=sid, detector=detector)
+    sess = svc.follow.create_session(body.detector, body.detect, body.servo)
+    return SessionPublic(id=sess.id, detector=sess.detector)
 
 
 @router.post(
@@ -287,43 +252,23 @@ async def session_step(
     timestamp: float | None = Query(None, description="frame time (s); default = arrival time"),
     fps: float | None = Query(None, gt=0, description="footage frame rate"),
 ) -> SessionStepPublic:
-    from app.frames import Frame
-    from app.pipeline.outputs import jsonable
-
-    with _slock:
-        sess = _sessions.get(sid)
-        if sess is not None:
-            _sessions.move_to_end(sid)
-    if sess is None:
-        raise HTTPException(404, f"no follow session {sid!r}")
+    sess = _session(svc, sid)
     data, _, fields = await read_file_field(request, "file", svc.settings.max_upload_bytes)
-    ts = (
-        timestamp
-        if timestamp is not None
-        else _float(fields.get("timestamp") or (time.monotonic() - sess["t0"]), "timestamp")
-    )
+    ts = timestamp if timestamp is not None else _float(fields.get("timestamp") or sess.elapsed(), "timestamp")
 
     def run():
-        image = decode_for_detection(data, "diver detection")
-        with sess["lock"]:
-            frame = Frame(image, index=sess["n"], timestamp=ts, source_id=sid, fps=float(fps or 0.0))
-            sess["n"] += 1
-            return sess["run"].process(frame)
+        return sess.step(decode_for_detection(data, "diver detection"), ts, fps)
 
     try:
         res = await heavy.run(run)
     except RuntimeError as exc:
         raise HTTPException(503, str(exc)) from None
-    return SessionStepPublic(
-        frame_index=res.index,
-        timestamp=res.timestamp,
-        outputs=jsonable(res.outputs),
-        timings_ms={k: round(v, 2) for k, v in res.timings_ms.items()},
-    )
+    return SessionStepPublic(**step_payload(res))
 
 
 @router.delete("/sessions/{sid}", status_code=204, dependencies=[WriteGuard])
-def delete_session(sid: str) -> None:
-    with _slock:
-        if _sessions.pop(sid, None) is None:
-            raise HTTPException(404, f"no follow session {sid!r}")
+def delete_session(sid: str, svc: ServicesDep) -> None:
+    try:
+        svc.follow.delete_session(sid)
+    except SessionNotFound as exc:
+        raise HTTPException(404, str(exc)) from None

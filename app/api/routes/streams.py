@@ -8,7 +8,6 @@ from typing import Any
 from fastapi import APIRouter, HTTPException, Query, Response
 from fastapi.responses import FileResponse, StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field
-from sqlalchemy import select
 
 from app.api.deps import ServicesDep, WriteGuard
 from app.api.schemas import (
@@ -21,9 +20,9 @@ from app.api.schemas import (
     StreamPublic,
 )
 from app.media import encode_jpeg
+from app.pipeline.recording import RecordingError
 from app.render.compare import as_rgb
 from app.render.overlay import burn
-from app.store.db import RecordingRow
 
 router = APIRouter(prefix="/v1", tags=["streams"])
 BOUNDARY = "seascopeframe"
@@ -74,15 +73,14 @@ def list_streams(svc: ServicesDep) -> StreamList:
 def get_stream(sid: str, svc: ServicesDep) -> dict:
     st = _get(svc, sid)
     out = st.status()
-    rec = svc.recorders.get(sid)
-    out["recording"] = None if rec is None else {"id": rec.id, "frames": len(rec.entries)}
+    out["recording"] = svc.recordings.active(sid)
     return out
 
 
 @router.delete("/streams/{sid}", status_code=204, dependencies=[WriteGuard], summary="Stop a stream")
 def delete_stream(sid: str, svc: ServicesDep):
     _get(svc, sid)
-    svc.stop_recording(sid)
+    svc.recordings.stop_if_recording(sid)
     svc.streams.delete(sid)
     return Response(status_code=204)
 
@@ -150,6 +148,10 @@ class RecordingCreate(BaseModel):
     overlay: bool = True
 
 
+def _problem(exc: RecordingError) -> HTTPException:
+    return HTTPException(exc.status, str(exc))
+
+
 @router.post(
     "/streams/{sid}/recording",
     status_code=201,
@@ -159,9 +161,10 @@ class RecordingCreate(BaseModel):
 )
 def start_recording(sid: str, svc: ServicesDep, body: RecordingCreate | None = None) -> RecordingStarted:
     _get(svc, sid)
-    if sid in svc.recorders:
-        raise HTTPException(409, f"stream {sid!r} is already recording ({svc.recorders[sid].id})")
-    rec = svc.start_recording(sid, overlay=(body or RecordingCreate()).overlay)
+    try:
+        rec = svc.recordings.start(sid, overlay=(body or RecordingCreate()).overlay)
+    except RecordingError as exc:
+        raise _problem(exc) from None
     return RecordingStarted(id=rec.id, stream_id=sid, status="recording")
 
 
@@ -173,26 +176,24 @@ def start_recording(sid: str, svc: ServicesDep, body: RecordingCreate | None = N
 )
 def stop_recording(sid: str, svc: ServicesDep) -> dict:
     _get(svc, sid)
-    out = svc.stop_recording(sid)
-    if out is None:
-        raise HTTPException(409, f"stream {sid!r} is not recording")
-    return out
+    try:
+        return svc.recordings.stop(sid)
+    except RecordingError as exc:
+        raise _problem(exc) from None
 
 
 @router.get("/recordings", response_model=RecordingList, summary="Recordings, newest first")
 def list_recordings(svc: ServicesDep) -> RecordingList:
-    with svc.db.session() as s:
-        rows = list(s.scalars(select(RecordingRow).order_by(RecordingRow.created_at.desc())))
+    rows = svc.recordings.recordings()
     return RecordingList(data=[RecordingPublic.from_row(r) for r in rows], count=len(rows))
 
 
 @router.get("/recordings/{rid}", response_model=RecordingPublic, summary="One recording")
 def get_recording(rid: str, svc: ServicesDep) -> RecordingPublic:
-    with svc.db.session() as s:
-        r = s.get(RecordingRow, rid)
-    if r is None:
-        raise HTTPException(404, f"recording {rid!r} not found")
-    return RecordingPublic.from_row(r)
+    try:
+        return RecordingPublic.from_row(svc.recordings.recording(rid))
+    except RecordingError as exc:
+        raise _problem(exc) from None
 
 
 @router.get(
@@ -202,16 +203,8 @@ def get_recording(rid: str, svc: ServicesDep) -> RecordingPublic:
     responses={200: {"content": {"video/mp4": {}, "application/json": {}, "text/csv": {}}}},
 )
 def get_recording_file(rid: str, name: str, svc: ServicesDep):
-    if name not in ("recording.mp4", "sidecar.json", "results.csv"):
-        raise HTTPException(404, f"no file {name!r}")
-    with svc.db.session() as s:
-        r = s.get(RecordingRow, rid)
-    if r is None:
-        raise HTTPException(404, f"recording {rid!r} not found")
-    from pathlib import Path
-
-    p = Path(r.folder) / name
-    if not p.is_file():
-        raise HTTPException(409, f"{name} is not written yet (status {r.status})")
-    media = {"recording.mp4": "video/mp4", "sidecar.json": "application/json", "results.csv": "text/csv"}[name]
-    return FileResponse(p, media_type=media)
+    try:
+        path, media = svc.recordings.file(rid, name)
+    except RecordingError as exc:
+        raise _problem(exc) from None
+    return FileResponse(path, media_type=media)

@@ -55,9 +55,14 @@ def detector_params(
     card: Any, params: dict[str, Any], given: set[str] | frozenset[str] = frozenset()
 ) -> dict[str, Any]:
     """The FORWARDED params the detector's card knows; one the caller set (``given``) that the card
-    does not know is an error (e.g. `mode` for a detector without DDD's multi-object mode)."""
+    does not know is an error (e.g. `mode` for a detector without DDD's multi-object mode). A card with
+    test-time augmentation (field `tta`) runs without it (``tta=False``): following detects on every
+    frame of a control loop, where TTA would multiply the per-frame latency."""
     known = set(card.params)
     bad = sorted(k for k in FORWARDED if k in given and k not in known)
     if bad:
         raise ParamError(f"detector {card.id!r} has no parameter(s) {bad}; known: {sorted(known) or 'none'}")
-    return {k: params[k] for k in FORWARDED if k in known and k in params}
+    out = {k: params[k] for k in FORWARDED if k in known and k in params}
+    if getattr(card, "tta", None) is not None and "tta" in known:
+        out["tta"] = False
+    return out

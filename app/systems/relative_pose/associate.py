@@ -27,6 +27,7 @@ Combined cost = Σ_c w_c · cost_c / Σ_c w_c over the cues available for that p
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -60,13 +61,14 @@ class Association:
     cues: dict[str, np.ndarray] = field(default_factory=dict)
     hypothesis_T: np.ndarray | None = None  # follower T_cam_leader of the winning hypothesis
     sim: np.ndarray | None = None  # SSIM ReId similarities the pipeline attaches (for the matches)
-    parts: dict = field(default_factory=dict)  # per-part SSIM scores of the ReId cue
+    parts: Any = field(default_factory=dict)  # per-part SSIM scores of the ReId cue (per pair)
 
 
 def combine(cues: dict[str, np.ndarray], weights: dict[str, float] | None = None) -> np.ndarray:
     """Weighted mean of the available cues per pair (NaN where no cue is available)."""
     w = DEFAULT_WEIGHTS if weights is None else weights
-    num = den = None
+    num: Any = None
+    den: Any = None
     for k, c in cues.items():
         wk = float(w.get(k, 0.0))
         if wk <= 0 or c is None:
@@ -231,7 +233,7 @@ def geometry_cost_hypotheses(
             pr = np.where(np.isfinite(prior[i, js]), prior[i, js], 2.0)
             js = [js[k] for k in np.argsort(pr, kind="stable")[:top]]
         cand.append(js)
-    combos = []
+    combos: list[tuple[tuple[int, int], ...]] = []
     # the follower people with the most joints seen in 3D anchor the hypotheses
     rich = sorted(range(nf), key=lambda i: -max([int(mut3[i][j].sum()) for j in range(nl)] + [0]))[:max_people]
     if nf == 1 or nl == 1:

@@ -188,8 +188,8 @@ def _evaluate(
     from app.systems.relative_pose.geometry import rotation_error_deg
     from app.systems.relative_pose.pipeline import NoPersonError, RelativePoseEstimator, StereoCalibration
 
-    cls = _oracle_estimator() if oracle else RelativePoseEstimator
-    kw = {} if association is None else {"association": association}
+    cls: Any = _oracle_estimator() if oracle else RelativePoseEstimator
+    kw: dict[str, Any] = {} if association is None else {"association": association}
     est_ref = cls(det, refine=True, **kw)
     est_raw = cls(det, refine=False, **kw) if compare_unrefined else None
     cue_bins: dict[str, dict] = {}
@@ -294,7 +294,7 @@ def _evaluate(
         for i in (0, 1)
     ]
     total_ms = stage.get("total", [])
-    out = {
+    out: dict[str, Any] = {
         "leader": leader,
         "association": "ground truth (oracle)" if oracle else est_ref.association,
         "noise_px": noise_px,
@@ -391,7 +391,7 @@ def run_bench(
         from app.systems.relative_pose.keypoints import BlazePoseDetector
 
         det = BlazePoseDetector()
-    levels = [float(noise_px)] if np.isscalar(noise_px) else [float(v) for v in noise_px]
+    levels = [float(noise_px)] if isinstance(noise_px, (int, float, np.number)) else [float(v) for v in noise_px]
     rendered, render_s = [], 0.0
     for s, water, mv, dt in _scenes(scenes, followers, size, seed):
         rendered.append((s, water, mv))

@@ -20,6 +20,7 @@ Algorithms and whose implementation they are:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import cv2
 import numpy as np
@@ -208,19 +209,24 @@ def solve_pnp(
     dist = np.zeros(5) if dist is None else np.asarray(dist, np.float64)
     if len(X) < max(4, min_inliers):
         return PnPResult(False, reason=f"{len(X)} correspondences, need at least {max(4, min_inliers)}")
-    ok, rvec, tvec, inl = cv2.solvePnPRansac(
-        X,
-        x,
-        K,
-        dist,
-        iterationsCount=iterations,
-        reprojectionError=ransac_px,
-        confidence=confidence,
-        flags=cv2.SOLVEPNP_SQPNP,
-    )
+    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(x))):
+        return PnPResult(False, reason="non-finite correspondences")
+    try:
+        ok, rvec, tvec, inl = cv2.solvePnPRansac(
+            X,
+            x,
+            K,
+            dist,
+            iterationsCount=iterations,
+            reprojectionError=ransac_px,
+            confidence=confidence,
+            flags=cv2.SOLVEPNP_SQPNP,
+        )
+    except cv2.error as exc:  # SQPnP asserts on degenerate point sets (e.g. all points coincide)
+        return PnPResult(False, reason=f"PnP failed on a degenerate point set ({str(exc).strip().splitlines()[-1]})")
     if not ok or inl is None or len(inl) < min_inliers:
         return PnPResult(False, reason=f"RANSAC found {0 if inl is None else len(inl)} inliers (need {min_inliers})")
-    inl = inl.ravel()
+    inl = np.asarray(inl).ravel().astype(np.intp)
     rvec, tvec = cv2.solvePnPRefineLM(X[inl], x[inl], K, dist, rvec, tvec)
     R = cv2.Rodrigues(rvec)[0]
     T = make_T(R, tvec)
@@ -328,7 +334,7 @@ def pose_from_essential(E, K1, K2, x1, x2) -> tuple[np.ndarray, np.ndarray, np.n
     """The `(R, t)` (camera-2 extrinsic, ‖t‖ = 1) putting most points in front of both cameras,
     with those points' cheirality mask."""
     P1 = projection(K1, np.eye(4))
-    best = None
+    best: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     for R, t in decompose_essential(E):
         T = make_T(R, t)
         X = triangulate_dlt(P1, projection(K2, T), x1, x2)
@@ -336,6 +342,8 @@ def pose_from_essential(E, K1, K2, x1, x2) -> tuple[np.ndarray, np.ndarray, np.n
         front = (X[:, 2] > 0) & (z2 > 0)
         if best is None or front.sum() > best[2].sum():
             best = (R, t, front)
+    if best is None:
+        raise ValueError("no decomposition of the essential matrix")
     return best
 
 
@@ -461,7 +469,7 @@ def sfm(
     F, inl = fundamental_ransac(tracks[0, idx], tracks[1, idx], ransac_px, seed=seed)
     E = essential_from_fundamental(F, Ks[0], Ks[1])
     R, t, front = pose_from_essential(E, Ks[0], Ks[1], tracks[0, idx[inl]], tracks[1, idx[inl]])
-    T_cams: list[np.ndarray | None] = [np.eye(4), make_T(R, t)] + [None] * (V - 2)
+    T_cams: list[Any] = [np.eye(4), make_T(R, t)] + [None] * (V - 2)  # None: not registered
     X = np.full((M, 3), np.nan)
     good = idx[inl]
     X[good] = triangulate_dlt(
@@ -495,7 +503,7 @@ def sfm(
                 o_c.append(cam_index[u])
                 o_p.append(pt_index[m])
                 o_uv.append(tracks[u, m])
-    Ts = [T_cams[u] for u in cams]
+    Ts: list[np.ndarray] = [T_cams[u] for u in cams]
     before = after = float("nan")
     if bundle and len(o_c):
         ba = bundle_adjust(Ts, X[pts], np.array(o_c), np.array(o_p), np.array(o_uv), [Ks[u] for u in cams])

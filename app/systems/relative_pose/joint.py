@@ -45,6 +45,21 @@ def _skew_rows(v: np.ndarray) -> np.ndarray:
     )
 
 
+def _summer(idx: np.ndarray, n: int):
+    """`f(vals)`: the sums of `vals (len(idx), ...)` per index in `[0, n)` — `np.add.at` as one sparse
+    product (the indices are fixed for a whole bundle adjustment; add.at is the slow part of it)."""
+    from scipy.sparse import csr_matrix
+
+    idx = np.asarray(idx, int)
+    P = csr_matrix((np.ones(len(idx)), (idx, np.arange(len(idx)))), shape=(n, len(idx)))
+
+    def f(vals: np.ndarray) -> np.ndarray:
+        v = np.asarray(vals, float)
+        return np.asarray(P @ v.reshape(len(idx), int(np.prod(v.shape[1:])))).reshape((n,) + v.shape[1:])
+
+    return f
+
+
 def _project(Rs, ts, Ks, X, oc, op):
     Xc = np.einsum("nij,nj->ni", Rs[oc], X[op]) + ts[oc]
     K = Ks[oc]
@@ -68,8 +83,12 @@ def bundle_adjust_fixed(
 ) -> BAFixedResult:
     """Reprojection bundle adjustment; cameras `[0, n_fixed)` fixed (`T_cams` are `T_cam_frame`).
 
-    Levenberg–Marquardt on `[δθ, δt]` per free camera (left perturbation `R ← exp(δθ) R`) and
-    `δX` per point; Huber IRLS weights with threshold `huber_px`.
+    Levenberg–Marquardt on `[δθ, δt]` per free camera and `δX` per point; Huber IRLS weights with
+    threshold `huber_px`. A camera's rotation pivots about the centroid `c` (camera coordinates) of
+    the points it sees: `X_c ← exp(δθ) (X_c − c) + c + δt`. With one or two divers filling a small
+    part of the image the cost's valley is the camera orbiting the divers; about the camera centre
+    that orbit couples δθ and δt and LM crawls along it (≥ 100 iterations, still 5–20° off), about
+    the centroid it is one coordinate.
     """
     oc, op = np.asarray(obs_cam, int), np.asarray(obs_pt, int)
     uv = np.asarray(obs_uv, float).reshape(-1, 2)
@@ -95,6 +114,10 @@ def bundle_adjust_fixed(
     cf = oc[free] - n_fixed
     pf_ = op[free]
     pair_a, pair_b = np.nonzero(pf_[:, None] == pf_[None, :])  # observation pairs sharing a point
+    sum_cam, sum_pt, sum_all_cam = _summer(cf, nfree), _summer(op, M), _summer(oc, nc)
+    sum_pair = _summer(cf[pair_a] * max(nfree, 1) + cf[pair_b], nfree * nfree)
+    sum_pt_free = _summer(op[free], M)
+    n_per_cam = np.maximum(np.bincount(oc, minlength=nc), 1)[:, None]
     for it in range(1, iterations + 1):  # noqa: B007 (reported after the loop)
         K = Kst[oc]
         z = np.maximum(Xc[:, 2], 1e-6)
@@ -103,21 +126,18 @@ def bundle_adjust_fixed(
         dproj[:, 0, 2] = -K[:, 0, 0] * Xc[:, 0] / z**2
         dproj[:, 1, 1] = K[:, 1, 1] / z
         dproj[:, 1, 2] = -K[:, 1, 1] * Xc[:, 1] / z**2
-        RX = Xc - ts[oc]
+        piv = sum_all_cam(Xc) / n_per_cam  # per-camera pivot: centroid of its points
+        RX = Xc - piv[oc]
         dcam = np.concatenate([-_skew_rows(RX), np.broadcast_to(np.eye(3), (len(oc), 3, 3))], axis=2)
         jc = np.einsum("nij,njk->nik", dproj, dcam)[free]  # (Of, 2, 6)
         jp = np.einsum("nij,njk->nik", dproj, Rs[oc])  # (O, 2, 3)
         w = np.where(e <= huber_px, 1.0, huber_px / np.maximum(e, 1e-12))
         # normal equations in blocks (no large BLAS calls: they thrash on a loaded 2-core machine)
-        U = np.zeros((nfree, 6, 6))
-        np.add.at(U, cf, np.einsum("nai,naj->nij", jc, jc * w[free, None, None]))
-        V = np.zeros((M, 3, 3))
-        np.add.at(V, op, np.einsum("nai,naj->nij", jp, jp * w[:, None, None]))
+        U = sum_cam(np.einsum("nai,naj->nij", jc, jc * w[free, None, None]))
+        V = sum_pt(np.einsum("nai,naj->nij", jp, jp * w[:, None, None]))
         Wcp = np.einsum("nai,naj->nij", jc, jp[free] * w[free, None, None])  # (Of, 6, 3)
-        gc = np.zeros((nfree, 6))
-        np.add.at(gc, cf, np.einsum("nai,na->ni", jc, r[free] * w[free, None]))
-        gp = np.zeros((M, 3))
-        np.add.at(gp, op, np.einsum("nai,na->ni", jp, r * w[:, None]))
+        gc = sum_cam(np.einsum("nai,na->ni", jc, r[free] * w[free, None]))
+        gp = sum_pt(np.einsum("nai,na->ni", jp, r * w[:, None]))
         improved = False
         for _ in range(8):
             Ud = U + lam * np.einsum("nii->ni", U)[:, :, None] * np.eye(6) + 1e-9 * np.eye(6)
@@ -131,20 +151,18 @@ def bundle_adjust_fixed(
                 b = gc.reshape(-1).copy()
                 fo = np.flatnonzero(free)
                 WV = np.einsum("nij,njk->nik", Wcp, Vi[op[fo]])  # (Of, 6, 3)
-                np.add.at(b.reshape(nfree, 6), cf, -np.einsum("nij,nj->ni", WV, gp[op[fo]]))
+                b -= sum_cam(np.einsum("nij,nj->ni", WV, gp[op[fo]])).reshape(-1)
                 # S -= Σ_p W_cp V_p⁻¹ W_c'pᵀ over every pair of observations of the same point
                 ia, ib = pair_a, pair_b
                 blk = np.einsum("nij,nkj->nik", WV[ia], Wcp[ib])
-                S4 = np.zeros((nfree, nfree, 6, 6))
-                np.add.at(S4, (cf[ia], cf[ib]), blk)
+                S4 = sum_pair(blk).reshape(nfree, nfree, 6, 6)
                 S -= S4.transpose(0, 2, 1, 3).reshape(nfree * 6, nfree * 6)
                 try:
                     dc = -np.linalg.solve(S, b).reshape(nfree, 6)
                 except np.linalg.LinAlgError:
                     lam *= 10
                     continue
-                back = np.zeros((M, 3))
-                np.add.at(back, op[fo], np.einsum("nji,nj->ni", Wcp, dc[cf]))
+                back = sum_pt_free(np.einsum("nji,nj->ni", Wcp, dc[cf]))
                 dXp = -np.einsum("nij,nj->ni", Vi, gp + back)
             else:
                 dc = np.zeros((0, 6))
@@ -153,7 +171,8 @@ def bundle_adjust_fixed(
             for c in range(nfree):
                 dR = cv2.Rodrigues(dc[c, :3])[0]
                 Rn[n_fixed + c] = dR @ Rs[n_fixed + c]
-                tn[n_fixed + c] = dR @ ts[n_fixed + c] + dc[c, 3:]
+                pc = piv[n_fixed + c]
+                tn[n_fixed + c] = dR @ (ts[n_fixed + c] - pc) + pc + dc[c, 3:]
             Xn = X + dXp
             c1, r1, e1, Xc1 = cost(Rn, tn, Xn)
             if c1 < c0:

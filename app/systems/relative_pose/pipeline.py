@@ -5,17 +5,21 @@ by SSIM + the epipolar cue (known calibration) in one Hungarian assignment and t
 follower's persons by SSIM + skeleton shape + pose-hypothesis geometry (+ the previous frame) in one
 Hungarian assignment (`associate`); each follower's start pose from the essential matrix
 leader-left ↔ follower scaled by the stereo disparities (or PnP RANSAC), only RANSAC inliers kept;
-one bundle adjustment of all followers and all key-points with the leader pair fixed (`joint`);
-association, start pose and bundle once more on the adjusted 3D; SSIM refinement (§3.3.3) of the
-key-points still off by more than `uncertain_px`, and a last bundle. Deviations from §3.3.4 (one
-PnP per follower on the triangulated points) and their reasons: `joint` and `associate`.
+one bundle adjustment of all followers and all key-points with the leader pair fixed (`joint`),
+also started from all views at once (`factor`: affine factorization + linear solve, both Necker
+candidates when close) — the bundle with the lowest truncated reprojection cost over every
+associated key-point wins; association once more on the adjusted 3D and, where it changed, start
+pose and bundle again; SSIM refinement (§3.3.3) of the key-points still off by more than
+`uncertain_px`, and a last bundle. Deviations from §3.3.4 (one PnP per follower on the
+triangulated points) and their reasons: `joint`, `factor` and `associate`.
 
 Measured (`seascope bench pose` defaults: 50 scenes × 6 followers, σ = 1 px noisy-GT key-points,
-stereo leader; 2026-12-23 on a heavily loaded 2-core machine): median rotation 1.09°, translation
-2.6 %, failures 44 % — 94 % / 71 % with one / two divers (a single swimming diver seen by every
-camera leaves the structure ill-conditioned: the bundle fits at ~1.5 px yet 4–8° off), 11–19 % with
-four or five; final association rank-1 0.88 (geometric cue alone 0.90–0.97 per angle bin, SSIM
-0.31–0.67); ≈ 0.84 s CPU per estimate (6 s wall under load).
+stereo leader; 2026-12-24, 2-core machine loaded by a training and other jobs): median rotation
+0.66°, translation 1.78 %, failures 14.3 % (15 % / 27 % / 6 % / 9 % / 14 % with 1 / 2 / 3 / 4 / 5
+divers), final association rank-1 0.907 up to 135°; ≈ 0.6–0.75 s CPU per estimate. Before the
+joint start and the bundle's centroid pivot: 1.09°, 2.6 %, 44 % (94 % / 71 % with one / two
+divers: the per-follower starts land 20–140° off and the bundle stayed in that minimum — the
+problem is not ill-posed, one diver seen by six followers is solved to 1–5°).
 
 `association="reid"` / `"reid+geometry"` keep the earlier per-follower path described next.
 Per follower: person ReId against the leader's left image, key-point refinement of the follower
@@ -59,7 +63,7 @@ __all__ = [
 
 STAGES = ("detect", "reid", "refine", "triangulate", "pnp")
 #: stages of the multi-cue path (`association="multi-cue"`): SSIM, geometric cues + Hungarian, …
-STAGES_MULTI = ("detect", "reid", "association", "triangulate", "pnp", "joint_ba", "refine")
+STAGES_MULTI = ("detect", "reid", "association", "triangulate", "pnp", "joint_start", "joint_ba", "refine")
 
 
 class CalibrationError(ValueError):
@@ -300,6 +304,11 @@ class RelativePoseEstimator:
             (per follower index; reset with `reset_tracking()`).
         assoc_options: keyword arguments of the first association round (`associate_follower`:
             `top`, `keep_best`, `refine_rounds`, tolerances); the second round uses top 2, best 3.
+        joint_start: multi-cue, stereo leader — also start the bundle from all views at once
+            (`factor`: affine factorization + a linear solve for structure and translations) and
+            keep whichever bundle explains the leader's and followers' key-points better. With one or
+            two divers the per-follower starts (PnP on the short-baseline stereo points, essential
+            matrix of ~12 joints) land 20–140° off and the bundle stays there.
     """
 
     def __init__(
@@ -321,8 +330,10 @@ class RelativePoseEstimator:
         track: bool = False,
         uncertain_px: float = 3.0,
         assoc_options: dict | None = None,
+        joint_start: bool = True,
     ) -> None:
         self.assoc_options = dict(assoc_options or {})
+        self.joint_start = bool(joint_start)
         self.stereo_scan_px = float(stereo_scan_px)
         self.joint_ba = bool(joint_ba)
         if association not in ASSOCIATIONS:
@@ -403,7 +414,9 @@ class RelativePoseEstimator:
             if self.association == "reid+geometry":
                 self._verify_stereo(stereo_matches, kr, kl, calibration)
             ms["reid"] += (time.perf_counter() - t0) * 1000
-            ids, pl, pr = [], [], []
+            ids: list = []
+            pl: Any = []
+            pr: Any = []
             for m in stereo_matches:
                 if m.leader is None:
                     continue
@@ -430,6 +443,7 @@ class RelativePoseEstimator:
                     right_obs[(i, int(j))] = r_
             ms["triangulate"] += (time.perf_counter() - t0) * 1000
         else:
+            assert leader_depth is not None  # estimate() checked: one of right / depth is given
             _depth_leader_points(calibration, leader_depth, kl, P3, ms)
         _require_leader_points(P3)
 
@@ -510,15 +524,15 @@ class RelativePoseEstimator:
             t0 = time.perf_counter()
             F = geo.fundamental_from_pose(cal.K_left, cal.K_right, geo.invert(cal.T_left_right))
             cues = {"ssim": 1.0 - sim, "geometry": asc.epipolar_cost(kr, kl, F, self.max_epipolar_px)}
-            a = asc.Association(
+            a_st = asc.Association(
                 *asc.hungarian(asc.combine(cues, self.weights), self.max_cost)[:1],
                 asc.combine(cues, self.weights),
                 cues,
             )
-            stereo_matches = self._matches(a, sim, parts)
+            stereo_matches = self._matches(a_st, sim, parts)
             ms["association"] += (time.perf_counter() - t0) * 1000
             t0 = time.perf_counter()
-            for i, j in a.pairs.items():
+            for i, j in a_st.pairs.items():
                 ok = valid_mask(kl[j]) & valid_mask(kr[i])
                 js = np.flatnonzero(ok)
                 X, v, _ = geo.triangulate_stereo(
@@ -539,9 +553,10 @@ class RelativePoseEstimator:
         kfs = [self._detect(img, None if kf_given is None else kf_given[fi], ms) for fi, img in enumerate(followers)]
         if followers and all(len(k) == 0 for k in kfs):
             raise NoPersonError("no person found in any follower image")
-        imgs = [self._prep(im) for im in followers]
+        imgs = [np.asarray(self._prep(im)) for im in followers]
         Ks = [cal.K_follower(fi) for fi in range(len(followers))]
         assoc: list[asc.Association | None] = [None] * len(followers)
+        a: asc.Association | None = None
         for fi, kf in enumerate(kfs):
             if len(kf):
                 assoc[fi] = self._associate_follower(fi, imgs[fi], kf, sl, kl, P3, Ks[fi], cal.K_left, ms)
@@ -549,13 +564,16 @@ class RelativePoseEstimator:
         T_f: list[np.ndarray | None] = [None] * len(followers)
         resid: list[np.ndarray] = [np.zeros(0)] * len(followers)
         obs_f: list[tuple] = [((), np.zeros((0, 2)), np.zeros((0, 2)))] * len(followers)
+        obs_all: list[tuple] = list(obs_f)  # every associated joint (before the per-follower RANSAC)
         for rnd in range(2 if leader_right is not None else 1):
             if rnd == 1:  # re-associate on the bundle-adjusted 3D
+                changed = False
                 for fi, kf in enumerate(kfs):
                     if len(kf):
                         t0 = time.perf_counter()
                         prev = self._prev.get(fi) if self.track else None
                         a0 = assoc[fi]
+                        assert a0 is not None
                         a = asc.associate_follower(
                             kf,
                             kl,
@@ -571,22 +589,27 @@ class RelativePoseEstimator:
                         )
                         a.cues["combined"] = a.cost
                         a.sim, a.parts = a0.sim, a0.parts
-                        assoc[fi] = self._reassociate_hook(fi, a)
+                        assoc[fi] = a = self._reassociate_hook(fi, a)
+                        changed |= a.pairs != a0.pairs
                         ms["association"] += (time.perf_counter() - t0) * 1000
+                if not changed:
+                    break  # same association as the bundle's: its poses and 3D stand (no second start)
             # per-follower initial pose on the associated joints
             t0 = time.perf_counter()
             for fi, a in enumerate(assoc):
                 T_f[fi], obs_f[fi] = None, ((), np.zeros((0, 2)), np.zeros((0, 2)))
                 if a is None or not a.pairs:
                     continue
-                ids, pf, pl = [], [], []
+                ids: list = []
+                pf: Any = []
+                pl: Any = []
                 for i, j in a.pairs.items():
                     for jt in np.flatnonzero(valid_mask(kfs[fi][i]) & np.all(np.isfinite(P3b[j]), axis=1)):
                         ids.append((j, int(jt)))
                         pf.append(kfs[fi][i, jt])
                         pl.append(kl[j, jt])
                 pf, pl = np.asarray(pf, float).reshape(-1, 2), np.asarray(pl, float).reshape(-1, 2)
-                obs_f[fi] = (ids, pf, pl)
+                obs_f[fi] = obs_all[fi] = (ids, pf, pl)
                 if len(ids) < self.min_corr:
                     continue
                 X = np.array([P3b[j, jt] for j, jt in ids])
@@ -617,8 +640,24 @@ class RelativePoseEstimator:
             ms["pnp"] += (time.perf_counter() - t0) * 1000
             if leader_right is None:
                 break
+            starts = []
+            if rnd == 0 and self.joint_start:
+                # more starts: all views at once (`factor`, both Necker candidates); the bundle that
+                # explains the key-points best wins
+                t0 = time.perf_counter()
+                starts = self._joint_start(kl, P3, right_uv, obs_all, cal, Ks)
+                ms["joint_start"] += (time.perf_counter() - t0) * 1000
             t0 = time.perf_counter()
             P3b, T_f, resid = self._bundle(kl, P3, right_uv, obs_f, T_f, cal, Ks, bundle_adjust_fixed)
+            if starts:
+                score = self._score(kl, right_uv, P3b, T_f, obs_all, Ks, cal)
+                for T_s, X_s in starts:
+                    P3j, T_j, res_j = self._bundle(
+                        kl, P3, right_uv, obs_all, T_s, cal, Ks, bundle_adjust_fixed, X_init=X_s
+                    )
+                    sc = self._score(kl, right_uv, P3j, T_j, obs_all, Ks, cal)
+                    if sc < score:
+                        P3b, T_f, resid, obs_f, score = P3j, T_j, res_j, list(obs_all), sc
             ms["joint_ba"] += (time.perf_counter() - t0) * 1000
         # SSIM refinement (§3.3.3) of the uncertain follower key-points only, then one more bundle
         if self.refine and leader_right is not None:
@@ -668,20 +707,20 @@ class RelativePoseEstimator:
                 est.error = "no follower person could be associated with a leader person (combined cost > max_cost)"
             elif len(ids) < self.min_corr:
                 est.error = f"{len(ids)} key-point correspondences with 3D points; need {self.min_corr}"
-            elif T_f[fi] is None:
+            elif (T_fi := T_f[fi]) is None:
                 est.error = "no pose: PnP / bundle adjustment failed"
             else:
                 e = (
                     resid[fi]
                     if len(resid[fi]) == len(ids)
-                    else geo.reprojection_errors(Ks[fi], T_f[fi], np.array([P3b[j, jt] for j, jt in ids]), pf)
+                    else geo.reprojection_errors(Ks[fi], T_fi, np.array([P3b[j, jt] for j, jt in ids]), pf)
                 )
                 inl = e < self.ransac_px
                 est.inliers, est.rmse_px = (
                     int(inl.sum()),
                     float(np.sqrt(np.mean(e[inl] ** 2))) if inl.any() else float("nan"),
                 )
-                est.T_leader_follower = geo.invert(T_f[fi])
+                est.T_leader_follower = geo.invert(T_fi)
                 if est.inliers >= self.min_corr:
                     est.ok = True
                 else:
@@ -698,12 +737,70 @@ class RelativePoseEstimator:
     def _reassociate_hook(self, fi: int, a: asc.Association) -> asc.Association:
         return a
 
-    def _bundle(self, kl, P3, right_uv, obs_f, T_f, cal, Ks, ba_fn):
+    def _joint_start(self, kl, P3, right_uv, obs_all, cal: StereoCalibration, Ks):
+        """Follower poses and 3D of every associated joint from all views at once (`factor.joint_start`):
+        `[([T_cam_leader or None per follower], (N_l, 18, 3) points)]` per Necker candidate (may be empty)."""
+        from app.systems.relative_pose.factor import joint_start
+
+        fin = np.all(np.isfinite(P3), axis=2) & np.all(np.isfinite(right_uv), axis=2)
+        kl_pts = {(int(j), int(jt)): kl[j, jt].astype(float) for j, jt in zip(*np.nonzero(fin))}
+        right_pts = {k: right_uv[k] for k in kl_pts}
+        fol = {
+            fi: {(int(j), int(jt)): x for (j, jt), x in zip(ids, pf)}
+            for fi, (ids, pf, _) in enumerate(obs_all)
+            if len(ids) >= self.min_corr
+        }
+        if len(fol) < 2:
+            return []
+        out = []
+        for T_c, pts in joint_start(
+            kl_pts,
+            right_pts,
+            fol,
+            cal.K_left,
+            cal.K_right,
+            cal.T_left_right,
+            {fi: Ks[fi] for fi in fol},
+            self.ransac_px,
+            self.min_corr,
+        ):
+            X = np.full_like(P3, np.nan)
+            for (j, jt), x in pts.items():
+                X[j, jt] = x
+            out.append(([T_c.get(fi) for fi in range(len(obs_all))], X))
+        return out
+
+    def _score(self, kl, right_uv, P3b, T_f, obs_all, Ks, cal: StereoCalibration) -> float:
+        """Truncated squared reprojection error (τ = `ransac_px`) of every leader and associated
+        follower observation under a bundle's result; an observation without a pose or point costs τ²."""
+        tau = self.ransac_px
+        cost = 0.0
+        fin = np.all(np.isfinite(P3b), axis=2)
+        for T, K, uvs in ((np.eye(4), cal.K_left, kl), (geo.invert(cal.T_left_right), cal.K_right, right_uv)):
+            ok = fin & np.all(np.isfinite(uvs), axis=2)
+            e = geo.reprojection_errors(K, T, P3b[ok], uvs[ok].astype(float))
+            cost += float((np.minimum(np.nan_to_num(e, nan=tau), tau) ** 2).sum())
+        for fi, (ids, pf, _) in enumerate(obs_all):
+            if len(ids) == 0:
+                continue
+            if T_f[fi] is None:
+                cost += len(ids) * tau**2
+                continue
+            X = np.array([P3b[j, jt] for j, jt in ids]).reshape(-1, 3)
+            Xc = X @ T_f[fi][:3, :3].T + T_f[fi][:3, 3]
+            e = np.where(Xc[:, 2] > 0, geo.reprojection_errors(Ks[fi], T_f[fi], X, pf), tau)
+            cost += float((np.minimum(np.nan_to_num(e, nan=tau), tau) ** 2).sum())
+        return cost
+
+    def _bundle(self, kl, P3, right_uv, obs_f, T_f, cal, Ks, ba_fn, X_init: np.ndarray | None = None):
         """Leader-left + right (fixed) and every posed follower; a follower whose median residual
-        stays over 3 × `ransac_px` is dropped and the bundle redone without it."""
+        stays over 3 × `ransac_px` is dropped and the bundle redone without it. `X_init`: start
+        points (NaN: the stereo point)."""
         pts = {(j, jt): n for n, (j, jt) in enumerate(zip(*np.nonzero(np.all(np.isfinite(P3), axis=2))))}
         keys = list(pts)
-        X0 = np.array([P3[j, jt] for j, jt in keys]).reshape(-1, 3)
+        X0 = np.array(
+            [P3[j, jt] if X_init is None or not np.all(np.isfinite(X_init[j, jt])) else X_init[j, jt] for j, jt in keys]
+        ).reshape(-1, 3)
         use = [fi for fi, T in enumerate(T_f) if T is not None]
         for _ in range(3):
             oc, op, uv = [], [], []
@@ -773,7 +870,9 @@ class RelativePoseEstimator:
 
     def _joint_ba(self, est: FollowerEstimate, kf, kl, P3, right_obs, cal: StereoCalibration, K) -> None:
         pairs = [(m.follower, m.leader) for m in est.matches if m.leader is not None]
-        ids, pl, pf = [], [], []
+        ids: list = []
+        pl: Any = []
+        pf: Any = []
         for i, j in pairs:
             ok = valid_mask(kf[i]) & valid_mask(kl[j])
             for jt in np.flatnonzero(ok):
@@ -905,7 +1004,10 @@ class RelativePoseEstimator:
         if self.association == "reid+geometry":
             self._verify(matches, kf, kl, P3, K)
         ms["reid"] += (time.perf_counter() - t0) * 1000
-        ids, pl, pf, X = [], [], [], []
+        ids: list = []
+        pl: Any = []
+        pf: Any = []
+        X: Any = []
         for m in matches:
             if m.leader is None:
                 continue
@@ -990,7 +1092,7 @@ def sfm_from_images(
     tracks = np.full((V, n0 * 18, 2), np.nan)
     ok0 = valid_mask(kps[0])
     tracks[0][ok0.ravel()] = kps[0].reshape(-1, 2)[ok0.ravel()]
-    all_matches = []
+    all_matches: list[list[dict]] = []
     for v in range(1, V):
         if len(kps[v]) == 0:
             all_matches.append([])
@@ -999,7 +1101,9 @@ def sfm_from_images(
         matches = match_persons(prep[v], kps[v], prep[0], kps[0], delta_min)
         ms["reid"] += (time.perf_counter() - t0) * 1000
         all_matches.append([m.as_dict() for m in matches])
-        ids, p0, pv = [], [], []
+        ids: list = []
+        p0: list = []
+        pv: Any = []
         for m in matches:
             if m.leader is None:
                 continue

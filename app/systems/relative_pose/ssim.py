@@ -27,24 +27,39 @@ def box_sum(a: np.ndarray, win: int) -> np.ndarray:
         `(..., H - win + 1, W - win + 1)` float64.
     """
     a = np.asarray(a, np.float64)
-    c = np.cumsum(np.cumsum(a, axis=-1), axis=-2)
-    c = np.pad(c, [(0, 0)] * (a.ndim - 2) + [(1, 0), (1, 0)])
+    h, w = a.shape[-2:]
+    c = np.zeros(a.shape[:-2] + (h + 1, w + 1))  # summed-area table with a zero first row / column
+    inner = c[..., 1:, 1:]
+    np.cumsum(a, axis=-1, out=inner)
+    np.cumsum(inner, axis=-2, out=inner)
+    return _corners(c, win)
+
+
+def _corners(c: np.ndarray, win: int) -> np.ndarray:
     return c[..., win:, win:] - c[..., :-win, win:] - c[..., win:, :-win] + c[..., :-win, :-win]
 
 
 def box_sum_adjoint(m: np.ndarray, win: int) -> np.ndarray:
-    """Adjoint of :func:`box_sum`: pixel `j` receives the sum of `m` over the windows containing it."""
-    pad = [(0, 0)] * (m.ndim - 2) + [(win - 1, win - 1), (win - 1, win - 1)]
-    return box_sum(np.pad(m, pad), win)
+    """Adjoint of :func:`box_sum`: pixel `j` receives the sum of `m` over the windows containing it
+    (the box sum of `m` zero-padded by `win − 1` on every side, in one summed-area table)."""
+    m = np.asarray(m, np.float64)
+    h, w = m.shape[-2:]
+    p = win - 1
+    c = np.zeros(m.shape[:-2] + (h + 2 * p + 1, w + 2 * p + 1))
+    c[..., 1 + p : 1 + p + h, 1 + p : 1 + p + w] = m
+    inner = c[..., 1:, 1:]
+    np.cumsum(inner, axis=-1, out=inner)
+    np.cumsum(inner, axis=-2, out=inner)
+    return _corners(c, win)
 
 
 def _stats(x: np.ndarray, y: np.ndarray, win: int, sample: bool):
     n = win * win
     cn = n / (n - 1) if sample else 1.0
-    mx, my = box_sum(x, win) / n, box_sum(y, win) / n
-    vx = cn * (box_sum(x * x, win) / n - mx * mx)
-    vy = cn * (box_sum(y * y, win) / n - my * my)
-    vxy = cn * (box_sum(x * y, win) / n - mx * my)
+    mx, my, sxx, syy, sxy = box_sum(np.stack([x, y, x * x, y * y, x * y]), win) / n  # one table for all five
+    vx = cn * (sxx - mx * mx)
+    vy = cn * (syy - my * my)
+    vxy = cn * (sxy - mx * my)
     return mx, my, vx, vy, vxy, cn
 
 
@@ -117,9 +132,8 @@ def ssim_and_grad(
     d_vxy = s * 2 / b1
     # chain rule: dmu_y/dy_j = 1/n, dvar_y/dy_j = cn 2 (y_j - mu_y)/n, dcov/dy_j = cn (x_j - mu_x)/n
     const = d_my - 2 * cn * d_vy * my - cn * d_vxy * mx
-    g = (
-        box_sum_adjoint(const, win) + 2 * cn * y * box_sum_adjoint(d_vy, win) + cn * x * box_sum_adjoint(d_vxy, win)
-    ) / n
+    a_c, a_vy, a_vxy = box_sum_adjoint(np.stack([const, d_vy, d_vxy]), win)
+    g = (a_c + 2 * cn * y * a_vy + cn * x * a_vxy) / n
     m = s.shape[-1] * s.shape[-2]
     if reduce == "mean":
         return s.mean(axis=(-1, -2)), g / m
@@ -158,18 +172,15 @@ class FixedSSIM:
         x, mx, vx = self.x[sl], self.mx[sl], self.vx[sl]
         y = np.asarray(y, np.float64)
         win, n, cn = self.win, self.win * self.win, self.cn
-        my = box_sum(y, win) / n
-        vy = cn * (box_sum(y * y, win) / n - my * my)
-        vxy = cn * (box_sum(x * y, win) / n - mx * my)
+        my, syy, sxy = box_sum(np.stack([y, y * y, x * y]), win) / n
+        vy = cn * (syy - my * my)
+        vxy = cn * (sxy - mx * my)
         a1, b1 = 2 * mx * my + self.c1, 2 * vxy + self.c2
         a2, b2 = mx * mx + my * my + self.c1, vx + vy + self.c2
         s = (a1 * b1) / (a2 * b2)
         d_my = s * (2 * mx / a1 - 2 * my / a2)
         d_vy = -s / b2
         d_vxy = s * 2 / b1
-        g = (
-            box_sum_adjoint(d_my - 2 * cn * d_vy * my - cn * d_vxy * mx, win)
-            + 2 * cn * y * box_sum_adjoint(d_vy, win)
-            + cn * x * box_sum_adjoint(d_vxy, win)
-        ) / n
+        a_c, a_vy, a_vxy = box_sum_adjoint(np.stack([d_my - 2 * cn * d_vy * my - cn * d_vxy * mx, d_vy, d_vxy]), win)
+        g = (a_c + 2 * cn * y * a_vy + cn * x * a_vxy) / n
         return s.sum(axis=(-1, -2)), g

@@ -25,6 +25,15 @@ from app.frames import Frame
 from app.inference.base import ParamError
 from app.inference.card import OutputSpec
 from app.pipeline.core import PipelineSpec, StageSpec
+from app.systems.saliency.on_demand import (
+    BAND_HALF,
+    ELIGHT_HIGH,
+    ELIGHT_LOW,
+    UIQM_HIGH,
+    UIQM_LOW,
+    card_threshold,
+    hysteresis,
+)
 from app.systems.saliency.roi import meanshift_rois
 from app.systems.superres.roi import pick_zoom_model
 
@@ -177,16 +186,6 @@ class RoiSesr(_Base):
         }
 
 
-def card_threshold(registry, model_id: str) -> float | None:
-    """The operating threshold measured for a quality model (its card's `operating_threshold`)."""
-    try:
-        ot = registry.card(model_id).operating_threshold
-        t = ot.youden_j if ot is not None else None
-    except (KeyError, AttributeError):  # unknown id / a registry double without cards
-        return None
-    return None if t is None else float(t)
-
-
 class OnDemandEnhance(_Base):
     """Hysteresis gate: `low`/`high` thresholds on the quality score (E-Light in [0, 1]; UIQM's own
     scale when E-Light is not installed — set the thresholds accordingly).
@@ -195,7 +194,14 @@ class OnDemandEnhance(_Base):
     t (``operating_threshold.youden_j``) ± 0.05, else the dissertation's 0.45 / 0.55
     (Ch. 8 reports E-Light thresholds of 0.40–0.55)."""
 
-    defaults = {"quality": "auto", "enhancer": "auto", "low": -1.0, "high": -1.0, "uiqm_low": 2.0, "uiqm_high": 2.4}
+    defaults = {
+        "quality": "auto",
+        "enhancer": "auto",
+        "low": -1.0,
+        "high": -1.0,
+        "uiqm_low": UIQM_LOW,
+        "uiqm_high": UIQM_HIGH,
+    }
     outputs = {
         "enhanced": OutputSpec(name="enhanced", kind="image", value_range=(0, 255)),
         "quality": OutputSpec(name="quality", kind="scalar"),
@@ -214,7 +220,7 @@ class OnDemandEnhance(_Base):
         if p["low"] >= 0 and p["high"] >= 0:
             return float(p["low"]), float(p["high"])
         t = card_threshold(self.registry, q_id)
-        lo, hi = (t - 0.05, t + 0.05) if t is not None else (0.45, 0.55)
+        lo, hi = (t - BAND_HALF, t + BAND_HALF) if t is not None else (ELIGHT_LOW, ELIGHT_HIGH)
         return (float(p["low"]) if p["low"] >= 0 else lo), (float(p["high"]) if p["high"] >= 0 else hi)
 
     def __call__(self, frame: Frame, ctx: dict[str, Any]) -> dict[str, Any]:
@@ -224,10 +230,7 @@ class OnDemandEnhance(_Base):
         raw_q: Any = q_out.get("quality", q_out.get("uiqm"))
         q = float(raw_q)
         low, high = self._thresholds(q_id) if q_id != "uiqm" else (p["uiqm_low"], p["uiqm_high"])
-        if q < low:
-            self.on = True
-        elif q > high:
-            self.on = False
+        self.on = hysteresis(self.on, q, low, high)
         img = (
             self._run(_pick(self.registry, p["enhancer"], ENHANCER_ORDER, "enhancement"), frame.image)["enhanced"]
             if self.on

@@ -7,7 +7,10 @@ ONNX contract (written by `training.suim_train.ship`): one input `(1, 3, h, w)` 
 [0, 1] at the card's `inputs[0].network_size = (w, h)`; outputs, in this order, `probs5`
 `(1, 5, h, w)` sigmoid (RO, FV, HD, RI, WR) and `probs8` `(1, 8, h, w)` softmax (SUIM index order).
 Outputs: `mask` — SUIM RGB codes `(H, W, 3) uint8` at the input size; `classes` — per-class pixel
-shares. Params: `classes` 5 | 8 (the head), `threshold` for the 5-class sigmoid maps.
+shares. Params: `classes` 5 | 8 (the head), `threshold` for the 5-class sigmoid maps; `tta` where the
+card declares test-time augmentation (card field `tta`): `OnnxModel` then hands `decode` the mean of
+both heads' probabilities over the views (`app.inference.tta`) instead of one run's — the decoders
+here (and in `derived`) are the same either way.
 """
 
 from __future__ import annotations

@@ -4,6 +4,9 @@ the `suim_saliency` and `suim_boxes` decoders.
 A card with one of these decoders runs the same SUIM ONNX network as the `suim` decoder (contract in
 :mod:`app.systems.segmentation.decode`: outputs `probs5`, `probs8`); it names the segmenter's weights
 file through ``weights_from`` (:class:`app.inference.card.ModelCard`), so no weights are duplicated.
+With a card field ``tta`` (and param ``tta`` on) the softmax these decoders read is the mean over the
+test-time views (`app.inference.tta`, run by `OnnxModel` before the decoder); live per-frame runs
+(streams, the dashboard player, diver following) turn it off.
 
 - `suim_saliency` — the SUIM-derived saliency of the dissertation (HD = RO = FV = WR = 1, the
   targets SVAM-Net's SUIM training uses): ``s = p(HD) + p(RO) + p(FV) + p(WR)`` of the softmax head,
