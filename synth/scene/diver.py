@@ -19,50 +19,15 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from app.systems.relative_pose.keypoints import OPENPOSE_18 as _KP_NAMES
+from app.systems.relative_pose.keypoints import OPENPOSE_PAIRS as _KP_PAIRS
 from synth.scene.mesh import Mesh, box, capsule, concat, cylinder, ellipsoid, rot_y, rotation, sphere
 
 __all__ = ["OPENPOSE_18", "OPENPOSE_PAIRS", "DiverStyle", "DiverState", "diver_skeleton", "diver_mesh", "Trajectory"]
 
-OPENPOSE_18 = [
-    "nose",
-    "neck",
-    "r_shoulder",
-    "r_elbow",
-    "r_wrist",
-    "l_shoulder",
-    "l_elbow",
-    "l_wrist",
-    "r_hip",
-    "r_knee",
-    "r_ankle",
-    "l_hip",
-    "l_knee",
-    "l_ankle",
-    "r_eye",
-    "l_eye",
-    "r_ear",
-    "l_ear",
-]
-#: limb pairs drawn by OpenPose (indices into :data:`OPENPOSE_18`)
-OPENPOSE_PAIRS = [
-    (1, 2),
-    (1, 5),
-    (2, 3),
-    (3, 4),
-    (5, 6),
-    (6, 7),
-    (1, 8),
-    (8, 9),
-    (9, 10),
-    (1, 11),
-    (11, 12),
-    (12, 13),
-    (1, 0),
-    (0, 14),
-    (14, 16),
-    (0, 15),
-    (15, 17),
-]
+# the joint order and limb pairs are the relative-pose system's (one table): lists here, as the samples store them
+OPENPOSE_18 = list(_KP_NAMES)
+OPENPOSE_PAIRS = list(_KP_PAIRS)
 
 SUIT_COLORS = [(0.03, 0.03, 0.04), (0.02, 0.04, 0.10), (0.08, 0.08, 0.08), (0.15, 0.02, 0.02)]
 FIN_COLORS = [(0.95, 0.80, 0.05), (0.05, 0.15, 0.60), (0.03, 0.03, 0.03), (0.90, 0.30, 0.05), (0.85, 0.85, 0.85)]
